@@ -1,0 +1,3 @@
+//! The double-pendulum code emitted by `mpc-codegen` at build time.
+#![no_std]
+#![deny(missing_docs)]

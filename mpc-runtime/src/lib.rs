@@ -1,0 +1,14 @@
+//! A `no_std`, allocation-free runtime for nonlinear model predictive control.
+//!
+//! All memory is sized at compile time from the problem's dimensions (const generics), built
+//! once and reused by every solve. Solvers return statuses and never panic.
+#![cfg_attr(not(any(test, feature = "std")), no_std)]
+#![deny(missing_docs)]
+
+pub mod problem;
+pub mod qp;
+pub mod real;
+
+pub use problem::{OcpModel, Sensitivity, StateCost, StateQuadratic};
+pub use qp::{OcpQp, OcpQpSolution, QpStatus};
+pub use real::Real;

@@ -1,0 +1,64 @@
+//! The interface between a generated model and the solvers.
+//!
+//! A model crate (see `generated`) implements [`OcpModel`] for each robot. Dimensions are const
+//! generics: `NX` states and `NU` inputs. Shooting-interval lengths are runtime data, so uniform
+//! and non-uniform grids use the same functions.
+
+use crate::real::Real;
+
+/// One discretised shooting interval: the next state and its sensitivities.
+#[derive(Clone, Copy, Debug)]
+pub struct Sensitivity<T, const NX: usize, const NU: usize> {
+    /// `x_next = F(x, u, dt)`.
+    pub x_next: [T; NX],
+    /// `A[i][j] = d x_next[i] / d x[j]`.
+    pub a: [[T; NX]; NX],
+    /// `B[i][j] = d x_next[i] / d u[j]`.
+    pub b: [[T; NU]; NX],
+}
+
+/// A Gauss-Newton quadratic model of a state cost term `1/2 r(x)^T W r(x)`:
+/// `value = 1/2 r^T W r`, `grad = J^T W r`, `hess = J^T W J`.
+#[derive(Clone, Copy, Debug)]
+pub struct StateQuadratic<T, const NX: usize> {
+    /// Cost value.
+    pub value: T,
+    /// Gradient with respect to the state.
+    pub grad: [T; NX],
+    /// Gauss-Newton Hessian with respect to the state.
+    pub hess: [[T; NX]; NX],
+}
+
+/// Which residual a state cost term is built on (the seed's cost options).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum StateCost {
+    /// Linear least squares on `x - x_ref`; weights are per state.
+    #[default]
+    Linear,
+    /// Nonlinear least squares on the angle embedding `(sin q, cos q)` plus velocities, invariant
+    /// to `2 pi` shifts (the seed's `wrap_angle`). Weight `w[i]` of angle `i` applies to both its
+    /// sine and cosine residual.
+    Embedding,
+    /// The distance of the total energy to the energy of `x_ref` (the seed's
+    /// `use_energy_for_terminal_cost`); only `w[0]` is used.
+    Energy,
+}
+
+/// A discretised model with Gauss-Newton cost terms, as emitted by the code generator.
+pub trait OcpModel<T: Real, const NX: usize, const NU: usize> {
+    /// The continuous dynamics `x_dot = f(x, u)`.
+    fn continuous(&self, x: &[T; NX], u: &[T; NU]) -> [T; NX];
+    /// One shooting interval of length `dt` (explicit RK4 with the generated number of substeps).
+    fn discrete(&self, x: &[T; NX], u: &[T; NU], dt: T) -> [T; NX];
+    /// One shooting interval with the sensitivities with respect to state and input.
+    fn discrete_sensitivity(&self, x: &[T; NX], u: &[T; NU], dt: T) -> Sensitivity<T, NX, NU>;
+    /// The Gauss-Newton model of the state cost of kind `kind` around `x`, with reference `x_ref`
+    /// and weights `w`.
+    fn state_cost(
+        &self,
+        kind: StateCost,
+        x: &[T; NX],
+        x_ref: &[T; NX],
+        w: &[T; NX],
+    ) -> StateQuadratic<T, NX>;
+}

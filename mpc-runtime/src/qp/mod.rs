@@ -1,0 +1,161 @@
+//! The structured optimal-control QP (the problem acados hands HPIPM) and its solvers.
+//!
+//! Stage `k = 0..N-1` has state `x_k` (`NX`) and input `u_k` (`NU`); the terminal state is `x_N`.
+//!
+//! ```text
+//! min  sum_k 1/2 x_k' Q_k x_k + u_k' S_k x_k + 1/2 u_k' R_k u_k + q_k' x_k + r_k' u_k
+//!      + 1/2 x_N' Q_N x_N + q_N' x_N  + slack penalties
+//! s.t. x_{k+1} = A_k x_k + B_k u_k + c_k,   x_0 = x0 (fixed),
+//!      lbu_k <= u_k <= ubu_k,   lbx_k <= x_k <= ubx_k (k >= 1),   lbx_N <= x_N <= ubx_N
+//! ```
+//!
+//! An infinite bound is absent. State bounds marked soft get a slack `s >= 0` on each side with
+//! the penalty `soft_linear * s + 1/2 soft_quadratic * s^2`.
+//!
+//! Multipliers follow one sign convention: `pi_k` belongs to the dynamics row
+//! `A_k x_k + B_k u_k + c_k - x_{k+1} = 0`, and a bound multiplier is signed,
+//! `lam = lam_upper - lam_lower`, so that stationarity reads `grad cost + ... + lam = 0`.
+
+use crate::real::Real;
+
+/// Outcome of a QP solve.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum QpStatus {
+    /// Solved to the requested tolerance.
+    Solved,
+    /// Stopped at the iteration limit; the iterate is the best available.
+    MaxIterations,
+    /// The constraints admit no point (detected primal infeasibility).
+    Infeasible,
+    /// A factorisation failed or the iterates diverged.
+    NumericalFailure,
+    /// The data contained NaN or an infinite value where a finite one is required.
+    NonFiniteData,
+}
+
+/// The structured OCP-QP, stored stage by stage with compile-time dimensions.
+#[derive(Clone, Debug)]
+pub struct OcpQp<T, const NX: usize, const NU: usize, const N: usize> {
+    /// Dynamics matrices `A_k`.
+    pub a: [[[T; NX]; NX]; N],
+    /// Dynamics matrices `B_k`.
+    pub b: [[[T; NU]; NX]; N],
+    /// Dynamics offsets `c_k`.
+    pub c: [[T; NX]; N],
+    /// Stage state Hessians `Q_k`.
+    pub q_mat: [[[T; NX]; NX]; N],
+    /// Stage cross terms `S_k` (`NU x NX`).
+    pub s_mat: [[[T; NX]; NU]; N],
+    /// Stage input Hessians `R_k`.
+    pub r_mat: [[[T; NU]; NU]; N],
+    /// Stage state gradients `q_k`.
+    pub q_vec: [[T; NX]; N],
+    /// Stage input gradients `r_k`.
+    pub r_vec: [[T; NU]; N],
+    /// Terminal Hessian `Q_N`.
+    pub q_mat_n: [[T; NX]; NX],
+    /// Terminal gradient `q_N`.
+    pub q_vec_n: [T; NX],
+    /// Input lower bounds.
+    pub lbu: [[T; NU]; N],
+    /// Input upper bounds.
+    pub ubu: [[T; NU]; N],
+    /// State lower bounds of stages `1..N-1` (entry 0 is ignored: `x_0` is fixed).
+    pub lbx: [[T; NX]; N],
+    /// State upper bounds of stages `1..N-1` (entry 0 is ignored).
+    pub ubx: [[T; NX]; N],
+    /// Terminal state lower bounds.
+    pub lbx_n: [T; NX],
+    /// Terminal state upper bounds.
+    pub ubx_n: [T; NX],
+    /// Which state bounds are soft (per state, at every node).
+    pub soft: [bool; NX],
+    /// Linear slack penalty (L1) of the soft bounds.
+    pub soft_linear: T,
+    /// Quadratic slack penalty (L2) of the soft bounds.
+    pub soft_quadratic: T,
+    /// The fixed initial state.
+    pub x0: [T; NX],
+}
+
+impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpQp<T, NX, NU, N> {
+    /// A QP with zero data and no bounds.
+    pub fn new() -> Self {
+        let z = T::ZERO;
+        let inf = T::INFINITY;
+        Self {
+            a: [[[z; NX]; NX]; N],
+            b: [[[z; NU]; NX]; N],
+            c: [[z; NX]; N],
+            q_mat: [[[z; NX]; NX]; N],
+            s_mat: [[[z; NX]; NU]; N],
+            r_mat: [[[z; NU]; NU]; N],
+            q_vec: [[z; NX]; N],
+            r_vec: [[z; NU]; N],
+            q_mat_n: [[z; NX]; NX],
+            q_vec_n: [z; NX],
+            lbu: [[-inf; NU]; N],
+            ubu: [[inf; NU]; N],
+            lbx: [[-inf; NX]; N],
+            ubx: [[inf; NX]; N],
+            lbx_n: [-inf; NX],
+            ubx_n: [inf; NX],
+            soft: [false; NX],
+            soft_linear: z,
+            soft_quadratic: z,
+            x0: [z; NX],
+        }
+    }
+}
+
+impl<T: Real, const NX: usize, const NU: usize, const N: usize> Default for OcpQp<T, NX, NU, N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// A primal-dual solution of an [`OcpQp`].
+#[derive(Clone, Debug)]
+pub struct OcpQpSolution<T, const NX: usize, const NU: usize, const N: usize> {
+    /// States `x_0..x_{N-1}`.
+    pub x: [[T; NX]; N],
+    /// Terminal state `x_N`.
+    pub x_n: [T; NX],
+    /// Inputs `u_0..u_{N-1}`.
+    pub u: [[T; NU]; N],
+    /// Dynamics multipliers `pi_k` (of `A_k x_k + B_k u_k + c_k - x_{k+1} = 0`).
+    pub pi: [[T; NX]; N],
+    /// Signed input-bound multipliers.
+    pub lam_u: [[T; NU]; N],
+    /// Signed state-bound multipliers of stages `1..N-1` (entry 0 unused).
+    pub lam_x: [[T; NX]; N],
+    /// Signed terminal state-bound multipliers.
+    pub lam_x_n: [T; NX],
+    /// Iterations the solver took.
+    pub iterations: u32,
+}
+
+impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpQpSolution<T, NX, NU, N> {
+    /// An all-zero solution.
+    pub fn new() -> Self {
+        let z = T::ZERO;
+        Self {
+            x: [[z; NX]; N],
+            x_n: [z; NX],
+            u: [[z; NU]; N],
+            pi: [[z; NX]; N],
+            lam_u: [[z; NU]; N],
+            lam_x: [[z; NX]; N],
+            lam_x_n: [z; NX],
+            iterations: 0,
+        }
+    }
+}
+
+impl<T: Real, const NX: usize, const NU: usize, const N: usize> Default
+    for OcpQpSolution<T, NX, NU, N>
+{
+    fn default() -> Self {
+        Self::new()
+    }
+}
