@@ -10,5 +10,5 @@ pub mod qp;
 pub mod real;
 
 pub use problem::{OcpModel, Sensitivity, StateCost, StateQuadratic};
-pub use qp::{OcpQp, OcpQpSolution, QpStatus};
+pub use qp::{IpmMode, OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
 pub use real::Real;

@@ -159,3 +159,60 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> Default
         Self::new()
     }
 }
+
+/// How an interior-point solver trades speed for robustness (HPIPM's modes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum IpmMode {
+    /// Fewest operations per iteration; fine on well-conditioned problems.
+    Speed,
+    /// Careful step and regularisation choices (what the seed used, `ROBUST`).
+    #[default]
+    Robust,
+}
+
+/// Settings shared by the QP solvers.
+#[derive(Clone, Copy, Debug)]
+pub struct QpSettings<T> {
+    /// Tolerance on the KKT residuals (the seed's `qp_solver_tolerance`).
+    pub tolerance: T,
+    /// Iteration limit.
+    pub max_iterations: u32,
+    /// Interior-point mode (ignored by the active-set solver).
+    pub mode: IpmMode,
+}
+
+impl<T: Real> Default for QpSettings<T> {
+    fn default() -> Self {
+        Self {
+            tolerance: T::lit(1e-8),
+            max_iterations: 100,
+            mode: IpmMode::Robust,
+        }
+    }
+}
+
+/// A solver of [`OcpQp`]s, split in the SQP-RTI way: [`prepare`](Self::prepare) does all that does
+/// not depend on the initial state, [`feedback`](Self::feedback) the rest.
+pub trait OcpQpSolver<T: Real, const NX: usize, const NU: usize, const N: usize> {
+    /// Factorises and condenses everything of `qp` that does not depend on `qp.x0`.
+    fn prepare(&mut self, qp: &OcpQp<T, NX, NU, N>) -> Result<(), QpStatus>;
+    /// Solves the prepared `qp` (the same data as given to `prepare`) for initial state `x0`.
+    /// `sol` may hold a warm start on entry.
+    fn feedback(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N>,
+        x0: &[T; NX],
+        sol: &mut OcpQpSolution<T, NX, NU, N>,
+    ) -> QpStatus;
+    /// `prepare` then `feedback` with `qp.x0`.
+    fn solve(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N>,
+        sol: &mut OcpQpSolution<T, NX, NU, N>,
+    ) -> QpStatus {
+        match self.prepare(qp) {
+            Ok(()) => self.feedback(qp, &qp.x0, sol),
+            Err(status) => status,
+        }
+    }
+}
