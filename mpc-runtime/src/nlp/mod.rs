@@ -1,0 +1,676 @@
+//! Nonlinear OCP solvers: SQP, SQP-RTI and DDP, on a multiple-shooting discretisation.
+//!
+//! The NLP, for a model `F` (one shooting interval) with `N` intervals of lengths `dt_k`:
+//!
+//! ```text
+//! min  sum_k s_k ( l(x_k; Q) + 1/2 u_k' diag(R) u_k ) + l_N(x_N; Q_N)
+//! s.t. x_{k+1} = F(x_k, u_k, dt_k),  x_0 = x0,
+//!      lbu <= u_k <= ubu,  lbx <= x_k <= ubx (k = 1..N-1),  lbx_N <= x_N <= ubx_N
+//! ```
+//!
+//! where `l` is a Gauss-Newton state cost ([`StateCost`]) and `s_k` the per-node scaling.
+
+pub mod ddp;
+pub mod rti;
+pub mod sqp;
+
+use crate::problem::{OcpModel, StateCost};
+use crate::qp::{OcpQp, OcpQpSolution, QpStatus};
+use crate::real::Real;
+
+/// Outcome of an NLP solve (acados' statuses).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NlpStatus {
+    /// Converged to the KKT tolerance (or, for SQP-RTI, the iteration completed).
+    Success,
+    /// Stopped at the iteration limit.
+    MaxIterations,
+    /// The line search could not make progress.
+    MinStep,
+    /// The QP solver failed with this status.
+    QpFailure(QpStatus),
+    /// A NaN or infinite value appeared in the model evaluation or the iterates.
+    NanDetected,
+    /// The time budget ran out.
+    Timeout,
+    /// The measured state, the parameters or the problem data were not finite.
+    InvalidInput,
+}
+
+impl NlpStatus {
+    /// True when the solution may be applied: converged, or stopped early with a usable iterate.
+    pub fn is_usable(self) -> bool {
+        matches!(
+            self,
+            NlpStatus::Success | NlpStatus::MaxIterations | NlpStatus::Timeout | NlpStatus::MinStep
+        )
+    }
+}
+
+/// A monotonic clock the platform provides (std clock on the host, a hardware timer on a board).
+pub trait Clock {
+    /// Microseconds since an arbitrary, fixed origin.
+    fn micros(&self) -> u64;
+}
+
+/// A clock that never advances: no time budget.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoClock;
+
+impl Clock for NoClock {
+    fn micros(&self) -> u64 {
+        0
+    }
+}
+
+/// The std clock (host only).
+#[cfg(feature = "std")]
+#[derive(Clone, Copy, Debug)]
+pub struct StdClock(std::time::Instant);
+
+#[cfg(feature = "std")]
+impl Default for StdClock {
+    fn default() -> Self {
+        Self(std::time::Instant::now())
+    }
+}
+
+#[cfg(feature = "std")]
+impl Clock for StdClock {
+    fn micros(&self) -> u64 {
+        self.0.elapsed().as_micros() as u64
+    }
+}
+
+/// The runtime data of the NLP: grid, references, weights and bounds.
+#[derive(Clone, Debug)]
+pub struct OcpDefinition<T, const NX: usize, const NU: usize, const N: usize> {
+    /// Shooting-interval lengths `dt_k` (uniform or growing).
+    pub interval: [T; N],
+    /// Target state.
+    pub x_ref: [T; NX],
+    /// Residual of the stage state cost.
+    pub stage_cost: StateCost,
+    /// Residual of the terminal cost.
+    pub terminal_cost: StateCost,
+    /// Stage state weights (diagonal of `Q`).
+    pub q: [T; NX],
+    /// Input weights (diagonal of `R`).
+    pub r: [T; NU],
+    /// Terminal state weights (diagonal of `Q_N`).
+    pub q_terminal: [T; NX],
+    /// Per-node cost scaling `s_k`.
+    pub scaling: [T; N],
+    /// Input lower bounds.
+    pub lbu: [T; NU],
+    /// Input upper bounds.
+    pub ubu: [T; NU],
+    /// State lower bounds on nodes `1..N-1`.
+    pub lbx: [T; NX],
+    /// State upper bounds on nodes `1..N-1`.
+    pub ubx: [T; NX],
+    /// Terminal state lower bounds.
+    pub lbx_n: [T; NX],
+    /// Terminal state upper bounds.
+    pub ubx_n: [T; NX],
+    /// Which state bounds are soft.
+    pub soft: [bool; NX],
+    /// L1 penalty on soft-bound slacks.
+    pub soft_linear: T,
+    /// L2 penalty on soft-bound slacks.
+    pub soft_quadratic: T,
+}
+
+impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpDefinition<T, NX, NU, N> {
+    /// A uniform grid over `horizon` seconds, unit weights and no bounds.
+    pub fn new(horizon: T) -> Self {
+        let inf = T::INFINITY;
+        Self {
+            interval: [horizon / T::lit(N as f64); N],
+            x_ref: [T::ZERO; NX],
+            stage_cost: StateCost::Linear,
+            terminal_cost: StateCost::Linear,
+            q: [T::ONE; NX],
+            r: [T::ONE; NU],
+            q_terminal: [T::ONE; NX],
+            scaling: [T::ONE; N],
+            lbu: [-inf; NU],
+            ubu: [inf; NU],
+            lbx: [-inf; NX],
+            ubx: [inf; NX],
+            lbx_n: [-inf; NX],
+            ubx_n: [inf; NX],
+            soft: [false; NX],
+            soft_linear: T::ZERO,
+            soft_quadratic: T::ZERO,
+        }
+    }
+
+    /// True when every number is finite where it must be (bounds may be infinite) and the grid
+    /// and weights are valid.
+    pub fn is_valid(&self) -> bool {
+        let finite_nonneg = |v: T| v.is_finite() && v >= T::ZERO;
+        let ordered = |lo: T, hi: T| !(lo > hi) && lo == lo && hi == hi;
+        self.interval
+            .iter()
+            .all(|&dt| dt.is_finite() && dt > T::ZERO)
+            && self.x_ref.iter().all(|v| v.is_finite())
+            && self.q.iter().all(|&v| finite_nonneg(v))
+            && self.r.iter().all(|&v| finite_nonneg(v))
+            && self.q_terminal.iter().all(|&v| finite_nonneg(v))
+            && self.scaling.iter().all(|&v| finite_nonneg(v))
+            && (0..NU).all(|i| ordered(self.lbu[i], self.ubu[i]))
+            && (0..NX).all(|i| ordered(self.lbx[i], self.ubx[i]))
+            && (0..NX).all(|i| ordered(self.lbx_n[i], self.ubx_n[i]))
+            && finite_nonneg(self.soft_linear)
+            && finite_nonneg(self.soft_quadratic)
+    }
+}
+
+/// A primal iterate: states on every node and inputs on every interval.
+#[derive(Clone, Copy, Debug)]
+pub struct Trajectory<T, const NX: usize, const NU: usize, const N: usize> {
+    /// States `x_0..x_{N-1}`.
+    pub x: [[T; NX]; N],
+    /// Terminal state `x_N`.
+    pub x_n: [T; NX],
+    /// Inputs `u_0..u_{N-1}`.
+    pub u: [[T; NU]; N],
+}
+
+impl<T: Real, const NX: usize, const NU: usize, const N: usize> Trajectory<T, NX, NU, N> {
+    /// Every node at `x`, every input zero.
+    pub fn constant(x: &[T; NX]) -> Self {
+        Self {
+            x: [*x; N],
+            x_n: *x,
+            u: [[T::ZERO; NU]; N],
+        }
+    }
+
+    /// The state on node `k = 0..=N`.
+    #[inline]
+    pub fn node(&self, k: usize) -> &[T; NX] {
+        if k < N {
+            &self.x[k]
+        } else {
+            &self.x_n
+        }
+    }
+
+    /// Simulates the inputs forward from `x0`, making the states consistent with the dynamics.
+    pub fn roll_out<M: OcpModel<T, NX, NU>>(&mut self, model: &M, x0: &[T; NX], interval: &[T; N]) {
+        let mut x = *x0;
+        for k in 0..N {
+            self.x[k] = x;
+            x = model.discrete(&x, &self.u[k], interval[k]);
+        }
+        self.x_n = x;
+    }
+
+    /// True when every entry is finite.
+    pub fn is_finite(&self) -> bool {
+        self.x.iter().flatten().all(|v| v.is_finite())
+            && self.x_n.iter().all(|v| v.is_finite())
+            && self.u.iter().flatten().all(|v| v.is_finite())
+    }
+
+    /// Moves the trajectory `elapsed` seconds ahead on the grid `interval`: node `k` takes the
+    /// value the old trajectory had at time `t_k + elapsed` (linear interpolation of states,
+    /// inputs held piecewise constant); past the end, the last values are held.
+    pub fn shift_time(&mut self, elapsed: T, interval: &[T; N]) {
+        if !(elapsed > T::ZERO) {
+            return;
+        }
+        let old = *self;
+        // Walk the old grid while computing the new node times.
+        let mut t_new = elapsed;
+        let mut seg = 0usize;
+        let mut seg_start = T::ZERO;
+        for k in 0..=N {
+            while seg < N && t_new >= seg_start + interval[seg] {
+                seg_start += interval[seg];
+                seg += 1;
+            }
+            let (x, u) = if seg >= N {
+                (old.x_n, old.u[N - 1])
+            } else {
+                let theta = ((t_new - seg_start) / interval[seg]).clamp(T::ZERO, T::ONE);
+                let a = old.node(seg);
+                let b = old.node(seg + 1);
+                let mut x = [T::ZERO; NX];
+                for i in 0..NX {
+                    x[i] = a[i] + theta * (b[i] - a[i]);
+                }
+                (x, old.u[seg])
+            };
+            if k < N {
+                self.x[k] = x;
+                self.u[k] = u;
+                t_new += interval[k];
+            } else {
+                self.x_n = x;
+            }
+        }
+    }
+
+    /// Drops the first interval and appends a zero input (the seed's fallback shift).
+    pub fn shift_left_zero<M: OcpModel<T, NX, NU>>(&mut self, model: &M, interval: &[T; N]) {
+        for k in 0..N - 1 {
+            self.x[k] = self.x[k + 1];
+            self.u[k] = self.u[k + 1];
+        }
+        self.x[N - 1] = self.x_n;
+        self.u[N - 1] = [T::ZERO; NU];
+        self.x_n = model.discrete(&self.x[N - 1], &self.u[N - 1], interval[N - 1]);
+    }
+}
+
+/// Residuals of the first-order optimality conditions (acados' `res_stat`, `res_eq`,
+/// `res_ineq`, `res_comp`), in the infinity norm.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct KktResidual<T> {
+    /// Stationarity of the Lagrangian.
+    pub stationarity: T,
+    /// Dynamics defects and the initial-state residual.
+    pub equality: T,
+    /// Bound violations (hard bounds).
+    pub inequality: T,
+    /// Complementarity of bound multipliers and distances to the bounds.
+    pub complementarity: T,
+}
+
+impl<T: Real> KktResidual<T> {
+    /// The largest of the four residuals.
+    pub fn max(&self) -> T {
+        self.stationarity
+            .max(self.equality)
+            .max(self.inequality)
+            .max(self.complementarity)
+    }
+}
+
+/// Statistics of the last solve.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SolveStats<T> {
+    /// NLP iterations.
+    pub iterations: u32,
+    /// QP iterations summed over the NLP iterations.
+    pub qp_iterations: u32,
+    /// The KKT residual at the returned iterate (when computed).
+    pub kkt: KktResidual<T>,
+    /// The cost at the returned iterate.
+    pub cost: T,
+}
+
+/// The stage cost of node `k` and its Gauss-Newton model, written into the QP's stage `k`
+/// (`Q_k`, `q_k`, `R_k`, `r_k`); returns the cost value.
+fn stage_quadratic<M, T, const NX: usize, const NU: usize, const N: usize>(
+    model: &M,
+    def: &OcpDefinition<T, NX, NU, N>,
+    k: usize,
+    x: &[T; NX],
+    u: &[T; NU],
+    qp: &mut OcpQp<T, NX, NU, N>,
+) -> T
+where
+    M: OcpModel<T, NX, NU>,
+    T: Real,
+{
+    let scale = def.scaling[k];
+    let sq = model.state_cost(def.stage_cost, x, &def.x_ref, &def.q);
+    let mut value = sq.value;
+    for i in 0..NX {
+        qp.q_vec[k][i] = scale * sq.grad[i];
+        for j in 0..NX {
+            qp.q_mat[k][i][j] = scale * sq.hess[i][j];
+        }
+    }
+    for i in 0..NU {
+        value += T::lit(0.5) * def.r[i] * u[i] * u[i];
+        qp.r_vec[k][i] = scale * def.r[i] * u[i];
+        for j in 0..NU {
+            qp.r_mat[k][i][j] = if i == j { scale * def.r[i] } else { T::ZERO };
+        }
+        qp.s_mat[k][i] = [T::ZERO; NX];
+    }
+    scale * value
+}
+
+/// The value of the stage cost of node `k`.
+fn stage_value<M, T, const NX: usize, const NU: usize, const N: usize>(
+    model: &M,
+    def: &OcpDefinition<T, NX, NU, N>,
+    k: usize,
+    x: &[T; NX],
+    u: &[T; NU],
+) -> T
+where
+    M: OcpModel<T, NX, NU>,
+    T: Real,
+{
+    let mut value = model
+        .state_cost(def.stage_cost, x, &def.x_ref, &def.q)
+        .value;
+    for i in 0..NU {
+        value += T::lit(0.5) * def.r[i] * u[i] * u[i];
+    }
+    def.scaling[k] * value
+}
+
+/// Builds the QP of one SQP iteration at the iterate `w` in delta form (variables are steps),
+/// with Levenberg-Marquardt regularisation `levenberg` added to the Hessians. The initial-state
+/// step `qp.x0` is left for the caller. Returns the cost at `w`, or `None` on a non-finite value.
+pub fn linearize<M, T, const NX: usize, const NU: usize, const N: usize>(
+    model: &M,
+    def: &OcpDefinition<T, NX, NU, N>,
+    w: &Trajectory<T, NX, NU, N>,
+    levenberg: T,
+    qp: &mut OcpQp<T, NX, NU, N>,
+) -> Option<T>
+where
+    M: OcpModel<T, NX, NU>,
+    T: Real,
+{
+    let mut cost = T::ZERO;
+    for k in 0..N {
+        let sens = model.discrete_sensitivity(&w.x[k], &w.u[k], def.interval[k]);
+        let next = w.node(k + 1);
+        qp.a[k] = sens.a;
+        qp.b[k] = sens.b;
+        for i in 0..NX {
+            qp.c[k][i] = sens.x_next[i] - next[i];
+        }
+        cost += stage_quadratic(model, def, k, &w.x[k], &w.u[k], qp);
+        for i in 0..NX {
+            qp.q_mat[k][i][i] += levenberg;
+        }
+        for i in 0..NU {
+            qp.r_mat[k][i][i] += levenberg;
+            qp.lbu[k][i] = def.lbu[i] - w.u[k][i];
+            qp.ubu[k][i] = def.ubu[i] - w.u[k][i];
+        }
+        for i in 0..NX {
+            qp.lbx[k][i] = def.lbx[i] - w.x[k][i];
+            qp.ubx[k][i] = def.ubx[i] - w.x[k][i];
+        }
+    }
+    let term = model.state_cost(def.terminal_cost, &w.x_n, &def.x_ref, &def.q_terminal);
+    cost += term.value;
+    qp.q_mat_n = term.hess;
+    qp.q_vec_n = term.grad;
+    for i in 0..NX {
+        qp.q_mat_n[i][i] += levenberg;
+        qp.lbx_n[i] = def.lbx_n[i] - w.x_n[i];
+        qp.ubx_n[i] = def.ubx_n[i] - w.x_n[i];
+    }
+    qp.soft = def.soft;
+    qp.soft_linear = def.soft_linear;
+    qp.soft_quadratic = def.soft_quadratic;
+    let finite = cost.is_finite()
+        && qp.a.iter().flatten().flatten().all(|v| v.is_finite())
+        && qp.b.iter().flatten().flatten().all(|v| v.is_finite())
+        && qp.c.iter().flatten().all(|v| v.is_finite());
+    finite.then_some(cost)
+}
+
+/// Cost and constraint violation of an iterate: what the merit function needs.
+#[derive(Clone, Copy, Debug)]
+pub struct Evaluation<T> {
+    /// Objective value.
+    pub cost: T,
+    /// L1 norm of the dynamics defects and initial-state residual, plus hard-bound violations.
+    pub violation: T,
+    /// Soft-bound penalty (L1 + L2 on the violations of soft bounds).
+    pub soft_penalty: T,
+}
+
+fn bound_violation<T: Real, const NX: usize>(
+    x: &[T; NX],
+    lb: &[T; NX],
+    ub: &[T; NX],
+    soft: &[bool; NX],
+    soft_linear: T,
+    soft_quadratic: T,
+) -> (T, T) {
+    let mut hard = T::ZERO;
+    let mut penalty = T::ZERO;
+    for i in 0..NX {
+        let v = (lb[i] - x[i]).max(x[i] - ub[i]).max(T::ZERO);
+        if soft[i] {
+            penalty += soft_linear * v + T::lit(0.5) * soft_quadratic * v * v;
+        } else {
+            hard += v;
+        }
+    }
+    (hard, penalty)
+}
+
+/// Evaluates cost, defects and bound violations of `w` for initial state `x0`.
+pub fn evaluate<M, T, const NX: usize, const NU: usize, const N: usize>(
+    model: &M,
+    def: &OcpDefinition<T, NX, NU, N>,
+    w: &Trajectory<T, NX, NU, N>,
+    x0: &[T; NX],
+) -> Evaluation<T>
+where
+    M: OcpModel<T, NX, NU>,
+    T: Real,
+{
+    let mut cost = T::ZERO;
+    let mut violation = T::ZERO;
+    let mut soft_penalty = T::ZERO;
+    for i in 0..NX {
+        violation += (w.x[0][i] - x0[i]).abs();
+    }
+    for k in 0..N {
+        cost += stage_value(model, def, k, &w.x[k], &w.u[k]);
+        let next = model.discrete(&w.x[k], &w.u[k], def.interval[k]);
+        let target = w.node(k + 1);
+        for i in 0..NX {
+            violation += (next[i] - target[i]).abs();
+        }
+        for i in 0..NU {
+            violation += (def.lbu[i] - w.u[k][i])
+                .max(w.u[k][i] - def.ubu[i])
+                .max(T::ZERO);
+        }
+        if k > 0 {
+            let (h, p) = bound_violation(
+                &w.x[k],
+                &def.lbx,
+                &def.ubx,
+                &def.soft,
+                def.soft_linear,
+                def.soft_quadratic,
+            );
+            violation += h;
+            soft_penalty += p;
+        }
+    }
+    let (h, p) = bound_violation(
+        &w.x_n,
+        &def.lbx_n,
+        &def.ubx_n,
+        &def.soft,
+        def.soft_linear,
+        def.soft_quadratic,
+    );
+    violation += h;
+    soft_penalty += p;
+    cost += model
+        .state_cost(def.terminal_cost, &w.x_n, &def.x_ref, &def.q_terminal)
+        .value;
+    Evaluation {
+        cost,
+        violation,
+        soft_penalty,
+    }
+}
+
+/// The KKT residual of iterate `w` with multipliers `lam`, from the QP data of a linearisation
+/// at `w` made with zero regularisation (`qp.q_vec`, `qp.r_vec` are then the exact gradients).
+pub fn kkt_residual<T, const NX: usize, const NU: usize, const N: usize>(
+    qp: &OcpQp<T, NX, NU, N>,
+    def: &OcpDefinition<T, NX, NU, N>,
+    w: &Trajectory<T, NX, NU, N>,
+    x0: &[T; NX],
+    lam: &OcpQpSolution<T, NX, NU, N>,
+) -> KktResidual<T>
+where
+    T: Real,
+{
+    let mut res = KktResidual {
+        stationarity: T::ZERO,
+        equality: T::ZERO,
+        inequality: T::ZERO,
+        complementarity: T::ZERO,
+    };
+    // Complementarity of a signed multiplier with its bound distance, and the violation.
+    let bound = |res: &mut KktResidual<T>, v: T, lb: T, ub: T, l: T, soft: bool| {
+        if !soft {
+            res.inequality = res.inequality.max(lb - v).max(v - ub);
+        }
+        let gap = if l > T::ZERO { ub - v } else { v - lb };
+        if l != T::ZERO && gap.is_finite() {
+            res.complementarity = res.complementarity.max((l * gap).abs());
+        }
+    };
+    for i in 0..NX {
+        res.equality = res.equality.max((w.x[0][i] - x0[i]).abs());
+    }
+    for k in 0..N {
+        for i in 0..NX {
+            res.equality = res.equality.max(qp.c[k][i].abs());
+        }
+        for j in 0..NU {
+            let mut g = qp.r_vec[k][j] + lam.lam_u[k][j];
+            for i in 0..NX {
+                g += qp.b[k][i][j] * lam.pi[k][i];
+            }
+            res.stationarity = res.stationarity.max(g.abs());
+            bound(
+                &mut res,
+                w.u[k][j],
+                def.lbu[j],
+                def.ubu[j],
+                lam.lam_u[k][j],
+                false,
+            );
+        }
+        if k > 0 {
+            for j in 0..NX {
+                let mut g = qp.q_vec[k][j] - lam.pi[k - 1][j] + lam.lam_x[k][j];
+                for i in 0..NX {
+                    g += qp.a[k][i][j] * lam.pi[k][i];
+                }
+                res.stationarity = res.stationarity.max(g.abs());
+                bound(
+                    &mut res,
+                    w.x[k][j],
+                    def.lbx[j],
+                    def.ubx[j],
+                    lam.lam_x[k][j],
+                    def.soft[j],
+                );
+            }
+        }
+    }
+    for j in 0..NX {
+        let g = qp.q_vec_n[j] - lam.pi[N - 1][j] + lam.lam_x_n[j];
+        res.stationarity = res.stationarity.max(g.abs());
+        bound(
+            &mut res,
+            w.x_n[j],
+            def.lbx_n[j],
+            def.ubx_n[j],
+            lam.lam_x_n[j],
+            def.soft[j],
+        );
+    }
+    res
+}
+
+/// The largest multiplier magnitude: the penalty the L1 merit function needs.
+pub(crate) fn max_multiplier<T: Real, const NX: usize, const NU: usize, const N: usize>(
+    lam: &OcpQpSolution<T, NX, NU, N>,
+) -> T {
+    let mut m = T::ZERO;
+    for v in lam.pi.iter().flatten() {
+        m = m.max(v.abs());
+    }
+    for v in lam.lam_u.iter().flatten() {
+        m = m.max(v.abs());
+    }
+    for v in lam.lam_x.iter().flatten() {
+        m = m.max(v.abs());
+    }
+    for v in lam.lam_x_n.iter() {
+        m = m.max(v.abs());
+    }
+    m
+}
+
+/// `w + alpha * step`, with the QP's primal step.
+pub(crate) fn apply_step<T: Real, const NX: usize, const NU: usize, const N: usize>(
+    w: &Trajectory<T, NX, NU, N>,
+    step: &OcpQpSolution<T, NX, NU, N>,
+    alpha: T,
+    out: &mut Trajectory<T, NX, NU, N>,
+) {
+    for k in 0..N {
+        for i in 0..NX {
+            out.x[k][i] = w.x[k][i] + alpha * step.x[k][i];
+        }
+        for i in 0..NU {
+            out.u[k][i] = w.u[k][i] + alpha * step.u[k][i];
+        }
+    }
+    for i in 0..NX {
+        out.x_n[i] = w.x_n[i] + alpha * step.x_n[i];
+    }
+}
+
+/// Multipliers `lam + alpha (qp - lam)`.
+pub(crate) fn blend_multipliers<T: Real, const NX: usize, const NU: usize, const N: usize>(
+    lam: &mut OcpQpSolution<T, NX, NU, N>,
+    qp: &OcpQpSolution<T, NX, NU, N>,
+    alpha: T,
+) {
+    let blend = |a: &mut T, b: T| *a += alpha * (b - *a);
+    for k in 0..N {
+        for i in 0..NX {
+            blend(&mut lam.pi[k][i], qp.pi[k][i]);
+            blend(&mut lam.lam_x[k][i], qp.lam_x[k][i]);
+        }
+        for i in 0..NU {
+            blend(&mut lam.lam_u[k][i], qp.lam_u[k][i]);
+        }
+    }
+    for i in 0..NX {
+        blend(&mut lam.lam_x_n[i], qp.lam_x_n[i]);
+    }
+}
+
+/// Directional derivative of the cost along the QP step (from the QP's gradients).
+pub(crate) fn cost_slope<T: Real, const NX: usize, const NU: usize, const N: usize>(
+    qp: &OcpQp<T, NX, NU, N>,
+    step: &OcpQpSolution<T, NX, NU, N>,
+) -> T {
+    let mut d = T::ZERO;
+    for k in 0..N {
+        for i in 0..NX {
+            d += qp.q_vec[k][i] * step.x[k][i];
+        }
+        for i in 0..NU {
+            d += qp.r_vec[k][i] * step.u[k][i];
+        }
+    }
+    for i in 0..NX {
+        d += qp.q_vec_n[i] * step.x_n[i];
+    }
+    d
+}
+
+#[cfg(test)]
+pub(crate) mod test_models;

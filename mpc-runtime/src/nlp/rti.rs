@@ -1,0 +1,74 @@
+//! SQP-RTI: one Gauss-Newton SQP iteration per control step, split into a preparation phase
+//! that needs no measurement and a short feedback phase.
+
+use super::sqp::SqpSolver;
+use super::{linearize, NlpStatus, OcpDefinition};
+use crate::problem::OcpModel;
+use crate::qp::{OcpQpSolver, QpStatus};
+use crate::real::Real;
+
+impl<T, S, const NX: usize, const NU: usize, const N: usize> SqpSolver<T, S, NX, NU, N>
+where
+    T: Real,
+    S: OcpQpSolver<T, NX, NU, N>,
+{
+    /// Preparation phase: moves the iterate `elapsed` seconds ahead (the time until the next
+    /// feedback), linearises, builds the QP and lets the QP solver condense and factorise all that
+    /// does not depend on the next measurement.
+    pub fn prepare<M: OcpModel<T, NX, NU>>(
+        &mut self,
+        model: &M,
+        def: &OcpDefinition<T, NX, NU, N>,
+        elapsed: T,
+    ) -> NlpStatus {
+        if !def.is_valid() || !elapsed.is_finite() {
+            return NlpStatus::InvalidInput;
+        }
+        self.w.shift_time(elapsed, &def.interval);
+        if !self.w.is_finite() {
+            return NlpStatus::NanDetected;
+        }
+        let Some(cost) = linearize(
+            model,
+            def,
+            &self.w,
+            self.settings.levenberg_marquardt,
+            &mut self.qp,
+        ) else {
+            return NlpStatus::NanDetected;
+        };
+        self.stats.cost = cost;
+        match self.qp_solver.prepare(&self.qp) {
+            Ok(()) => NlpStatus::Success,
+            Err(status) => NlpStatus::QpFailure(status),
+        }
+    }
+
+    /// Feedback phase: embeds the measured state, solves the prepared QP and takes the full step.
+    /// Returns the status; the input to apply is `self.w.u[0]`.
+    pub fn feedback(&mut self, x0: &[T; NX]) -> NlpStatus {
+        if !x0.iter().all(|v| v.is_finite()) {
+            return NlpStatus::InvalidInput;
+        }
+        for i in 0..NX {
+            self.qp.x0[i] = x0[i] - self.w.x[0][i];
+        }
+        let status = self
+            .qp_solver
+            .feedback(&self.qp, &self.qp.x0, &mut self.step);
+        self.stats.iterations = 1;
+        self.stats.qp_iterations = self.step.iterations;
+        if !matches!(status, QpStatus::Solved | QpStatus::MaxIterations) {
+            return NlpStatus::QpFailure(status);
+        }
+        let w = self.w;
+        super::apply_step(&w, &self.step, T::ONE, &mut self.w);
+        self.lam = self.step.clone();
+        if self.w.is_finite() {
+            NlpStatus::Success
+        } else {
+            self.w = w;
+            NlpStatus::NanDetected
+        }
+    }
+}

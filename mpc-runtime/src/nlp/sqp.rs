@@ -1,0 +1,194 @@
+//! Gauss-Newton SQP with an L1-merit backtracking line search (and, in [`super::rti`], its
+//! real-time iteration).
+
+use super::{
+    apply_step, blend_multipliers, cost_slope, evaluate, kkt_residual, linearize, max_multiplier,
+    Clock, Evaluation, NlpStatus, OcpDefinition, SolveStats, Trajectory,
+};
+use crate::problem::OcpModel;
+use crate::qp::{OcpQp, OcpQpSolution, OcpQpSolver, QpStatus};
+use crate::real::Real;
+
+/// Settings of the SQP solver.
+#[derive(Clone, Copy, Debug)]
+pub struct SqpSettings<T> {
+    /// Maximum number of SQP iterations (the seed's `Nlp_max_iter`).
+    pub nlp_max_iter: u32,
+    /// Tolerance on the KKT residual (infinity norm).
+    pub kkt_tolerance: T,
+    /// Levenberg-Marquardt regularisation added to every Hessian diagonal.
+    pub levenberg_marquardt: T,
+    /// Time budget in microseconds (the seed's `max_solve_time`); `0` means none.
+    pub max_solve_time_us: u64,
+    /// Armijo sufficient-decrease constant of the line search.
+    pub armijo: T,
+    /// Smallest step length the line search tries before giving up.
+    pub min_step: T,
+}
+
+impl<T: Real> Default for SqpSettings<T> {
+    fn default() -> Self {
+        Self {
+            nlp_max_iter: 500,
+            kkt_tolerance: T::lit(1e-8),
+            levenberg_marquardt: T::ZERO,
+            max_solve_time_us: 0,
+            armijo: T::lit(1e-4),
+            min_step: T::lit(1e-6),
+        }
+    }
+}
+
+/// The SQP and SQP-RTI solver: the iterate, its multipliers, the QP and its solver, all sized at
+/// compile time and reused by every solve.
+#[derive(Clone, Debug)]
+pub struct SqpSolver<T, S, const NX: usize, const NU: usize, const N: usize> {
+    /// Settings.
+    pub settings: SqpSettings<T>,
+    /// The QP solver.
+    pub qp_solver: S,
+    /// The current iterate (the solution after a solve).
+    pub w: Trajectory<T, NX, NU, N>,
+    /// The NLP multipliers (dynamics and bounds) at `w`.
+    pub lam: OcpQpSolution<T, NX, NU, N>,
+    /// Statistics of the last solve.
+    pub stats: SolveStats<T>,
+    pub(super) qp: OcpQp<T, NX, NU, N>,
+    pub(super) step: OcpQpSolution<T, NX, NU, N>,
+    trial: Trajectory<T, NX, NU, N>,
+    merit_penalty: T,
+}
+
+impl<T, S, const NX: usize, const NU: usize, const N: usize> SqpSolver<T, S, NX, NU, N>
+where
+    T: Real,
+    S: OcpQpSolver<T, NX, NU, N>,
+{
+    /// A solver with a zero initial guess.
+    pub fn new(settings: SqpSettings<T>, qp_solver: S) -> Self {
+        let zero = [T::ZERO; NX];
+        Self {
+            settings,
+            qp_solver,
+            w: Trajectory::constant(&zero),
+            lam: OcpQpSolution::new(),
+            stats: SolveStats::default(),
+            qp: OcpQp::new(),
+            step: OcpQpSolution::new(),
+            trial: Trajectory::constant(&zero),
+            merit_penalty: T::ZERO,
+        }
+    }
+
+    /// Sets the initial guess and clears the multipliers.
+    pub fn set_guess(&mut self, w: &Trajectory<T, NX, NU, N>) {
+        self.w = *w;
+        self.lam = OcpQpSolution::new();
+        self.merit_penalty = T::ZERO;
+    }
+
+    /// The QP of the last linearisation.
+    pub fn qp(&self) -> &OcpQp<T, NX, NU, N> {
+        &self.qp
+    }
+
+    /// Runs SQP iterations from the current iterate until the KKT residual is below tolerance,
+    /// the iteration limit or the time budget. The iterate is left at the best point reached.
+    pub fn solve<M, C>(
+        &mut self,
+        model: &M,
+        def: &OcpDefinition<T, NX, NU, N>,
+        x0: &[T; NX],
+        clock: &C,
+    ) -> NlpStatus
+    where
+        M: OcpModel<T, NX, NU>,
+        C: Clock,
+    {
+        self.stats = SolveStats::default();
+        if !x0.iter().all(|v| v.is_finite()) || !def.is_valid() {
+            return NlpStatus::InvalidInput;
+        }
+        if !self.w.is_finite() {
+            self.w = Trajectory::constant(x0);
+            self.lam = OcpQpSolution::new();
+        }
+        let start = clock.micros();
+        let mut current: Option<Evaluation<T>> = None;
+        for iter in 0..=self.settings.nlp_max_iter {
+            let Some(cost) = linearize(
+                model,
+                def,
+                &self.w,
+                self.settings.levenberg_marquardt,
+                &mut self.qp,
+            ) else {
+                return NlpStatus::NanDetected;
+            };
+            self.stats.cost = cost;
+            for i in 0..NX {
+                self.qp.x0[i] = x0[i] - self.w.x[0][i];
+            }
+            self.stats.kkt = kkt_residual(&self.qp, def, &self.w, x0, &self.lam);
+            if self.stats.kkt.max() <= self.settings.kkt_tolerance {
+                return NlpStatus::Success;
+            }
+            if iter == self.settings.nlp_max_iter {
+                break;
+            }
+            if self.settings.max_solve_time_us > 0
+                && clock.micros().saturating_sub(start) >= self.settings.max_solve_time_us
+            {
+                return NlpStatus::Timeout;
+            }
+            let status = self.qp_solver.solve(&self.qp, &mut self.step);
+            self.stats.qp_iterations += self.step.iterations;
+            if !matches!(status, QpStatus::Solved | QpStatus::MaxIterations) {
+                return NlpStatus::QpFailure(status);
+            }
+            let here = match current {
+                Some(e) => e,
+                None => evaluate(model, def, &self.w, x0),
+            };
+            match self.line_search(model, def, x0, &here) {
+                Some((alpha, e)) => {
+                    core::mem::swap(&mut self.w, &mut self.trial);
+                    blend_multipliers(&mut self.lam, &self.step, alpha);
+                    current = Some(e);
+                }
+                None => return NlpStatus::MinStep,
+            }
+            self.stats.iterations = iter + 1;
+        }
+        NlpStatus::MaxIterations
+    }
+
+    /// Backtracking on the L1 merit function `cost + soft penalty + mu * violation`; leaves the
+    /// accepted point in `self.trial`.
+    fn line_search<M: OcpModel<T, NX, NU>>(
+        &mut self,
+        model: &M,
+        def: &OcpDefinition<T, NX, NU, N>,
+        x0: &[T; NX],
+        here: &Evaluation<T>,
+    ) -> Option<(T, Evaluation<T>)> {
+        // The penalty must exceed the multipliers for the QP step to descend the merit.
+        let needed = T::lit(1.1) * max_multiplier(&self.step);
+        self.merit_penalty = self.merit_penalty.max(needed);
+        let mu = self.merit_penalty;
+        let merit = |e: &Evaluation<T>| e.cost + e.soft_penalty + mu * e.violation;
+        let merit0 = merit(here);
+        let slope = (cost_slope(&self.qp, &self.step) - mu * here.violation).min(T::ZERO);
+        let mut alpha = T::ONE;
+        while alpha >= self.settings.min_step {
+            apply_step(&self.w, &self.step, alpha, &mut self.trial);
+            let e = evaluate(model, def, &self.trial, x0);
+            let m = merit(&e);
+            if m.is_finite() && m <= merit0 + self.settings.armijo * alpha * slope {
+                return Some((alpha, e));
+            }
+            alpha *= T::lit(0.5);
+        }
+        None
+    }
+}

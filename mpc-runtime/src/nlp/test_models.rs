@@ -1,0 +1,71 @@
+//! Small models for the solvers' own tests.
+
+use crate::problem::{OcpModel, Sensitivity, StateCost, StateQuadratic};
+
+/// A single pendulum `theta'' = -g sin(theta) + u`, explicit Euler; state `(theta, omega)`.
+pub struct Pendulum {
+    pub g: f64,
+}
+
+impl OcpModel<f64, 2, 1> for Pendulum {
+    fn continuous(&self, x: &[f64; 2], u: &[f64; 1]) -> [f64; 2] {
+        [x[1], -self.g * x[0].sin() + u[0]]
+    }
+    fn discrete(&self, x: &[f64; 2], u: &[f64; 1], dt: f64) -> [f64; 2] {
+        let f = self.continuous(x, u);
+        [x[0] + dt * f[0], x[1] + dt * f[1]]
+    }
+    fn discrete_sensitivity(&self, x: &[f64; 2], u: &[f64; 1], dt: f64) -> Sensitivity<f64, 2, 1> {
+        Sensitivity {
+            x_next: self.discrete(x, u, dt),
+            a: [[1.0, dt], [-dt * self.g * x[0].cos(), 1.0]],
+            b: [[0.0], [dt]],
+        }
+    }
+    fn state_cost(
+        &self,
+        _kind: StateCost,
+        x: &[f64; 2],
+        x_ref: &[f64; 2],
+        w: &[f64; 2],
+    ) -> StateQuadratic<f64, 2> {
+        linear_cost(x, x_ref, w)
+    }
+}
+
+/// A linear model `x+ = A x + B u` (a discretised double integrator) for LQR checks.
+pub struct DoubleIntegrator;
+
+impl OcpModel<f64, 2, 1> for DoubleIntegrator {
+    fn continuous(&self, x: &[f64; 2], u: &[f64; 1]) -> [f64; 2] {
+        [x[1], u[0]]
+    }
+    fn discrete(&self, x: &[f64; 2], u: &[f64; 1], dt: f64) -> [f64; 2] {
+        [x[0] + dt * x[1] + 0.5 * dt * dt * u[0], x[1] + dt * u[0]]
+    }
+    fn discrete_sensitivity(&self, x: &[f64; 2], u: &[f64; 1], dt: f64) -> Sensitivity<f64, 2, 1> {
+        Sensitivity {
+            x_next: self.discrete(x, u, dt),
+            a: [[1.0, dt], [0.0, 1.0]],
+            b: [[0.5 * dt * dt], [dt]],
+        }
+    }
+    fn state_cost(
+        &self,
+        _kind: StateCost,
+        x: &[f64; 2],
+        x_ref: &[f64; 2],
+        w: &[f64; 2],
+    ) -> StateQuadratic<f64, 2> {
+        linear_cost(x, x_ref, w)
+    }
+}
+
+fn linear_cost(x: &[f64; 2], x_ref: &[f64; 2], w: &[f64; 2]) -> StateQuadratic<f64, 2> {
+    let r = [x[0] - x_ref[0], x[1] - x_ref[1]];
+    StateQuadratic {
+        value: 0.5 * (w[0] * r[0] * r[0] + w[1] * r[1] * r[1]),
+        grad: [w[0] * r[0], w[1] * r[1]],
+        hess: [[w[0], 0.0], [0.0, w[1]]],
+    }
+}
