@@ -1,0 +1,8 @@
+//! Host side of pendulum-mpc: a RealAIGym-faithful double-pendulum simulator, the AI Olympics
+//! competition protocol, the robustness benchmark, the `serve` line protocol, and plots.
+#![deny(missing_docs)]
+
+pub mod controller;
+pub mod model;
+pub mod mpc_glue;
+pub mod sim;
