@@ -2,6 +2,7 @@
 //! competition protocol, the robustness benchmark, the `serve` line protocol, and plots.
 #![deny(missing_docs)]
 
+pub mod competition;
 pub mod controller;
 pub mod model;
 pub mod mpc_glue;
