@@ -5,6 +5,7 @@
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
 
+pub mod controller;
 pub mod nlp;
 pub mod problem;
 pub mod qp;

@@ -1,0 +1,698 @@
+//! The swing-up and stabilisation controller of the seed paper (Burchard and Stark, "Real-Time
+//! Model Predictive Control for the Swing-Up Problem of an Underactuated Double Pendulum"), with
+//! every option of its "Controller Options" table, typed.
+//!
+//! The state is `x = (q1, q2, dq1, dq2)` (RealAIGym's convention: hanging down is `0`, upright is
+//! `(pi, 0, 0, 0)`); the output is a torque for each of the two joints.
+
+use crate::nlp::ddp::{DdpSettings, DdpSolver};
+use crate::nlp::sqp::{SqpSettings, SqpSolver};
+use crate::nlp::{Clock, NlpStatus, OcpDefinition, Trajectory};
+use crate::problem::{OcpModel, StateCost};
+use crate::qp::{IpmMode, OcpQpSolver};
+use crate::real::Real;
+
+/// Number of states of the double pendulum.
+pub const NX: usize = 4;
+
+/// The NLP algorithm (the seed's `solver_type`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SolverType {
+    /// Full SQP to convergence at every control step.
+    Sqp,
+    /// One SQP iteration per control step, split into preparation and feedback.
+    #[default]
+    SqpRti,
+    /// Differential dynamic programming to convergence at every control step.
+    Ddp,
+}
+
+/// Which joint the model's first input drives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Actuation {
+    /// Acrobot: the elbow (joint 2) is actuated.
+    Elbow,
+    /// Pendubot: the shoulder (joint 1) is actuated.
+    Shoulder,
+}
+
+impl Actuation {
+    /// Index of the active joint.
+    pub fn active_joint(self) -> usize {
+        match self {
+            Actuation::Shoulder => 0,
+            Actuation::Elbow => 1,
+        }
+    }
+}
+
+/// The QP solver behind the SQP (the seed's `qp_solver`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum QpSolverKind {
+    /// Full condensing and a dense active-set solver (the fast path for one input).
+    #[default]
+    FullCondensingActiveSet,
+    /// Partial condensing with this block size and a Riccati interior-point solver (the seed's
+    /// `PARTIAL_CONDENSING_HPIPM`).
+    PartialCondensingIpm {
+        /// Stages per condensed block (1: no condensing).
+        block_size: usize,
+    },
+}
+
+/// Every option of the controller. Field names follow the seed's table.
+#[derive(Clone, Debug)]
+pub struct ControllerOptions<T, const NU: usize, const N: usize> {
+    /// Which joint the single input drives (for two-input models: the joint limited by
+    /// `torque_limit`; the other one gets the friction-compensation bound).
+    pub actuation: Actuation,
+    /// Prediction horizon in seconds (`prediction_horizon`); `N` shooting nodes are a
+    /// generation-time constant.
+    pub prediction_horizon: T,
+    /// Maximum number of NLP iterations of SQP and DDP solves (`Nlp_max_iter`).
+    pub nlp_max_iter: u32,
+    /// Time budget of one solve in seconds (`max_solve_time`).
+    pub max_solve_time: T,
+    /// NLP algorithm (`solver_type`).
+    pub solver_type: SolverType,
+    /// Angles enter the cost through `(sin q, cos q)` and measured angles are taken modulo
+    /// `2 pi` (`wrap_angle`).
+    pub wrap_angle: bool,
+    /// Before the first control (and after every jump in time) run full SQP iterations from the
+    /// measured state to get a good initial guess (`warm_start`).
+    pub warm_start: bool,
+    /// Per-node scaling of the stage cost (`scaling`).
+    pub scaling: [T; N],
+    /// Interval lengths grow linearly with the node index (`nonuniform_grid`).
+    pub nonuniform_grid: bool,
+    /// The terminal cost is the distance of the total energy to the upright energy, weighted by
+    /// `q_final[0]`, instead of the state distance (`use_energy_for_terminal_cost`).
+    pub use_energy_for_terminal_cost: bool,
+    /// On a failed solve keep the last good solution, apply its next input and shift it
+    /// (`fallback_on_solver_fail`).
+    pub fallback_on_solver_fail: bool,
+    /// Allow a torque on the passive joint for friction compensation (two-input models only).
+    /// Breaks the competition rule that the passive joint gets exactly zero.
+    pub friction_compensation: bool,
+    /// Bound of that torque in N m (`friction_compensation_on_inactive_joint`).
+    pub friction_compensation_on_inactive_joint: T,
+    /// Time between solves in seconds; the torque is held in between (`mpc_cycle_dt`).
+    pub mpc_cycle_dt: T,
+    /// A PID on the active joint tracks the predicted state instead of applying the optimal
+    /// input directly (`pd_tracking`).
+    pub pd_tracking: bool,
+    /// Time step of that PID in seconds (`outer_cycle_dt`).
+    pub outer_cycle_dt: T,
+    /// Proportional gain of the PID (`pd_KP`).
+    pub pd_kp: T,
+    /// Derivative gain of the PID (`pd_KD`).
+    pub pd_kd: T,
+    /// Integral gain of the PID (`pd_KI`).
+    pub pd_ki: T,
+    /// QP solver (`qp_solver`).
+    pub qp_solver: QpSolverKind,
+    /// QP tolerance (`qp_solver_tolerance`).
+    pub qp_solver_tolerance: T,
+    /// Interior-point mode (`hpipm_mode`).
+    pub hpipm_mode: IpmMode,
+    /// Bound on both joint speeds on the path nodes, rad/s.
+    pub velocity_max: T,
+    /// Bound on both joint speeds on the terminal node, rad/s.
+    pub velocity_max_final: T,
+    /// Make the velocity bounds soft (L1 + L2 slack penalties) so that a fast handover state
+    /// cannot make the QP infeasible.
+    pub soft_velocity_bounds: bool,
+    /// L1 penalty of the velocity-bound slacks.
+    pub soft_penalty_linear: T,
+    /// L2 penalty of the velocity-bound slacks.
+    pub soft_penalty_quadratic: T,
+    /// Torque limit of the active joint, N m.
+    pub torque_limit: T,
+    /// Stage state weights, diagonal of `Q` (`1/2 r' Q r`).
+    pub q: [T; NX],
+    /// Input weights, diagonal of `R`.
+    pub r: [T; NU],
+    /// Terminal state weights, diagonal of `Q_f`.
+    pub q_final: [T; NX],
+    /// Target state.
+    pub x_target: [T; NX],
+}
+
+/// An option that failed validation, named as in [`ControllerOptions`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OptionError {
+    /// The named option is not finite or outside its valid range.
+    Invalid(&'static str),
+}
+
+impl core::fmt::Display for OptionError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            OptionError::Invalid(name) => write!(f, "invalid controller option `{name}`"),
+        }
+    }
+}
+
+/// Seed values used by the presets (`realaigym.md` §5, `seed-paper.tex` tables).
+mod seed {
+    /// Prediction horizon, s.
+    pub const PREDICTION_HORIZON: f64 = 0.5;
+    /// Hardware velocity limit, rad/s.
+    pub const VELOCITY_MAX: f64 = 30.0;
+    /// Torque limit, N m.
+    pub const TORQUE_LIMIT: f64 = 6.0;
+    /// Stage weights `diag(100, 100, 10, 10)`.
+    pub const Q: [f64; 4] = [100.0, 100.0, 10.0, 10.0];
+    /// Terminal weights `diag(1e4, 1e4, 100, 100)`.
+    pub const Q_FINAL: [f64; 4] = [1e4, 1e4, 100.0, 100.0];
+    /// Input weight of the acrobot submission.
+    pub const R_ACROBOT: f64 = 1e-6;
+    /// Input weight of the pendubot submission.
+    pub const R_PENDUBOT: f64 = 1e-5;
+    /// `Nlp_max_iter` of the submission.
+    pub const NLP_MAX_ITER: u32 = 40;
+    /// `max_solve_time` of the submission, s.
+    pub const MAX_SOLVE_TIME: f64 = 0.01;
+    /// One solve every 2.5 ms in the submission.
+    pub const MPC_CYCLE_DT: f64 = 0.0025;
+    /// `qp_solver_tolerance` of the submission.
+    pub const QP_TOLERANCE: f64 = 1e-3;
+    /// Default passive-joint friction compensation, N m.
+    pub const FRICTION_COMPENSATION: f64 = 0.5;
+    /// Default `outer_cycle_dt`, s.
+    pub const OUTER_CYCLE_DT: f64 = 0.001;
+}
+
+impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
+    /// The defaults of the seed's options table, for the given actuation.
+    pub fn defaults(actuation: Actuation) -> Self {
+        let lit = T::lit;
+        Self {
+            actuation,
+            prediction_horizon: lit(seed::PREDICTION_HORIZON),
+            nlp_max_iter: 500,
+            max_solve_time: T::ONE,
+            solver_type: SolverType::SqpRti,
+            wrap_angle: false,
+            warm_start: true,
+            scaling: [T::ONE; N],
+            nonuniform_grid: false,
+            use_energy_for_terminal_cost: false,
+            fallback_on_solver_fail: false,
+            friction_compensation: false,
+            friction_compensation_on_inactive_joint: lit(seed::FRICTION_COMPENSATION),
+            mpc_cycle_dt: lit(0.01),
+            pd_tracking: false,
+            outer_cycle_dt: lit(seed::OUTER_CYCLE_DT),
+            pd_kp: T::ZERO,
+            pd_kd: T::ZERO,
+            pd_ki: T::ZERO,
+            qp_solver: QpSolverKind::FullCondensingActiveSet,
+            qp_solver_tolerance: lit(1e-8),
+            hpipm_mode: IpmMode::Robust,
+            velocity_max: lit(seed::VELOCITY_MAX),
+            velocity_max_final: lit(seed::VELOCITY_MAX),
+            soft_velocity_bounds: true,
+            soft_penalty_linear: lit(1e3),
+            soft_penalty_quadratic: lit(1e3),
+            torque_limit: lit(seed::TORQUE_LIMIT),
+            q: seed::Q.map(lit),
+            r: [lit(seed::R_PENDUBOT); NU],
+            q_final: seed::Q_FINAL.map(lit),
+            x_target: [lit(core::f64::consts::PI), T::ZERO, T::ZERO, T::ZERO],
+        }
+    }
+
+    /// The seed's submitted acrobot controller (`realaigym.md` §5).
+    pub fn acrobot() -> Self {
+        let mut o = Self::submission(Actuation::Elbow);
+        o.r = [T::lit(seed::R_ACROBOT); NU];
+        o
+    }
+
+    /// The seed's submitted pendubot controller (`realaigym.md` §5).
+    pub fn pendubot() -> Self {
+        let mut o = Self::submission(Actuation::Shoulder);
+        o.r = [T::lit(seed::R_PENDUBOT); NU];
+        o
+    }
+
+    fn submission(actuation: Actuation) -> Self {
+        let mut o = Self::defaults(actuation);
+        o.nlp_max_iter = seed::NLP_MAX_ITER;
+        o.max_solve_time = T::lit(seed::MAX_SOLVE_TIME);
+        o.fallback_on_solver_fail = true;
+        o.mpc_cycle_dt = T::lit(seed::MPC_CYCLE_DT);
+        o.qp_solver_tolerance = T::lit(seed::QP_TOLERANCE);
+        o
+    }
+
+    /// Checks every option; the error names the first invalid one.
+    pub fn validate(&self) -> Result<(), OptionError> {
+        let positive = |v: T| v.is_finite() && v > T::ZERO;
+        let nonneg = |v: T| v.is_finite() && v >= T::ZERO;
+        let check = |ok: bool, name: &'static str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(OptionError::Invalid(name))
+            }
+        };
+        check(positive(self.prediction_horizon), "prediction_horizon")?;
+        check(self.nlp_max_iter > 0, "nlp_max_iter")?;
+        check(positive(self.max_solve_time), "max_solve_time")?;
+        check(self.scaling.iter().all(|&s| nonneg(s)), "scaling")?;
+        check(
+            nonneg(self.friction_compensation_on_inactive_joint),
+            "friction_compensation_on_inactive_joint",
+        )?;
+        check(
+            !self.friction_compensation || NU == 2,
+            "friction_compensation",
+        )?;
+        check(nonneg(self.mpc_cycle_dt), "mpc_cycle_dt")?;
+        check(positive(self.outer_cycle_dt), "outer_cycle_dt")?;
+        check(nonneg(self.pd_kp), "pd_kp")?;
+        check(nonneg(self.pd_kd), "pd_kd")?;
+        check(nonneg(self.pd_ki), "pd_ki")?;
+        if let QpSolverKind::PartialCondensingIpm { block_size } = self.qp_solver {
+            check(block_size >= 1 && block_size <= N, "qp_solver")?;
+        }
+        check(positive(self.qp_solver_tolerance), "qp_solver_tolerance")?;
+        check(positive(self.velocity_max), "velocity_max")?;
+        check(positive(self.velocity_max_final), "velocity_max_final")?;
+        check(nonneg(self.soft_penalty_linear), "soft_penalty_linear")?;
+        check(
+            nonneg(self.soft_penalty_quadratic),
+            "soft_penalty_quadratic",
+        )?;
+        check(positive(self.torque_limit), "torque_limit")?;
+        check(self.q.iter().all(|&v| nonneg(v)), "q")?;
+        check(self.r.iter().all(|&v| nonneg(v)), "r")?;
+        check(self.q_final.iter().all(|&v| nonneg(v)), "q_final")?;
+        check(self.x_target.iter().all(|v| v.is_finite()), "x_target")?;
+        Ok(())
+    }
+
+    /// The shooting-interval lengths: uniform, or growing linearly with the node index
+    /// (`dt_n` proportional to `n + 1`) and summing to the horizon.
+    pub fn grid(&self) -> [T; N] {
+        let mut dt = [self.prediction_horizon / T::lit(N as f64); N];
+        if self.nonuniform_grid {
+            let total = T::lit((N * (N + 1) / 2) as f64);
+            for (n, d) in dt.iter_mut().enumerate() {
+                *d = self.prediction_horizon * T::lit((n + 1) as f64) / total;
+            }
+        }
+        dt
+    }
+
+    /// The NLP these options describe.
+    pub fn ocp(&self) -> OcpDefinition<T, NX, NU, N> {
+        let mut def = OcpDefinition::new(self.prediction_horizon);
+        def.interval = self.grid();
+        def.x_ref = self.x_target;
+        def.stage_cost = if self.wrap_angle {
+            StateCost::Embedding
+        } else {
+            StateCost::Linear
+        };
+        def.terminal_cost = if self.use_energy_for_terminal_cost {
+            StateCost::Energy
+        } else {
+            def.stage_cost
+        };
+        def.q = self.q;
+        def.r = self.r;
+        def.q_terminal = self.q_final;
+        def.scaling = self.scaling;
+        let active = self.actuation.active_joint();
+        for i in 0..NU {
+            let limit = if NU == 1 || i == active {
+                self.torque_limit
+            } else if self.friction_compensation {
+                self.friction_compensation_on_inactive_joint
+            } else {
+                T::ZERO
+            };
+            def.lbu[i] = -limit;
+            def.ubu[i] = limit;
+        }
+        for i in 2..NX {
+            def.lbx[i] = -self.velocity_max;
+            def.ubx[i] = self.velocity_max;
+            def.lbx_n[i] = -self.velocity_max_final;
+            def.ubx_n[i] = self.velocity_max_final;
+            def.soft[i] = self.soft_velocity_bounds;
+        }
+        def.soft_linear = self.soft_penalty_linear;
+        def.soft_quadratic = self.soft_penalty_quadratic;
+        def
+    }
+}
+
+/// What happened in the last call of [`Controller::control`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ControlStatus {
+    /// A solve ran and its solution is applied.
+    Solved(NlpStatus),
+    /// Between solves: the last torque is held (or the PID tracks the prediction).
+    Held,
+    /// The solve failed; the stored solution's next input is applied (fallback).
+    Fallback(NlpStatus),
+    /// The solve failed and no fallback is available: zero torque.
+    Failed(NlpStatus),
+    /// The measurement was not finite: zero torque.
+    InvalidMeasurement,
+}
+
+/// The controller: options, model, solvers and the state kept between calls.
+pub struct Controller<T, M, S, const NU: usize, const N: usize> {
+    options: ControllerOptions<T, NU, N>,
+    ocp: OcpDefinition<T, NX, NU, N>,
+    model: M,
+    sqp: SqpSolver<T, S, NX, NU, N>,
+    ddp: DdpSolver<T, NX, NU, N>,
+    /// The last good solution (for the fallback) and whether it exists.
+    stored: Trajectory<T, NX, NU, N>,
+    has_stored: bool,
+    /// Time of the last solve and of the last call, `None` before the first.
+    last_solve: Option<T>,
+    last_call: Option<T>,
+    /// RTI: whether the preparation for the next feedback is done.
+    prepared: bool,
+    /// The interval between the last two solves: the lead time the preparation assumes.
+    solve_interval: T,
+    /// The input currently held.
+    u_hold: [T; NU],
+    pid_integral: T,
+    last_status: ControlStatus,
+}
+
+impl<T, M, S, const NU: usize, const N: usize> Controller<T, M, S, NU, N>
+where
+    T: Real,
+    M: OcpModel<T, NX, NU>,
+    S: OcpQpSolver<T, NX, NU, N>,
+{
+    /// Builds the controller; rejects invalid options with an error naming the option.
+    pub fn new(
+        options: ControllerOptions<T, NU, N>,
+        model: M,
+        qp_solver: S,
+    ) -> Result<Self, OptionError> {
+        options.validate()?;
+        let ocp = options.ocp();
+        if !ocp.is_valid() {
+            return Err(OptionError::Invalid("prediction_horizon"));
+        }
+        let sqp_settings = SqpSettings {
+            nlp_max_iter: options.nlp_max_iter,
+            max_solve_time_us: seconds_to_us(options.max_solve_time),
+            ..SqpSettings::default()
+        };
+        let ddp_settings = DdpSettings {
+            nlp_max_iter: options.nlp_max_iter,
+            max_solve_time_us: seconds_to_us(options.max_solve_time),
+            ..DdpSettings::default()
+        };
+        Ok(Self {
+            ocp,
+            model,
+            sqp: SqpSolver::new(sqp_settings, qp_solver),
+            ddp: DdpSolver::new(ddp_settings),
+            stored: Trajectory::constant(&[T::ZERO; NX]),
+            has_stored: false,
+            last_solve: None,
+            last_call: None,
+            prepared: false,
+            solve_interval: options.mpc_cycle_dt,
+            u_hold: [T::ZERO; NU],
+            pid_integral: T::ZERO,
+            last_status: ControlStatus::Held,
+            options,
+        })
+    }
+
+    /// The options in force.
+    pub fn options(&self) -> &ControllerOptions<T, NU, N> {
+        &self.options
+    }
+
+    /// The model (its parameters may be changed in place between calls).
+    pub fn model_mut(&mut self) -> &mut M {
+        &mut self.model
+    }
+
+    /// The predicted trajectory of the last solve.
+    pub fn prediction(&self) -> &Trajectory<T, NX, NU, N> {
+        match self.options.solver_type {
+            SolverType::Ddp => &self.ddp.w,
+            _ => &self.sqp.w,
+        }
+    }
+
+    /// QP iterations of the last solve.
+    pub fn last_qp_iterations(&self) -> u32 {
+        self.sqp.stats.qp_iterations
+    }
+
+    /// Status of the last call.
+    pub fn last_status(&self) -> ControlStatus {
+        self.last_status
+    }
+
+    /// Forgets everything learnt from earlier calls: the next call starts afresh.
+    pub fn reset(&mut self) {
+        self.has_stored = false;
+        self.last_solve = None;
+        self.last_call = None;
+        self.prepared = false;
+        self.u_hold = [T::ZERO; NU];
+        self.pid_integral = T::ZERO;
+        self.last_status = ControlStatus::Held;
+    }
+
+    /// The torque for both joints at time `t` for the measured state `x`. Always finite and
+    /// within the bounds; exactly zero on the passive joint unless friction compensation is on.
+    pub fn control<C: Clock>(&mut self, x: &[T; NX], t: T, clock: &C) -> [T; 2] {
+        if !x.iter().all(|v| v.is_finite()) || !t.is_finite() {
+            self.last_status = ControlStatus::InvalidMeasurement;
+            self.prepared = false;
+            return [T::ZERO; 2];
+        }
+        let x = self.measured_state(x);
+        let jumped = match self.last_call {
+            None => true,
+            // Time went backwards, or the controller was not called for a while (a reset).
+            Some(last) => t < last || t - last > self.jump_threshold(),
+        };
+        self.last_call = Some(t);
+        if jumped {
+            self.restart(&x);
+        }
+        let due = match self.last_solve {
+            None => true,
+            Some(last) => t - last >= self.options.mpc_cycle_dt * T::lit(1.0 - 1e-6),
+        };
+        if due {
+            let elapsed = self.last_solve.map_or(T::ZERO, |last| t - last);
+            if elapsed > T::ZERO {
+                self.solve_interval = elapsed;
+            }
+            self.last_solve = Some(t);
+            self.solve_step(&x, elapsed, jumped, clock);
+            self.pid_integral = T::ZERO;
+        } else {
+            self.last_status = ControlStatus::Held;
+        }
+        let u = if self.options.pd_tracking {
+            self.pid(&x, t)
+        } else {
+            self.u_hold
+        };
+        self.torques(&u)
+    }
+
+    /// SQP-RTI: the preparation phase for the next feedback. Call it after the torque of
+    /// [`control`](Self::control) has been handed out; if it is not called, `control` runs it
+    /// before its feedback.
+    pub fn prepare(&mut self) {
+        if self.options.solver_type == SolverType::SqpRti && !self.prepared && self.has_stored {
+            let status = self
+                .sqp
+                .prepare(&self.model, &self.ocp, self.solve_interval);
+            self.prepared = status == NlpStatus::Success;
+        }
+    }
+
+    fn jump_threshold(&self) -> T {
+        // Several missed cycles mean the plant was driven by someone else meanwhile.
+        const MISSED_CYCLES: f64 = 5.0;
+        (self.options.mpc_cycle_dt * T::lit(MISSED_CYCLES)).max(T::lit(MISSED_CYCLES * 0.002))
+    }
+
+    /// The measurement as the solver sees it: with `wrap_angle`, each angle is taken within
+    /// `pi` of its target.
+    fn measured_state(&self, x: &[T; NX]) -> [T; NX] {
+        let mut x = *x;
+        if self.options.wrap_angle {
+            for i in 0..2 {
+                let target = self.options.x_target[i];
+                x[i] = target + wrap_pi(x[i] - target);
+            }
+        }
+        x
+    }
+
+    /// Starts over from `x`: a fresh guess and, with `warm_start`, a full SQP solve.
+    fn restart(&mut self, x: &[T; NX]) {
+        let mut guess = Trajectory::constant(x);
+        guess.roll_out(&self.model, x, &self.ocp.interval);
+        self.sqp.set_guess(&guess);
+        self.ddp.set_guess(&guess);
+        self.prepared = false;
+        self.has_stored = false;
+        self.last_solve = None;
+        self.pid_integral = T::ZERO;
+    }
+
+    fn solve_step<C: Clock>(&mut self, x: &[T; NX], elapsed: T, jumped: bool, clock: &C) {
+        // Keep the stored angles on the same branch as the measurement.
+        self.align_branch(x);
+        let status = match self.options.solver_type {
+            SolverType::Sqp => {
+                self.sqp.w.shift_time(elapsed, &self.ocp.interval);
+                self.sqp.solve(&self.model, &self.ocp, x, clock)
+            }
+            SolverType::Ddp => {
+                self.ddp.w.shift_time(elapsed, &self.ocp.interval);
+                self.ddp.solve(&self.model, &self.ocp, x, clock)
+            }
+            SolverType::SqpRti => {
+                if jumped && self.options.warm_start {
+                    let warm = self.sqp.solve(&self.model, &self.ocp, x, clock);
+                    if warm.is_usable() {
+                        self.prepared =
+                            self.sqp.prepare(&self.model, &self.ocp, T::ZERO) == NlpStatus::Success;
+                    }
+                }
+                if !self.prepared {
+                    let lag = if self.has_stored { elapsed } else { T::ZERO };
+                    let status = self.sqp.prepare(&self.model, &self.ocp, lag);
+                    self.prepared = status == NlpStatus::Success;
+                }
+                let status = if self.prepared {
+                    self.sqp.feedback(x)
+                } else {
+                    NlpStatus::QpFailure(crate::qp::QpStatus::NumericalFailure)
+                };
+                self.prepared = false;
+                status
+            }
+        };
+        let solution = *self.prediction();
+        let ok = status.is_usable()
+            && solution.is_finite()
+            && solution.u[0].iter().all(|u| u.is_finite());
+        if ok {
+            self.stored = solution;
+            self.has_stored = true;
+            self.u_hold = self.clip(&solution.u[0]);
+            self.last_status = ControlStatus::Solved(status);
+        } else if self.options.fallback_on_solver_fail && self.has_stored {
+            self.stored.shift_left_zero(&self.model, &self.ocp.interval);
+            self.u_hold = self.clip(&self.stored.u[0]);
+            self.restore_guess();
+            self.last_status = ControlStatus::Fallback(status);
+        } else {
+            self.u_hold = [T::ZERO; NU];
+            self.has_stored = false;
+            let mut guess = Trajectory::constant(x);
+            guess.roll_out(&self.model, x, &self.ocp.interval);
+            self.sqp.set_guess(&guess);
+            self.ddp.set_guess(&guess);
+            self.last_status = ControlStatus::Failed(status);
+        }
+    }
+
+    /// After a fallback, the solvers continue from the stored solution.
+    fn restore_guess(&mut self) {
+        let stored = self.stored;
+        self.sqp.set_guess(&stored);
+        self.ddp.set_guess(&stored);
+    }
+
+    /// Shifts the angles of the solvers' iterates by whole turns so that node 0 is within `pi`
+    /// of the measurement (the measurement may have been wrapped).
+    fn align_branch(&mut self, x: &[T; NX]) {
+        let two_pi = T::lit(core::f64::consts::TAU);
+        for w in [&mut self.sqp.w, &mut self.ddp.w, &mut self.stored] {
+            for i in 0..2 {
+                let turns = ((x[i] - w.x[0][i]) / two_pi + T::lit(0.5)).floor();
+                if turns != T::ZERO {
+                    let shift = turns * two_pi;
+                    for node in w.x.iter_mut() {
+                        node[i] += shift;
+                    }
+                    w.x_n[i] += shift;
+                }
+            }
+        }
+    }
+
+    /// PID on the active joint toward the predicted state at the current time.
+    fn pid(&mut self, x: &[T; NX], t: T) -> [T; NU] {
+        let since = self.last_solve.map_or(T::ZERO, |s| t - s);
+        let mut target = *self.prediction();
+        target.shift_time(since, &self.ocp.interval);
+        let j = self.options.actuation.active_joint();
+        let e = target.x[0][j] - x[j];
+        let de = target.x[0][2 + j] - x[2 + j];
+        self.pid_integral += e * self.options.outer_cycle_dt;
+        let mut u = [T::ZERO; NU];
+        let index = if NU == 1 { 0 } else { j };
+        u[index] = self.options.pd_kp * e
+            + self.options.pd_kd * de
+            + self.options.pd_ki * self.pid_integral;
+        self.clip(&u)
+    }
+
+    fn clip(&self, u: &[T; NU]) -> [T; NU] {
+        let mut out = [T::ZERO; NU];
+        for i in 0..NU {
+            let v = if u[i].is_finite() { u[i] } else { T::ZERO };
+            out[i] = v.clamp(self.ocp.lbu[i], self.ocp.ubu[i]);
+        }
+        out
+    }
+
+    /// The joint torques of an input.
+    fn torques(&self, u: &[T; NU]) -> [T; 2] {
+        let mut tau = [T::ZERO; 2];
+        if NU == 1 {
+            tau[self.options.actuation.active_joint()] = u[0];
+        } else {
+            for (i, t) in tau.iter_mut().enumerate().take(NU.min(2)) {
+                *t = u[i];
+            }
+        }
+        tau
+    }
+}
+
+/// `a` wrapped into `[-pi, pi)`.
+pub fn wrap_pi<T: Real>(a: T) -> T {
+    let two_pi = T::lit(core::f64::consts::TAU);
+    let pi = T::lit(core::f64::consts::PI);
+    a - two_pi * ((a + pi) / two_pi).floor()
+}
+
+fn seconds_to_us<T: Real>(s: T) -> u64 {
+    let us = s.to_f64() * 1e6;
+    if us.is_finite() && us > 0.0 {
+        us as u64
+    } else {
+        0
+    }
+}
