@@ -685,7 +685,13 @@ where
 pub fn wrap_pi<T: Real>(a: T) -> T {
     let two_pi = T::lit(core::f64::consts::TAU);
     let pi = T::lit(core::f64::consts::PI);
-    a - two_pi * ((a + pi) / two_pi).floor()
+    let w = a - two_pi * ((a + pi) / two_pi).floor();
+    // Rounding can land exactly on the open end.
+    if w >= pi {
+        w - two_pi
+    } else {
+        w
+    }
 }
 
 fn seconds_to_us<T: Real>(s: T) -> u64 {
@@ -694,5 +700,74 @@ fn seconds_to_us<T: Real>(s: T) -> u64 {
         us as u64
     } else {
         0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    type Options = ControllerOptions<f64, 1, 20>;
+
+    #[test]
+    fn presets_are_valid_and_follow_the_submission() {
+        let p = Options::pendubot();
+        p.validate().unwrap();
+        assert_eq!(p.actuation, Actuation::Shoulder);
+        assert_eq!(p.r, [1e-5]);
+        assert_eq!(p.nlp_max_iter, 40);
+        assert!(p.fallback_on_solver_fail);
+        let a = Options::acrobot();
+        a.validate().unwrap();
+        assert_eq!(a.actuation, Actuation::Elbow);
+        assert_eq!(a.r, [1e-6]);
+        let ocp = a.ocp();
+        assert_eq!((ocp.lbu[0], ocp.ubu[0]), (-6.0, 6.0));
+        assert_eq!((ocp.lbx[2], ocp.ubx[3]), (-30.0, 30.0));
+        assert!(ocp.lbx[0].is_infinite());
+    }
+
+    #[test]
+    fn invalid_options_are_named() {
+        let cases: [(&str, fn(&mut Options)); 8] = [
+            ("prediction_horizon", |o| o.prediction_horizon = 0.0),
+            ("prediction_horizon", |o| o.prediction_horizon = f64::NAN),
+            ("mpc_cycle_dt", |o| o.mpc_cycle_dt = -1e-3),
+            ("q", |o| o.q[1] = -1.0),
+            ("r", |o| o.r[0] = f64::INFINITY),
+            ("q_final", |o| o.q_final[3] = f64::NAN),
+            ("torque_limit", |o| o.torque_limit = 0.0),
+            ("friction_compensation", |o| o.friction_compensation = true),
+        ];
+        for (name, break_it) in cases {
+            let mut o = Options::pendubot();
+            break_it(&mut o);
+            assert_eq!(o.validate(), Err(OptionError::Invalid(name)));
+        }
+    }
+
+    #[test]
+    fn nonuniform_grid_grows_linearly_and_sums_to_the_horizon() {
+        let mut o = Options::pendubot();
+        o.nonuniform_grid = true;
+        let dt = o.grid();
+        let total: f64 = dt.iter().sum();
+        assert!((total - 0.5).abs() < 1e-12);
+        for n in 1..20 {
+            assert!((dt[n] - dt[n - 1] - dt[0]).abs() < 1e-12);
+        }
+        o.nonuniform_grid = false;
+        assert!(o.grid().iter().all(|&d| (d - 0.025).abs() < 1e-15));
+    }
+
+    #[test]
+    fn wrap_pi_maps_into_the_half_open_interval() {
+        for k in -5..=5 {
+            for &a in &[0.0, 1.0, -3.0, 3.1, core::f64::consts::PI] {
+                let w = wrap_pi(a + k as f64 * core::f64::consts::TAU);
+                assert!((-core::f64::consts::PI..core::f64::consts::PI).contains(&w));
+                assert!((libm::sin(w) - libm::sin(a)).abs() < 1e-9);
+            }
+        }
     }
 }
