@@ -689,6 +689,8 @@ pub fn wrap_pi<T: Real>(a: T) -> T {
     // Rounding can land exactly on the open end.
     if w >= pi {
         w - two_pi
+    } else if w < -pi {
+        w + two_pi
     } else {
         w
     }
@@ -765,7 +767,7 @@ mod tests {
         for k in -5..=5 {
             for &a in &[0.0, 1.0, -3.0, 3.1, core::f64::consts::PI] {
                 let w = wrap_pi(a + k as f64 * core::f64::consts::TAU);
-                assert!((-core::f64::consts::PI..core::f64::consts::PI).contains(&w));
+                assert!((-core::f64::consts::PI..core::f64::consts::PI).contains(&w), "{a} {k} -> {w}");
                 assert!((libm::sin(w) - libm::sin(a)).abs() < 1e-9);
             }
         }
