@@ -192,3 +192,147 @@ where
         None
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nlp::ddp::{DdpSettings, DdpSolver};
+    use crate::nlp::test_models::{DoubleIntegrator, Pendulum};
+    use crate::nlp::NoClock;
+    use crate::qp::CondensingActiveSet;
+
+    const N: usize = 30;
+    type Dense = CondensingActiveSet<f64, 2, 1, N, N>;
+
+    /// The finite-horizon LQR by the backward Riccati recursion, rolled out from `x0`.
+    fn lqr(def: &OcpDefinition<f64, 2, 1, N>, x0: [f64; 2]) -> [f64; N] {
+        let dt = def.interval[0];
+        let a = [[1.0, dt], [0.0, 1.0]];
+        let b = [0.5 * dt * dt, dt];
+        let mut p = [[def.q_terminal[0], 0.0], [0.0, def.q_terminal[1]]];
+        let mut gains = [[0.0; 2]; N];
+        for k in (0..N).rev() {
+            // K = (R + B'PB)^-1 B'PA, P = Q + A'PA - A'PB K.
+            let pb = [
+                p[0][0] * b[0] + p[0][1] * b[1],
+                p[1][0] * b[0] + p[1][1] * b[1],
+            ];
+            let s = def.r[0] + b[0] * pb[0] + b[1] * pb[1];
+            let bpa = [
+                pb[0] * a[0][0] + pb[1] * a[1][0],
+                pb[0] * a[0][1] + pb[1] * a[1][1],
+            ];
+            let kk = [bpa[0] / s, bpa[1] / s];
+            gains[k] = kk;
+            let mut pa = [[0.0; 2]; 2];
+            for i in 0..2 {
+                for j in 0..2 {
+                    pa[i][j] = p[i][0] * a[0][j] + p[i][1] * a[1][j];
+                }
+            }
+            let mut next = [[0.0; 2]; 2];
+            for i in 0..2 {
+                for j in 0..2 {
+                    let apa = a[0][i] * pa[0][j] + a[1][i] * pa[1][j];
+                    next[i][j] = def.q[i] * f64::from(u8::from(i == j)) + apa - bpa[i] * kk[j];
+                }
+            }
+            p = next;
+        }
+        let mut x = x0;
+        let mut u = [0.0; N];
+        for k in 0..N {
+            u[k] = -(gains[k][0] * x[0] + gains[k][1] * x[1]);
+            x = [x[0] + dt * x[1] + 0.5 * dt * dt * u[k], x[1] + dt * u[k]];
+        }
+        u
+    }
+
+    #[test]
+    fn unconstrained_linear_quadratic_gives_the_lqr_solution() {
+        let mut def = OcpDefinition::<f64, 2, 1, N>::new(3.0);
+        def.q = [2.0, 0.5];
+        def.r = [0.1];
+        def.q_terminal = [20.0, 5.0];
+        let x0 = [1.0, -0.5];
+        let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
+        let status = sqp.solve(&DoubleIntegrator, &def, &x0, &NoClock);
+        assert_eq!(status, NlpStatus::Success);
+        assert!(sqp.stats.iterations <= 2, "{:?}", sqp.stats);
+        let reference = lqr(&def, x0);
+        for k in 0..N {
+            assert!((sqp.w.u[k][0] - reference[k]).abs() < 1e-9, "k = {k}");
+        }
+    }
+
+    fn pendulum_swing_up() -> OcpDefinition<f64, 2, 1, N> {
+        let mut def = OcpDefinition::new(1.5);
+        def.x_ref = [core::f64::consts::PI, 0.0];
+        def.q = [1.0, 0.1];
+        def.r = [0.05];
+        def.q_terminal = [50.0, 5.0];
+        def
+    }
+
+    #[test]
+    fn sqp_converges_and_meets_ddp_at_the_same_optimum() {
+        let model = Pendulum { g: 9.81 };
+        let def = pendulum_swing_up();
+        let x0 = [0.3, 0.0];
+        let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
+        assert_eq!(sqp.solve(&model, &def, &x0, &NoClock), NlpStatus::Success);
+        assert!(sqp.stats.kkt.max() <= 1e-8);
+        let mut ddp = DdpSolver::<f64, 2, 1, N>::new(DdpSettings::default());
+        assert_eq!(ddp.solve(&model, &def, &x0, &NoClock), NlpStatus::Success);
+        for k in 0..N {
+            assert!((sqp.w.u[k][0] - ddp.w.u[k][0]).abs() < 1e-6, "k = {k}");
+        }
+    }
+
+    #[test]
+    fn rti_iterations_from_a_fixed_state_converge_to_the_sqp_solution() {
+        let model = Pendulum { g: 9.81 };
+        let def = pendulum_swing_up();
+        let x0 = [0.3, 0.0];
+        let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
+        sqp.solve(&model, &def, &x0, &NoClock);
+        let mut rti = SqpSolver::new(SqpSettings::default(), Dense::default());
+        for _ in 0..100 {
+            assert_eq!(rti.prepare(&model, &def, 0.0), NlpStatus::Success);
+            assert_eq!(rti.feedback(&x0), NlpStatus::Success);
+        }
+        for k in 0..N {
+            assert!(
+                (rti.w.u[k][0] - sqp.w.u[k][0]).abs() < 1e-8,
+                "k = {k}: {} vs {}; cost {} vs {}",
+                rti.w.u[k][0],
+                sqp.w.u[k][0],
+                rti.stats.cost,
+                sqp.stats.cost
+            );
+        }
+    }
+
+    #[test]
+    fn non_finite_input_is_an_error_status() {
+        let model = Pendulum { g: 9.81 };
+        let mut def = pendulum_swing_up();
+        let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
+        assert_eq!(
+            sqp.solve(&model, &def, &[f64::NAN, 0.0], &NoClock),
+            NlpStatus::InvalidInput
+        );
+        assert_eq!(sqp.feedback(&[0.0, f64::INFINITY]), NlpStatus::InvalidInput);
+        def.q[0] = f64::NAN;
+        assert_eq!(
+            sqp.solve(&model, &def, &[0.0, 0.0], &NoClock),
+            NlpStatus::InvalidInput
+        );
+        let bad = Pendulum { g: f64::NAN };
+        let def = pendulum_swing_up();
+        assert_eq!(
+            sqp.solve(&bad, &def, &[0.1, 0.0], &NoClock),
+            NlpStatus::NanDetected
+        );
+    }
+}
