@@ -294,8 +294,13 @@ mod tests {
         let model = Pendulum { g: 9.81 };
         let def = pendulum_swing_up();
         let x0 = [0.3, 0.0];
-        let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
-        sqp.solve(&model, &def, &x0, &NoClock);
+        // A tight reference: the RTI fixed point is the exact one.
+        let tight = SqpSettings {
+            kkt_tolerance: 1e-12,
+            ..SqpSettings::default()
+        };
+        let mut sqp = SqpSolver::new(tight, Dense::default());
+        assert_eq!(sqp.solve(&model, &def, &x0, &NoClock), NlpStatus::Success);
         let mut rti = SqpSolver::new(SqpSettings::default(), Dense::default());
         for _ in 0..100 {
             assert_eq!(rti.prepare(&model, &def, 0.0), NlpStatus::Success);
