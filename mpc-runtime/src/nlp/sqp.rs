@@ -9,6 +9,9 @@ use crate::problem::OcpModel;
 use crate::qp::{OcpQp, OcpQpSolution, OcpQpSolver, QpStatus};
 use crate::real::Real;
 
+/// Merit changes within this many machine epsilons of its value are rounding, not ascent.
+const ROUNDING_EPSILONS: f64 = 10.0;
+
 /// Settings of the SQP solver.
 #[derive(Clone, Copy, Debug)]
 pub struct SqpSettings<T> {
@@ -179,12 +182,14 @@ where
         let merit = |e: &Evaluation<T>| e.cost + e.soft_penalty + mu * e.violation;
         let merit0 = merit(here);
         let slope = (cost_slope(&self.qp, &self.step) - mu * here.violation).min(T::ZERO);
+        // Near convergence the merit changes by less than its rounding error.
+        let rounding = T::lit(ROUNDING_EPSILONS) * T::EPSILON * merit0.abs();
         let mut alpha = T::ONE;
         while alpha >= self.settings.min_step {
             apply_step(&self.w, &self.step, alpha, &mut self.trial);
             let e = evaluate(model, def, &self.trial, x0);
             let m = merit(&e);
-            if m.is_finite() && m <= merit0 + self.settings.armijo * alpha * slope {
+            if m.is_finite() && m <= merit0 + self.settings.armijo * alpha * slope + rounding {
                 return Some((alpha, e));
             }
             alpha *= T::lit(0.5);
@@ -300,7 +305,8 @@ mod tests {
             ..SqpSettings::default()
         };
         let mut sqp = SqpSolver::new(tight, Dense::default());
-        assert_eq!(sqp.solve(&model, &def, &x0, &NoClock), NlpStatus::Success);
+        let status = sqp.solve(&model, &def, &x0, &NoClock);
+        assert_eq!(status, NlpStatus::Success, "{:?}", sqp.stats);
         let mut rti = SqpSolver::new(SqpSettings::default(), Dense::default());
         for _ in 0..100 {
             assert_eq!(rti.prepare(&model, &def, 0.0), NlpStatus::Success);
