@@ -2,8 +2,11 @@
 //! competition protocol, the robustness benchmark, the `serve` line protocol, and plots.
 #![deny(missing_docs)]
 
+pub mod bench;
 pub mod competition;
 pub mod controller;
 pub mod model;
 pub mod mpc_glue;
+pub mod robustness;
+pub mod serve;
 pub mod sim;
