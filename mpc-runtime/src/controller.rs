@@ -17,6 +17,8 @@ pub const NX: usize = 4;
 
 /// The NLP algorithm (the seed's `solver_type`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum SolverType {
     /// Full SQP to convergence at every control step.
     Sqp,
@@ -29,6 +31,8 @@ pub enum SolverType {
 
 /// Which joint the model's first input drives.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum Actuation {
     /// Acrobot: the elbow (joint 2) is actuated.
     Elbow,
@@ -48,6 +52,8 @@ impl Actuation {
 
 /// The QP solver behind the SQP (the seed's `qp_solver`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum QpSolverKind {
     /// Full condensing and a dense active-set solver (the fast path for one input).
     #[default]
@@ -61,7 +67,18 @@ pub enum QpSolverKind {
 }
 
 /// Every option of the controller. Field names follow the seed's table.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        deny_unknown_fields,
+        bound(
+            serialize = "T: serde::Serialize",
+            deserialize = "T: serde::Deserialize<'de> + Copy + Default"
+        )
+    )
+)]
 pub struct ControllerOptions<T, const NU: usize, const N: usize> {
     /// Which joint the single input drives (for two-input models: the joint limited by
     /// `torque_limit`; the other one gets the friction-compensation bound).
@@ -82,6 +99,7 @@ pub struct ControllerOptions<T, const NU: usize, const N: usize> {
     /// measured state to get a good initial guess (`warm_start`).
     pub warm_start: bool,
     /// Per-node scaling of the stage cost (`scaling`).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
     pub scaling: [T; N],
     /// Interval lengths grow linearly with the node index (`nonuniform_grid`).
     pub nonuniform_grid: bool,
@@ -129,12 +147,16 @@ pub struct ControllerOptions<T, const NU: usize, const N: usize> {
     /// Torque limit of the active joint, N m.
     pub torque_limit: T,
     /// Stage state weights, diagonal of `Q` (`1/2 r' Q r`).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
     pub q: [T; NX],
     /// Input weights, diagonal of `R`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
     pub r: [T; NU],
     /// Terminal state weights, diagonal of `Q_f`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
     pub q_final: [T; NX],
     /// Target state.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
     pub x_target: [T; NX],
 }
 
@@ -767,7 +789,10 @@ mod tests {
         for k in -5..=5 {
             for &a in &[0.0, 1.0, -3.0, 3.1, core::f64::consts::PI] {
                 let w = wrap_pi(a + k as f64 * core::f64::consts::TAU);
-                assert!((-core::f64::consts::PI..core::f64::consts::PI).contains(&w), "{a} {k} -> {w}");
+                assert!(
+                    (-core::f64::consts::PI..core::f64::consts::PI).contains(&w),
+                    "{a} {k} -> {w}"
+                );
                 assert!((libm::sin(w) - libm::sin(a)).abs() < 1e-9);
             }
         }

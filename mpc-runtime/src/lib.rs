@@ -10,6 +10,8 @@ pub mod nlp;
 pub mod problem;
 pub mod qp;
 pub mod real;
+#[cfg(feature = "serde")]
+mod serde_array;
 
 pub use problem::{OcpModel, Sensitivity, StateCost, StateQuadratic};
 pub use qp::{IpmMode, OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};

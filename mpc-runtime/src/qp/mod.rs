@@ -162,6 +162,8 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> Default
 
 /// How an interior-point solver trades speed for robustness (HPIPM's modes).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum IpmMode {
     /// Fewest operations per iteration; fine on well-conditioned problems.
     Speed,
@@ -216,3 +218,12 @@ pub trait OcpQpSolver<T: Real, const NX: usize, const NU: usize, const N: usize>
         }
     }
 }
+
+#[cfg(feature = "clarabel")]
+pub mod clarabel_backend;
+pub mod condensing;
+pub mod dense;
+
+#[cfg(feature = "clarabel")]
+pub use clarabel_backend::ClarabelOcpQp;
+pub use condensing::CondensingActiveSet;
