@@ -1,3 +1,168 @@
 //! The double-pendulum code emitted by `mpc-codegen` at build time.
+//!
+//! Three modules share one interface (state `x = (q1, q2, dq1, dq2)`, parameters
+//! `p = PendulumParams::to_array()`): [`acrobot`] (elbow driven), [`pendubot`] (shoulder driven) and
+//! [`two_input`] (both driven, `B = I`). Each has free functions generic over
+//! `T: mpc_runtime::Real` (`dynamics`, `dynamics_jacobian`, `mass_matrix`, `rk4`,
+//! `rk4_sensitivity`, `energy`, `end_effector`, `state_cost_linear`, `state_cost_embedding`,
+//! `state_cost_energy`), their operation counts (`*_OPS`, `OP_COUNTS`) and a `Model<T>`
+//! implementing `mpc_runtime::OcpModel`.
 #![no_std]
 #![deny(missing_docs)]
+
+use mpc_runtime::Real;
+
+include!(concat!(env!("OUT_DIR"), "/op_count.rs"));
+
+/// The acrobot: only the elbow (joint 2) is driven.
+pub mod acrobot {
+    include!(concat!(env!("OUT_DIR"), "/acrobot.rs"));
+}
+
+/// The pendubot: only the shoulder (joint 1) is driven.
+pub mod pendubot {
+    include!(concat!(env!("OUT_DIR"), "/pendubot.rs"));
+}
+
+/// Both joints driven (`B = I`): friction compensation on the passive joint, and the test vectors.
+pub mod two_input {
+    include!(concat!(env!("OUT_DIR"), "/two_input.rs"));
+}
+
+/// The emitted source text of each module (what the snapshot tests compare).
+pub mod source {
+    /// `acrobot.rs`.
+    pub const ACROBOT: &str = include_str!(concat!(env!("OUT_DIR"), "/acrobot.rs"));
+    /// `pendubot.rs`.
+    pub const PENDUBOT: &str = include_str!(concat!(env!("OUT_DIR"), "/pendubot.rs"));
+    /// `two_input.rs`.
+    pub const TWO_INPUT: &str = include_str!(concat!(env!("OUT_DIR"), "/two_input.rs"));
+    /// `op_count.rs`.
+    pub const OP_COUNT: &str = include_str!(concat!(env!("OUT_DIR"), "/op_count.rs"));
+}
+
+/// The number of model parameters.
+pub const NP: usize = 15;
+
+/// The physical parameters of the double pendulum (realaigym.md §1), in `p` order.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PendulumParams<T> {
+    /// Mass of link 1 [kg].
+    pub m1: T,
+    /// Mass of link 2 [kg].
+    pub m2: T,
+    /// Length of link 1 [m].
+    pub l1: T,
+    /// Length of link 2 [m].
+    pub l2: T,
+    /// Centre-of-mass distance of link 1 from the shoulder [m].
+    pub r1: T,
+    /// Centre-of-mass distance of link 2 from the elbow [m].
+    pub r2: T,
+    /// Inertia of link 1 about the shoulder [kg m^2].
+    pub i1: T,
+    /// Inertia of link 2 about the elbow [kg m^2].
+    pub i2: T,
+    /// Viscous damping of the shoulder [N m s].
+    pub b1: T,
+    /// Viscous damping of the elbow [N m s].
+    pub b2: T,
+    /// Coulomb friction of the shoulder [N m].
+    pub cf1: T,
+    /// Coulomb friction of the elbow [N m].
+    pub cf2: T,
+    /// Motor rotor inertia [kg m^2].
+    pub ir: T,
+    /// Gear ratio.
+    pub gr: T,
+    /// Gravity [m/s^2].
+    pub g: T,
+}
+
+/// Link masses of both models [kg].
+pub const MASS: [f64; 2] = [0.5234602302310271, 0.6255677234174437];
+/// Link lengths of both models [m].
+pub const LENGTH: [f64; 2] = [0.2, 0.3];
+/// Centre-of-mass distances of both models [m].
+pub const COM: [f64; 2] = [0.2, 0.25569305436052964];
+/// Link inertias of both models [kg m^2].
+pub const INERTIA: [f64; 2] = [0.031887199591513114, 0.05086984812807257];
+/// Viscous damping of model 1.0 [N m s] (model 1.1 has none).
+pub const DAMPING_1_0: [f64; 2] = [0.001, 0.001];
+/// Coulomb friction of model 1.0 [N m] (model 1.1 has none).
+pub const COULOMB_1_0: [f64; 2] = [0.16, 0.12];
+/// Motor rotor inertia of model 1.0 [kg m^2] (model 1.1 has none).
+pub const ROTOR_INERTIA_1_0: f64 = 6.287203962819607e-05;
+/// Gear ratio of both models.
+pub const GEAR_RATIO: f64 = 6.0;
+/// Gravity [m/s^2].
+pub const GRAVITY: f64 = 9.81;
+/// Torque limit of the active joint [N m].
+pub const TORQUE_LIMIT: f64 = 6.0;
+
+impl<T: Real> PendulumParams<T> {
+    /// The parameter vector `p = [m1, m2, l1, l2, r1, r2, I1, I2, b1, b2, cf1, cf2, Ir, gr, g]`.
+    pub fn to_array(&self) -> [T; NP] {
+        [
+            self.m1, self.m2, self.l1, self.l2, self.r1, self.r2, self.i1, self.i2, self.b1,
+            self.b2, self.cf1, self.cf2, self.ir, self.gr, self.g,
+        ]
+    }
+
+    /// The inverse of [`PendulumParams::to_array`].
+    pub fn from_array(p: &[T; NP]) -> Self {
+        let [m1, m2, l1, l2, r1, r2, i1, i2, b1, b2, cf1, cf2, ir, gr, g] = *p;
+        PendulumParams {
+            m1,
+            m2,
+            l1,
+            l2,
+            r1,
+            r2,
+            i1,
+            i2,
+            b1,
+            b2,
+            cf1,
+            cf2,
+            ir,
+            gr,
+            g,
+        }
+    }
+
+    /// Model 1.1: the competition simulation (no friction, no motor inertia).
+    pub fn model_1_1() -> Self {
+        let l = T::lit;
+        PendulumParams {
+            m1: l(MASS[0]),
+            m2: l(MASS[1]),
+            l1: l(LENGTH[0]),
+            l2: l(LENGTH[1]),
+            r1: l(COM[0]),
+            r2: l(COM[1]),
+            i1: l(INERTIA[0]),
+            i2: l(INERTIA[1]),
+            b1: T::ZERO,
+            b2: T::ZERO,
+            cf1: T::ZERO,
+            cf2: T::ZERO,
+            ir: T::ZERO,
+            gr: l(GEAR_RATIO),
+            g: l(GRAVITY),
+        }
+    }
+
+    /// Model 1.0: the identified hardware (damping, Coulomb friction, motor inertia).
+    pub fn model_1_0() -> Self {
+        let l = T::lit;
+        PendulumParams {
+            b1: l(DAMPING_1_0[0]),
+            b2: l(DAMPING_1_0[1]),
+            cf1: l(COULOMB_1_0[0]),
+            cf2: l(COULOMB_1_0[1]),
+            ir: l(ROTOR_INERTIA_1_0),
+            ..Self::model_1_1()
+        }
+    }
+}
