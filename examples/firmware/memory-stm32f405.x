@@ -1,0 +1,7 @@
+/* STM32F405RG: 1 MiB flash at 0x0800_0000; SRAM1 (112 KiB) + SRAM2 (16 KiB) contiguous at
+   0x2000_0000. The 64 KiB CCM RAM at 0x1000_0000 is left unused. */
+MEMORY
+{
+  FLASH : ORIGIN = 0x08000000, LENGTH = 1024K
+  RAM   : ORIGIN = 0x20000000, LENGTH = 128K
+}

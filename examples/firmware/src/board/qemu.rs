@@ -1,0 +1,75 @@
+//! QEMU `mps2-an386` (Cortex-M4F): semihosting for output and the exit status, and the CMSDK
+//! APB timer 0 for deterministic instruction counts.
+//!
+//! Under `-icount shift=6,align=off,sleep=off` QEMU advances virtual time by 2^6 ns = 64 ns per
+//! executed instruction, and the timer counts that virtual time at the board's 25 MHz (40 ns per
+//! tick), so instructions = ticks * 40 / 64 = ticks * 5 / 8. The count is of instructions, not
+//! cycles: QEMU models no pipeline, wait states, caches or FPU latencies.
+
+use core::ptr::{read_volatile, write_volatile};
+
+use panic_semihosting as _;
+
+/// Base of CMSDK APB timer 0.
+const TIMER0: usize = 0x4000_0000;
+/// Control register (bit 0: enable).
+const CTRL: *mut u32 = TIMER0 as *mut u32;
+/// Current value; counts down and reloads at zero.
+const VALUE: *mut u32 = (TIMER0 + 0x4) as *mut u32;
+/// Reload value.
+const RELOAD: *mut u32 = (TIMER0 + 0x8) as *mut u32;
+/// CTRL bit that starts the timer.
+const CTRL_ENABLE: u32 = 1;
+
+/// Virtual nanoseconds per instruction under `-icount shift=6`.
+const NS_PER_INSTRUCTION: u64 = 1 << 6;
+/// Nanoseconds per tick of the 25 MHz timer.
+const NS_PER_TICK: u64 = 40;
+
+/// What the counter counts, after [`to_count`].
+pub const COUNT_UNIT: &str = "instructions";
+
+/// Starts the free-running timer from its maximum.
+pub fn init() {
+    // SAFETY: the CMSDK timer's registers at their documented addresses; nothing else uses them.
+    unsafe {
+        write_volatile(CTRL, 0);
+        write_volatile(RELOAD, u32::MAX);
+        write_volatile(VALUE, u32::MAX);
+        write_volatile(CTRL, CTRL_ENABLE);
+    }
+}
+
+/// Raw ticks since [`init`] (wraps after 2^32 ticks, 171 s of virtual time).
+#[inline(always)]
+pub fn ticks() -> u32 {
+    // SAFETY: a read of the timer's value register.
+    u32::MAX - unsafe { read_volatile(VALUE) }
+}
+
+/// Instructions in an interval of `ticks`.
+pub fn to_count(ticks: u32) -> u32 {
+    (u64::from(ticks) * NS_PER_TICK / NS_PER_INSTRUCTION) as u32
+}
+
+/// Ends the program: QEMU exits with status 0 on success, 1 otherwise.
+pub fn exit(success: bool) -> ! {
+    use cortex_m_semihosting::debug;
+    debug::exit(if success {
+        debug::EXIT_SUCCESS
+    } else {
+        debug::EXIT_FAILURE
+    });
+    #[allow(clippy::empty_loop)]
+    loop {}
+}
+
+/// Prints a line through semihosting (`{}` placeholders only, shared with defmt).
+#[macro_export]
+macro_rules! out {
+    ($($arg:tt)*) => { cortex_m_semihosting::hprintln!($($arg)*) };
+}
+
+/// No pin on QEMU.
+#[inline(always)]
+pub fn debug_pin(_high: bool) {}
