@@ -1,0 +1,1050 @@
+//! Full condensing and a warm-started dual active-set solver (the fast path for small `N * NU`).
+//!
+//! # Condensing
+//!
+//! The states are eliminated: `x_k = Phi_k x0 + Gamma_k v + phi_k` with `v = (u_0, .., u_{N-1})`.
+//! [`OcpQpSolver::prepare`] builds the dense Hessian `H` column by column (one forward sensitivity
+//! and one backward adjoint sweep per input, `O(N^2 NX^2 NU)`), its Cholesky factor `L`, the
+//! gradient `g(x0) = g0 + G x0` and the state-bound rows `Gamma_k[i, :]`, all pre-multiplied by
+//! `L^{-1}`. [`OcpQpSolver::feedback`] only forms `L^{-1} g(x0)` and the bound offsets
+//! `Phi_k x0 + phi_k` (matrix-vector products), iterates, and expands the primal-dual solution by
+//! a forward simulation and a backward multiplier sweep.
+//!
+//! # Soft bounds
+//!
+//! Each soft state bound row `(k, i)` with a finite side gets one slack `s >= 0` shared by both
+//! sides, `lb - s <= x_ki <= ub + s`, with the cost `soft_linear * s + soft_quadratic / 2 * s^2`
+//! (equal to the two-slack formulation of [`OcpQp`] whenever `lb <= ub`). The slacks are extra
+//! dense variables: `NZ` (a const parameter the user picks, checked `NZ >= N * NU` at compile
+//! time) is the number of dense variables, so `NZ - N * NU` slacks fit. A problem with more soft
+//! rows than that is refused by `prepare` with [`QpStatus::NumericalFailure`]. The method needs a
+//! strictly convex slack cost; a zero `soft_quadratic` is replaced by [`MIN_SLACK_CURVATURE`].
+//!
+//! # The active-set method
+//!
+//! Goldfarb-Idnani's dual method on the least-distance form: with `H = L L'` and
+//! `y = L' v + L^{-1} g` the QP is `min 1/2 |y|^2` subject to rows `m' y <= b`. A dual method is
+//! the right choice here because (1) the unconstrained minimiser (`y = 0`) is the natural dual
+//! feasible start, so a cold start needs no phase 1; (2) it works directly with the factor `L` that
+//! `prepare` already computed, so `feedback` does no factorisation of `H`; (3) the work per
+//! iteration depends on the small working set (a Cholesky factor of its Gram matrix, updated by a
+//! row append or a partial refactorisation), like DAQP; (4) primal infeasibility is detected
+//! exactly when a violated row is linearly dependent on the working set with no multiplier to
+//! decrease. The working set of the last solve is kept and, with [`CondensingActiveSet::warm_start`],
+//! re-entered at the next solve (dropping rows with negative multipliers until the start is dual
+//! feasible), which in SQP-RTI typically leaves zero or one iteration.
+
+use super::dense::{axpy, backward_solve_transposed, cholesky, dot, forward_solve, no_nan};
+use super::{OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
+use crate::real::Real;
+
+/// Curvature used for the slacks when `soft_quadratic` is zero (the method needs a strictly
+/// convex cost; this approximates a pure L1 penalty).
+pub const MIN_SLACK_CURVATURE: f64 = 1e-6;
+
+/// A new row is linearly dependent on the working set when its component orthogonal to it has a
+/// squared norm below this many machine epsilons times its squared norm.
+const DEPENDENCE_EPSILONS: f64 = 1e4;
+
+/// Marks a row without a slack.
+const NO_SLACK: usize = usize::MAX;
+
+/// Position of `u_k[c]` in the condensed vector `v`. The inputs are stored last stage first, so
+/// that the rows of `Gamma_{k+1}` (which depend on `u_0..u_k`) and of `L^{-1}` are nonzero only
+/// in a trailing range, which triangular solves with `L` preserve.
+#[inline(always)]
+const fn pos<const NU: usize, const N: usize>(k: usize, c: usize) -> usize {
+    (N - 1 - k) * NU + c
+}
+
+/// Stage and component of position `id` of `v`.
+#[inline(always)]
+const fn stage_of<const NU: usize, const N: usize>(id: usize) -> (usize, usize) {
+    (N - 1 - id / NU, id % NU)
+}
+
+/// First position of `v` that node `k + 1`'s state depends on.
+#[inline(always)]
+const fn row_start<const NU: usize, const N: usize>(k: usize) -> usize {
+    (N - 1 - k) * NU
+}
+
+/// The data `prepare` computes: everything that does not depend on `x0`.
+#[derive(Clone)]
+struct Condensed<T, const NX: usize, const NU: usize, const N: usize, const NZ: usize> {
+    prepared: bool,
+    /// Number of condensed inputs `N * NU`.
+    nv: usize,
+    /// Number of slacks.
+    ns: usize,
+    /// `Phi_{k+1}`.
+    phi: [[[T; NX]; NX]; N],
+    /// `phi_{k+1}`.
+    phi_c: [[T; NX]; N],
+    /// Lower Cholesky factor of the condensed Hessian (the `nv x nv` block; slacks are diagonal).
+    l: [[T; NZ]; NZ],
+    /// `linv[i]` is column `i` of `L^{-1}` (nonzero in rows `i..nv`).
+    linv: [[T; NZ]; NZ],
+    /// `L^{-1} g0`.
+    f0: [T; NZ],
+    /// `L^{-1} G` (`G` the x0-sensitivity of the gradient).
+    fx: [[T; NX]; NZ],
+    /// `L^{-1} Gamma_{k+1}[i, :]`, nonzero in entries `row_start(k)..nv` (the inputs
+    /// `u_0..u_k`; see [`pos`]).
+    srow: [[[T; NZ]; NX]; N],
+    /// Whether row `(k + 1, i)` has a finite bound.
+    has_row: [[bool; NX]; N],
+    /// Slack index (a coordinate of `y`) of row `(k + 1, i)`, or [`NO_SLACK`].
+    slack: [[usize; NX]; N],
+    inv_sqrt_q: T,
+    l_over_q: T,
+    /// `y`-space bounds of input rows (`< nv`) and slack rows (`nv..nv + ns`, upper only).
+    bu: [T; NZ],
+    bl: [T; NZ],
+    /// `y`-space bounds of state rows.
+    sbu: [[T; NX]; N],
+    sbl: [[T; NX]; N],
+}
+
+/// A constraint row of the least-distance problem: `id < NZ` is an input bound (`id < nv`) or a
+/// slack's non-negativity (`nv <= id`); `id >= NZ` is state row `id - NZ = k * NX + i` (node
+/// `k + 1`). `upper` picks the side.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Entry {
+    id: usize,
+    upper: bool,
+}
+
+impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
+    Condensed<T, NX, NU, N, NZ>
+{
+    fn new() -> Self {
+        let z = T::ZERO;
+        Self {
+            prepared: false,
+            nv: N * NU,
+            ns: 0,
+            phi: [[[z; NX]; NX]; N],
+            phi_c: [[z; NX]; N],
+            l: [[z; NZ]; NZ],
+            linv: [[z; NZ]; NZ],
+            f0: [z; NZ],
+            fx: [[z; NX]; NZ],
+            srow: [[[z; NZ]; NX]; N],
+            has_row: [[false; NX]; N],
+            slack: [[NO_SLACK; NX]; N],
+            inv_sqrt_q: z,
+            l_over_q: z,
+            bu: [z; NZ],
+            bl: [z; NZ],
+            sbu: [[z; NX]; N],
+            sbl: [[z; NX]; N],
+        }
+    }
+
+    /// The unsigned `v`-part of a row (as a slice starting at coordinate `lo`) and its slack.
+    #[inline(always)]
+    fn row(&self, id: usize) -> (&[T], usize, usize) {
+        if id < self.nv {
+            (&self.linv[id][id..self.nv], id, NO_SLACK)
+        } else if id < NZ {
+            (&[], 0, id)
+        } else {
+            let sr = id - NZ;
+            let (k, i) = (sr / NX, sr % NX);
+            let lo = row_start::<NU, N>(k);
+            (&self.srow[k][i][lo..self.nv], lo, self.slack[k][i])
+        }
+    }
+
+    #[inline(always)]
+    fn sign(e: Entry) -> T {
+        if e.upper {
+            T::ONE
+        } else {
+            -T::ONE
+        }
+    }
+
+    fn dot_entries(&self, a: Entry, b: Entry) -> T {
+        let (va, la, sa) = self.row(a.id);
+        let (vb, lb, sb) = self.row(b.id);
+        let lo = la.max(lb);
+        let hi = (la + va.len()).min(lb + vb.len());
+        let mut d = if hi > lo {
+            dot(&va[lo - la..hi - la], &vb[lo - lb..hi - lb])
+        } else {
+            T::ZERO
+        };
+        d *= Self::sign(a) * Self::sign(b);
+        if sa != NO_SLACK && sa == sb {
+            d += self.inv_sqrt_q * self.inv_sqrt_q;
+        }
+        d
+    }
+
+    #[inline(always)]
+    fn row_dot(&self, e: Entry, y: &[T]) -> T {
+        let (v, lo, s) = self.row(e.id);
+        let mut d = Self::sign(e) * dot(v, &y[lo..lo + v.len()]);
+        if s != NO_SLACK {
+            d -= self.inv_sqrt_q * y[s];
+        }
+        d
+    }
+
+    #[inline(always)]
+    fn row_axpy(&self, alpha: T, e: Entry, y: &mut [T]) {
+        let (v, lo, s) = self.row(e.id);
+        axpy(alpha * Self::sign(e), v, &mut y[lo..lo + v.len()]);
+        if s != NO_SLACK {
+            y[s] -= alpha * self.inv_sqrt_q;
+        }
+    }
+
+    fn bound(&self, e: Entry) -> T {
+        if e.id < NZ {
+            if e.upper {
+                self.bu[e.id]
+            } else {
+                self.bl[e.id]
+            }
+        } else {
+            let sr = e.id - NZ;
+            let (k, i) = (sr / NX, sr % NX);
+            if e.upper {
+                self.sbu[k][i]
+            } else {
+                self.sbl[k][i]
+            }
+        }
+    }
+}
+
+/// The working set and the feedback workspace.
+#[derive(Clone)]
+struct Work<T, const NX: usize, const N: usize, const NZ: usize> {
+    /// `L^{-1} g(x0)` (inputs, then slacks).
+    f: [T; NZ],
+    y: [T; NZ],
+    z: [T; NZ],
+    g: [T; NZ],
+    r: [T; NZ],
+    p: [T; NZ],
+    lam: [T; NZ],
+    ids: [Entry; NZ],
+    nw: usize,
+    /// Lower triangle of the working set's Gram matrix.
+    gram: [[T; NZ]; NZ],
+    /// Its Cholesky factor.
+    lw: [[T; NZ]; NZ],
+    in_v: [bool; NZ],
+    in_s: [[bool; NX]; N],
+}
+
+impl<T: Real, const NX: usize, const N: usize, const NZ: usize> Work<T, NX, N, NZ> {
+    fn new() -> Self {
+        let z = T::ZERO;
+        Self {
+            f: [z; NZ],
+            y: [z; NZ],
+            z: [z; NZ],
+            g: [z; NZ],
+            r: [z; NZ],
+            p: [z; NZ],
+            lam: [z; NZ],
+            ids: [Entry { id: 0, upper: true }; NZ],
+            nw: 0,
+            gram: [[z; NZ]; NZ],
+            lw: [[z; NZ]; NZ],
+            in_v: [false; NZ],
+            in_s: [[false; NX]; N],
+        }
+    }
+
+    fn set_member(&mut self, id: usize, on: bool) {
+        if id < NZ {
+            self.in_v[id] = on;
+        } else {
+            let sr = id - NZ;
+            self.in_s[sr / NX][sr % NX] = on;
+        }
+    }
+
+    /// Refactors rows `from..nw` of the working-set Cholesky factor from the Gram matrix.
+    fn refactor_from(&mut self, from: usize) -> bool {
+        for i in from..self.nw {
+            for j in 0..=i {
+                let s = self.gram[i][j] - dot(&self.lw[i][..j], &self.lw[j][..j]);
+                if i == j {
+                    if !(s > T::ZERO) {
+                        return false;
+                    }
+                    self.lw[i][i] = s.sqrt();
+                } else {
+                    self.lw[i][j] = s / self.lw[j][j];
+                }
+            }
+        }
+        true
+    }
+
+    /// Removes working-set position `j`.
+    fn remove(&mut self, j: usize) -> bool {
+        let nw = self.nw;
+        let id = self.ids[j].id;
+        self.set_member(id, false);
+        for i in j..nw - 1 {
+            self.ids[i] = self.ids[i + 1];
+            self.lam[i] = self.lam[i + 1];
+        }
+        for i in j..nw - 1 {
+            for c in 0..=i + 1 {
+                self.gram[i][c] = self.gram[i + 1][c];
+            }
+        }
+        for i in j..nw - 1 {
+            for c in j..i + 1 {
+                self.gram[i][c] = self.gram[i][c + 1];
+            }
+        }
+        self.nw = nw - 1;
+        self.refactor_from(j)
+    }
+}
+
+/// Full condensing with a warm-started dual active-set (Goldfarb-Idnani) solver.
+///
+/// `NZ` is the number of dense variables: the `N * NU` inputs plus room for `NZ - N * NU` soft
+/// bound slacks (use `NZ = N * NU` without soft bounds).
+#[derive(Clone)]
+pub struct CondensingActiveSet<T, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
+{
+    /// Solver settings (`tolerance` is the primal feasibility tolerance; `mode` is ignored).
+    pub settings: QpSettings<T>,
+    /// Start each feedback from the working set of the previous one.
+    pub warm_start: bool,
+    d: Condensed<T, NX, NU, N, NZ>,
+    w: Work<T, NX, N, NZ>,
+}
+
+impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize> Default
+    for CondensingActiveSet<T, NX, NU, N, NZ>
+{
+    fn default() -> Self {
+        Self::new(QpSettings::default())
+    }
+}
+
+impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
+    CondensingActiveSet<T, NX, NU, N, NZ>
+{
+    /// A solver with the given settings and warm starting on.
+    pub fn new(settings: QpSettings<T>) -> Self {
+        const { assert!(NZ >= N * NU, "NZ must be at least N * NU") };
+        Self {
+            settings,
+            warm_start: true,
+            d: Condensed::new(),
+            w: Work::new(),
+        }
+    }
+
+    /// Forgets the stored working set (the next solve starts cold).
+    pub fn reset_working_set(&mut self) {
+        let nw = self.w.nw;
+        for j in 0..nw {
+            let id = self.w.ids[j].id;
+            self.w.set_member(id, false);
+        }
+        self.w.nw = 0;
+    }
+
+    /// Size of the working set of the last solve.
+    pub fn working_set_size(&self) -> usize {
+        self.w.nw
+    }
+
+    /// Number of slack variables the prepared problem uses.
+    pub fn slack_count(&self) -> usize {
+        self.d.ns
+    }
+
+    fn check_data(qp: &OcpQp<T, NX, NU, N>) -> Result<(), QpStatus> {
+        let finite = |s: &[T]| s.iter().all(|x| x.is_finite());
+        let ok = finite(qp.a.as_flattened().as_flattened())
+            && finite(qp.b.as_flattened().as_flattened())
+            && finite(qp.c.as_flattened())
+            && finite(qp.q_mat.as_flattened().as_flattened())
+            && finite(qp.s_mat.as_flattened().as_flattened())
+            && finite(qp.r_mat.as_flattened().as_flattened())
+            && finite(qp.q_vec.as_flattened())
+            && finite(qp.r_vec.as_flattened())
+            && finite(qp.q_mat_n.as_flattened())
+            && finite(&qp.q_vec_n)
+            && qp.soft_linear.is_finite()
+            && qp.soft_quadratic.is_finite()
+            && no_nan(qp.lbu.as_flattened())
+            && no_nan(qp.ubu.as_flattened())
+            && no_nan(qp.lbx.as_flattened())
+            && no_nan(qp.ubx.as_flattened())
+            && no_nan(&qp.lbx_n)
+            && no_nan(&qp.ubx_n);
+        if !ok {
+            return Err(QpStatus::NonFiniteData);
+        }
+        let bad = |lb: &[T], ub: &[T]| {
+            lb.iter()
+                .zip(ub.iter())
+                .any(|(l, u)| *l > *u || *l == T::INFINITY || *u == -T::INFINITY)
+        };
+        if bad(qp.lbu.as_flattened(), qp.ubu.as_flattened())
+            || bad(
+                qp.lbx[1.min(N)..].as_flattened(),
+                qp.ubx[1.min(N)..].as_flattened(),
+            )
+            || bad(&qp.lbx_n, &qp.ubx_n)
+        {
+            return Err(QpStatus::Infeasible);
+        }
+        Ok(())
+    }
+
+    /// State bounds of node `k + 1`.
+    fn state_bounds(qp: &OcpQp<T, NX, NU, N>, k: usize) -> (&[T; NX], &[T; NX]) {
+        if k + 1 < N {
+            (&qp.lbx[k + 1], &qp.ubx[k + 1])
+        } else {
+            (&qp.lbx_n, &qp.ubx_n)
+        }
+    }
+
+    fn prepare_impl(&mut self, qp: &OcpQp<T, NX, NU, N>) -> Result<(), QpStatus> {
+        let d = &mut self.d;
+        d.prepared = false;
+        Self::check_data(qp)?;
+        let nv = N * NU;
+        let z = T::ZERO;
+
+        // Forward: Phi_{k+1}, phi_{k+1}, Gamma_{k+1} (stored in srow, multiplied by L^{-1} later).
+        for k in 0..N {
+            let a = &qp.a[k];
+            for i in 0..NX {
+                for j in 0..NX {
+                    d.phi[k][i][j] = if k == 0 {
+                        a[i][j]
+                    } else {
+                        let mut s = z;
+                        for m in 0..NX {
+                            s += a[i][m] * d.phi[k - 1][m][j];
+                        }
+                        s
+                    };
+                }
+                let mut s = qp.c[k][i];
+                if k > 0 {
+                    for m in 0..NX {
+                        s += a[i][m] * d.phi_c[k - 1][m];
+                    }
+                }
+                d.phi_c[k][i] = s;
+            }
+            for i in 0..NX {
+                for col in row_start::<NU, N>(k) + NU..nv {
+                    let mut s = z;
+                    for m in 0..NX {
+                        s += a[i][m] * d.srow[k - 1][m][col];
+                    }
+                    d.srow[k][i][col] = s;
+                }
+                for c in 0..NU {
+                    d.srow[k][i][pos::<NU, N>(k, c)] = qp.b[k][i][c];
+                }
+                for col in 0..row_start::<NU, N>(k) {
+                    d.srow[k][i][col] = z;
+                }
+            }
+        }
+
+        // Hessian columns by backward adjoint sweeps (lower triangle: rows >= column's stage).
+        for j in 0..N {
+            for c in 0..NU {
+                let col = pos::<NU, N>(j, c);
+                let mut lam = [z; NX];
+                let gn = |i: usize| d.srow[N - 1][i][col];
+                for (i, li) in lam.iter_mut().enumerate() {
+                    let mut s = z;
+                    for m in 0..NX {
+                        s += qp.q_mat_n[i][m] * gn(m);
+                    }
+                    *li = s;
+                }
+                for k in (j + 1..N).rev() {
+                    let mut dx = [z; NX];
+                    for (i, di) in dx.iter_mut().enumerate() {
+                        *di = d.srow[k - 1][i][col];
+                    }
+                    for r in 0..NU {
+                        let mut s = dot(&qp.s_mat[k][r], &dx);
+                        for m in 0..NX {
+                            s += qp.b[k][m][r] * lam[m];
+                        }
+                        d.l[col][pos::<NU, N>(k, r)] = s;
+                    }
+                    let mut nl = [z; NX];
+                    for (i, ni) in nl.iter_mut().enumerate() {
+                        let mut s = dot(&qp.q_mat[k][i], &dx);
+                        for m in 0..NX {
+                            s += qp.a[k][m][i] * lam[m];
+                        }
+                        *ni = s;
+                    }
+                    lam = nl;
+                }
+                for r in 0..NU {
+                    let mut s = qp.r_mat[j][r][c];
+                    for m in 0..NX {
+                        s += qp.b[j][m][r] * lam[m];
+                    }
+                    d.l[col][pos::<NU, N>(j, r)] = s;
+                }
+            }
+        }
+
+        // Gradient at x0 = 0 and its x0-sensitivity (f0 and fx hold g0 and G until solved).
+        for col in 0..=NX {
+            // col < NX: direction e_col of x0; col == NX: the constant part.
+            let xk = |k: usize, i: usize| -> T {
+                if col == NX {
+                    if k == 0 {
+                        z
+                    } else {
+                        d.phi_c[k - 1][i]
+                    }
+                } else if k == 0 {
+                    if i == col {
+                        T::ONE
+                    } else {
+                        z
+                    }
+                } else {
+                    d.phi[k - 1][i][col]
+                }
+            };
+            let mut lam = [z; NX];
+            for (i, li) in lam.iter_mut().enumerate() {
+                let mut s = if col == NX { qp.q_vec_n[i] } else { z };
+                for m in 0..NX {
+                    s += qp.q_mat_n[i][m] * xk(N, m);
+                }
+                *li = s;
+            }
+            for k in (0..N).rev() {
+                let mut x = [z; NX];
+                for (i, xi) in x.iter_mut().enumerate() {
+                    *xi = xk(k, i);
+                }
+                for r in 0..NU {
+                    let mut s = dot(&qp.s_mat[k][r], &x);
+                    if col == NX {
+                        s += qp.r_vec[k][r];
+                    }
+                    for m in 0..NX {
+                        s += qp.b[k][m][r] * lam[m];
+                    }
+                    if col == NX {
+                        d.f0[pos::<NU, N>(k, r)] = s;
+                    } else {
+                        d.fx[pos::<NU, N>(k, r)][col] = s;
+                    }
+                }
+                if k > 0 {
+                    let mut nl = [z; NX];
+                    for (i, ni) in nl.iter_mut().enumerate() {
+                        let mut s = dot(&qp.q_mat[k][i], &x);
+                        if col == NX {
+                            s += qp.q_vec[k][i];
+                        }
+                        for m in 0..NX {
+                            s += qp.a[k][m][i] * lam[m];
+                        }
+                        *ni = s;
+                    }
+                    lam = nl;
+                }
+            }
+        }
+
+        // Factorise.
+        if !cholesky(d.l.as_flattened_mut(), nv, NZ) {
+            return Err(QpStatus::NumericalFailure);
+        }
+        let lf = d.l.as_flattened();
+        for i in 0..nv {
+            let col = &mut d.linv[i];
+            for r in 0..i {
+                col[r] = z;
+            }
+            for r in i..nv {
+                let mut s = if r == i { T::ONE } else { z };
+                for m in i..r {
+                    s -= lf[r * NZ + m] * col[m];
+                }
+                col[r] = s / lf[r * NZ + r];
+            }
+        }
+        forward_solve(lf, nv, NZ, &mut d.f0[..nv]);
+        for i in 0..NX {
+            let mut t = [z; NZ];
+            for r in 0..nv {
+                t[r] = d.fx[r][i];
+            }
+            forward_solve(lf, nv, NZ, &mut t[..nv]);
+            for r in 0..nv {
+                d.fx[r][i] = t[r];
+            }
+        }
+
+        // State rows: which exist, slacks, and L^{-1} Gamma.
+        let mut ns = 0;
+        for k in 0..N {
+            let (lb, ub) = Self::state_bounds(qp, k);
+            for i in 0..NX {
+                let has = lb[i].is_finite() || ub[i].is_finite();
+                d.has_row[k][i] = has;
+                d.slack[k][i] = NO_SLACK;
+                if has {
+                    if qp.soft[i] {
+                        if nv + ns >= NZ {
+                            return Err(QpStatus::NumericalFailure);
+                        }
+                        d.slack[k][i] = nv + ns;
+                        ns += 1;
+                    }
+                    // Leading zeros stay zero under L^{-1}: solve the trailing block only.
+                    let lo = row_start::<NU, N>(k);
+                    let row = &mut d.srow[k][i];
+                    for r in lo..nv {
+                        let s = row[r] - dot(&lf[r * NZ + lo..r * NZ + r], &row[lo..r]);
+                        row[r] = s / lf[r * NZ + r];
+                    }
+                }
+            }
+        }
+        d.ns = ns;
+        let q = qp.soft_quadratic.max(T::lit(MIN_SLACK_CURVATURE));
+        d.inv_sqrt_q = T::ONE / q.sqrt();
+        d.l_over_q = qp.soft_linear / q;
+        d.prepared = true;
+        Ok(())
+    }
+
+    /// Forms the `y`-space bounds for `x0`.
+    fn embed(&mut self, qp: &OcpQp<T, NX, NU, N>, x0: &[T; NX]) {
+        let d = &mut self.d;
+        let w = &mut self.w;
+        let nv = d.nv;
+        let inf = T::INFINITY;
+        for r in 0..nv {
+            w.f[r] = d.f0[r] + dot(&d.fx[r], x0);
+        }
+        let fs = qp.soft_linear * d.inv_sqrt_q;
+        for r in nv..nv + d.ns {
+            w.f[r] = fs;
+            d.bu[r] = -d.l_over_q;
+            d.bl[r] = inf;
+        }
+        for id in 0..nv {
+            let mf = dot(&d.linv[id][id..nv], &w.f[id..nv]);
+            let (k, c) = stage_of::<NU, N>(id);
+            let (lb, ub) = (qp.lbu[k][c], qp.ubu[k][c]);
+            d.bu[id] = if ub.is_finite() { ub + mf } else { inf };
+            d.bl[id] = if lb.is_finite() { -lb - mf } else { inf };
+        }
+        for k in 0..N {
+            let (lb, ub) = Self::state_bounds(qp, k);
+            for i in 0..NX {
+                if !d.has_row[k][i] {
+                    d.sbu[k][i] = inf;
+                    d.sbl[k][i] = inf;
+                    continue;
+                }
+                let off = dot(&d.phi[k][i], x0) + d.phi_c[k][i];
+                let lo = row_start::<NU, N>(k);
+                let mf = dot(&d.srow[k][i][lo..nv], &w.f[lo..nv]);
+                let adj = if d.slack[k][i] != NO_SLACK {
+                    -d.l_over_q
+                } else {
+                    T::ZERO
+                };
+                d.sbu[k][i] = if ub[i].is_finite() {
+                    ub[i] - off + mf + adj
+                } else {
+                    inf
+                };
+                d.sbl[k][i] = if lb[i].is_finite() {
+                    off - lb[i] - mf + adj
+                } else {
+                    inf
+                };
+            }
+        }
+    }
+
+    /// The most violated row outside the working set.
+    fn most_violated(&self) -> (Entry, T) {
+        let d = &self.d;
+        let w = &self.w;
+        let y = &w.y;
+        let nv = d.nv;
+        let mut best = Entry { id: 0, upper: true };
+        let mut worst = -T::INFINITY;
+        for id in 0..nv {
+            if w.in_v[id] {
+                continue;
+            }
+            let val = dot(&d.linv[id][id..nv], &y[id..nv]);
+            let vu = val - d.bu[id];
+            let vl = -val - d.bl[id];
+            if vu > worst {
+                worst = vu;
+                best = Entry { id, upper: true };
+            }
+            if vl > worst {
+                worst = vl;
+                best = Entry { id, upper: false };
+            }
+        }
+        for id in nv..nv + d.ns {
+            if w.in_v[id] {
+                continue;
+            }
+            let v = -d.inv_sqrt_q * y[id] - d.bu[id];
+            if v > worst {
+                worst = v;
+                best = Entry { id, upper: true };
+            }
+        }
+        for k in 0..N {
+            let lo = row_start::<NU, N>(k);
+            for i in 0..NX {
+                if !d.has_row[k][i] || w.in_s[k][i] {
+                    continue;
+                }
+                let val = dot(&d.srow[k][i][lo..nv], &y[lo..nv]);
+                let sp = if d.slack[k][i] != NO_SLACK {
+                    -d.inv_sqrt_q * y[d.slack[k][i]]
+                } else {
+                    T::ZERO
+                };
+                let vu = val + sp - d.sbu[k][i];
+                let vl = -val + sp - d.sbl[k][i];
+                let id = NZ + k * NX + i;
+                if vu > worst {
+                    worst = vu;
+                    best = Entry { id, upper: true };
+                }
+                if vl > worst {
+                    worst = vl;
+                    best = Entry { id, upper: false };
+                }
+            }
+        }
+        (best, worst)
+    }
+
+    /// Appends `e` to the working set if it is independent; `w.g` holds `A_W a_e` on return.
+    /// Returns the Schur complement `d` (the squared new diagonal) and `a_e' a_e`.
+    fn project(&mut self, e: Entry) -> (T, T) {
+        let nw = self.w.nw;
+        for j in 0..nw {
+            self.w.g[j] = self.d.dot_entries(self.w.ids[j], e);
+        }
+        let ee = self.d.dot_entries(e, e);
+        self.w.r[..nw].copy_from_slice(&self.w.g[..nw]);
+        forward_solve(self.w.lw.as_flattened(), nw, NZ, &mut self.w.r[..nw]);
+        let dd = ee - dot(&self.w.r[..nw], &self.w.r[..nw]);
+        (dd, ee)
+    }
+
+    fn append(&mut self, e: Entry, dd: T, lam: T) {
+        let nw = self.w.nw;
+        for j in 0..nw {
+            self.w.gram[nw][j] = self.w.g[j];
+            self.w.lw[nw][j] = self.w.r[j];
+        }
+        self.w.gram[nw][nw] = self.d.dot_entries(e, e);
+        self.w.lw[nw][nw] = dd.sqrt();
+        self.w.ids[nw] = e;
+        self.w.lam[nw] = lam;
+        self.w.set_member(e.id, true);
+        self.w.nw = nw + 1;
+    }
+
+    /// Solves `G_W lam = -b_W` and sets `y = -A_W' lam`.
+    fn resolve_multipliers(&mut self) {
+        let nw = self.w.nw;
+        for j in 0..nw {
+            self.w.lam[j] = -self.d.bound(self.w.ids[j]);
+        }
+        let lw = self.w.lw.as_flattened();
+        forward_solve(lw, nw, NZ, &mut self.w.lam[..nw]);
+        backward_solve_transposed(lw, nw, NZ, &mut self.w.lam[..nw]);
+        self.recompute_y();
+    }
+
+    fn recompute_y(&mut self) {
+        let n = self.d.nv + self.d.ns;
+        for v in self.w.y[..n].iter_mut() {
+            *v = T::ZERO;
+        }
+        for j in 0..self.w.nw {
+            let (e, l) = (self.w.ids[j], self.w.lam[j]);
+            self.d.row_axpy(-l, e, &mut self.w.y);
+        }
+    }
+
+    /// Re-enters the stored working set, keeping it dual feasible.
+    fn warm_start_set(&mut self) -> bool {
+        let old_n = self.w.nw;
+        let old = self.w.ids;
+        self.reset_working_set();
+        for &e in old.iter().take(old_n) {
+            let valid = if e.id < self.d.nv {
+                true
+            } else if e.id < NZ {
+                e.id < self.d.nv + self.d.ns
+            } else {
+                let sr = e.id - NZ;
+                sr < N * NX && self.d.has_row[sr / NX][sr % NX]
+            };
+            if !valid || !self.d.bound(e).is_finite() {
+                continue;
+            }
+            let (dd, ee) = self.project(e);
+            let n = self.d.nv + self.d.ns;
+            if self.w.nw < n && dd > T::EPSILON * T::lit(DEPENDENCE_EPSILONS) * ee {
+                self.append(e, dd, T::ZERO);
+            }
+        }
+        loop {
+            self.resolve_multipliers();
+            let mut jmin = usize::MAX;
+            let mut most = T::ZERO;
+            for j in 0..self.w.nw {
+                if self.w.lam[j] < most {
+                    most = self.w.lam[j];
+                    jmin = j;
+                }
+            }
+            if jmin == usize::MAX {
+                return true;
+            }
+            if !self.w.remove(jmin) {
+                return false;
+            }
+        }
+    }
+
+    fn iterate(&mut self) -> (QpStatus, u32) {
+        let tol = self.settings.tolerance;
+        let dep = T::EPSILON * T::lit(DEPENDENCE_EPSILONS);
+        let n = self.d.nv + self.d.ns;
+        let mut iters = 0u32;
+        loop {
+            let (e, viol) = self.most_violated();
+            if !(viol > tol) {
+                return (QpStatus::Solved, iters);
+            }
+            let mut lam_e = T::ZERO;
+            loop {
+                iters += 1;
+                if iters > self.settings.max_iterations {
+                    return (QpStatus::MaxIterations, iters);
+                }
+                let (dd, ee) = self.project(e);
+                let nw = self.w.nw;
+                self.w.p[..nw].copy_from_slice(&self.w.r[..nw]);
+                backward_solve_transposed(self.w.lw.as_flattened(), nw, NZ, &mut self.w.p[..nw]);
+                for v in self.w.z[..n].iter_mut() {
+                    *v = T::ZERO;
+                }
+                self.d.row_axpy(T::ONE, e, &mut self.w.z);
+                for j in 0..nw {
+                    let (ej, pj) = (self.w.ids[j], self.w.p[j]);
+                    self.d.row_axpy(-pj, ej, &mut self.w.z);
+                }
+                let mut t_p = T::INFINITY;
+                let mut jmin = usize::MAX;
+                for j in 0..nw {
+                    let pj = self.w.p[j];
+                    if pj > T::ZERO {
+                        let ratio = self.w.lam[j] / pj;
+                        if ratio < t_p {
+                            t_p = ratio;
+                            jmin = j;
+                        }
+                    }
+                }
+                // A full working set (n rows) spans the space: every further row is dependent.
+                let independent = nw < n && dd > dep * ee;
+                let t_f = if independent {
+                    (self.d.row_dot(e, &self.w.y) - self.d.bound(e)) / dd
+                } else {
+                    T::INFINITY
+                };
+                if jmin == usize::MAX && !independent {
+                    return (QpStatus::Infeasible, iters);
+                }
+                let t = if t_f <= t_p { t_f } else { t_p };
+                if !t.is_finite() {
+                    return (QpStatus::NumericalFailure, iters);
+                }
+                axpy(-t, &self.w.z[..n], &mut self.w.y[..n]);
+                for j in 0..nw {
+                    let pj = self.w.p[j];
+                    self.w.lam[j] -= t * pj;
+                }
+                lam_e += t;
+                if t_f <= t_p {
+                    self.append(e, dd, lam_e);
+                    break;
+                }
+                if !self.w.remove(jmin) {
+                    return (QpStatus::NumericalFailure, iters);
+                }
+            }
+        }
+    }
+
+    fn expand(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N>,
+        x0: &[T; NX],
+        sol: &mut OcpQpSolution<T, NX, NU, N>,
+    ) {
+        let d = &self.d;
+        let w = &mut self.w;
+        let nv = d.nv;
+        let z = T::ZERO;
+        // v = L^{-T} (y - f).
+        let mut v = [z; NZ];
+        for r in 0..nv {
+            v[r] = w.y[r] - w.f[r];
+        }
+        backward_solve_transposed(d.l.as_flattened(), nv, NZ, &mut v[..nv]);
+        for k in 0..N {
+            for c in 0..NU {
+                sol.u[k][c] = v[pos::<NU, N>(k, c)];
+                sol.lam_u[k][c] = z;
+            }
+            sol.lam_x[k] = [z; NX];
+        }
+        sol.lam_x_n = [z; NX];
+        for j in 0..w.nw {
+            let e = w.ids[j];
+            let l = if e.upper { w.lam[j] } else { -w.lam[j] };
+            if e.id < nv {
+                let (k, c) = stage_of::<NU, N>(e.id);
+                sol.lam_u[k][c] = l;
+            } else if e.id >= NZ {
+                let sr = e.id - NZ;
+                let (k, i) = (sr / NX, sr % NX);
+                if k + 1 < N {
+                    sol.lam_x[k + 1][i] = l;
+                } else {
+                    sol.lam_x_n[i] = l;
+                }
+            }
+        }
+        // States by forward simulation.
+        let mut x = *x0;
+        for k in 0..N {
+            sol.x[k] = x;
+            let mut nx = qp.c[k];
+            for (i, ni) in nx.iter_mut().enumerate() {
+                *ni += dot(&qp.a[k][i], &x) + dot(&qp.b[k][i], &sol.u[k]);
+            }
+            x = nx;
+        }
+        sol.x_n = x;
+        // Dynamics multipliers by the backward sweep of the stationarity conditions.
+        let mut pi = [z; NX];
+        for (i, pii) in pi.iter_mut().enumerate() {
+            *pii = dot(&qp.q_mat_n[i], &sol.x_n) + qp.q_vec_n[i] + sol.lam_x_n[i];
+        }
+        sol.pi[N - 1] = pi;
+        for k in (1..N).rev() {
+            let mut np = [z; NX];
+            for (i, npi) in np.iter_mut().enumerate() {
+                let mut s = dot(&qp.q_mat[k][i], &sol.x[k]) + qp.q_vec[k][i] + sol.lam_x[k][i];
+                for r in 0..NU {
+                    s += qp.s_mat[k][r][i] * sol.u[k][r];
+                }
+                for m in 0..NX {
+                    s += qp.a[k][m][i] * pi[m];
+                }
+                *npi = s;
+            }
+            pi = np;
+            sol.pi[k - 1] = pi;
+        }
+    }
+}
+
+impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
+    OcpQpSolver<T, NX, NU, N> for CondensingActiveSet<T, NX, NU, N, NZ>
+{
+    fn prepare(&mut self, qp: &OcpQp<T, NX, NU, N>) -> Result<(), QpStatus> {
+        if N == 0 {
+            return Err(QpStatus::NumericalFailure);
+        }
+        self.prepare_impl(qp)
+    }
+
+    fn feedback(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N>,
+        x0: &[T; NX],
+        sol: &mut OcpQpSolution<T, NX, NU, N>,
+    ) -> QpStatus {
+        sol.iterations = 0;
+        if !x0.iter().all(|x| x.is_finite()) {
+            return QpStatus::NonFiniteData;
+        }
+        if !self.d.prepared {
+            return QpStatus::NumericalFailure;
+        }
+        self.embed(qp, x0);
+        let ok = if self.warm_start {
+            self.warm_start_set()
+        } else {
+            self.reset_working_set();
+            self.recompute_y();
+            true
+        };
+        if !ok {
+            self.reset_working_set();
+            self.recompute_y();
+        }
+        let (mut status, iters) = self.iterate();
+        sol.iterations = iters;
+        if status == QpStatus::Solved {
+            self.resolve_multipliers();
+        }
+        if status == QpStatus::Infeasible || status == QpStatus::NumericalFailure {
+            // Do not warm start the next solve from a failed working set.
+            self.expand(qp, x0, sol);
+            self.reset_working_set();
+            return status;
+        }
+        self.expand(qp, x0, sol);
+        let finite = sol.u.as_flattened().iter().all(|x| x.is_finite())
+            && sol.pi.as_flattened().iter().all(|x| x.is_finite());
+        if !finite {
+            status = QpStatus::NumericalFailure;
+            self.reset_working_set();
+        }
+        status
+    }
+}

@@ -1,0 +1,75 @@
+//! Small dense kernels on slices with runtime sizes (no allocation, no panics on valid sizes).
+
+use crate::real::Real;
+
+/// Dot product of two equally long slices.
+#[inline(always)]
+pub fn dot<T: Real>(a: &[T], b: &[T]) -> T {
+    let mut s = T::ZERO;
+    for (x, y) in a.iter().zip(b.iter()) {
+        s += *x * *y;
+    }
+    s
+}
+
+/// `y += alpha * x`.
+#[inline(always)]
+pub fn axpy<T: Real>(alpha: T, x: &[T], y: &mut [T]) {
+    for (yi, xi) in y.iter_mut().zip(x.iter()) {
+        *yi += alpha * *xi;
+    }
+}
+
+/// True when every entry is finite.
+pub fn all_finite<T: Real>(a: &[T]) -> bool {
+    a.iter().all(|x| x.is_finite())
+}
+
+/// True when no entry is NaN (infinite entries are allowed: absent bounds).
+pub fn no_nan<T: Real>(a: &[T]) -> bool {
+    // NaN is the only value that is not equal to itself.
+    a.iter().all(|x| *x == *x)
+}
+
+/// In-place lower Cholesky factor of the leading `n x n` block of a row-major matrix with row
+/// stride `ld` (only the lower triangle is read and written). Returns false when the matrix is
+/// not numerically positive definite.
+pub fn cholesky<T: Real>(a: &mut [T], n: usize, ld: usize) -> bool {
+    for i in 0..n {
+        for j in 0..=i {
+            let mut s = a[i * ld + j];
+            for k in 0..j {
+                s -= a[i * ld + k] * a[j * ld + k];
+            }
+            if i == j {
+                if !(s > T::ZERO) || !s.is_finite() {
+                    return false;
+                }
+                a[i * ld + i] = s.sqrt();
+            } else {
+                a[i * ld + j] = s / a[j * ld + j];
+            }
+        }
+    }
+    true
+}
+
+/// Solves `L x = b` in place (`L` lower triangular, row-major, stride `ld`).
+pub fn forward_solve<T: Real>(l: &[T], n: usize, ld: usize, x: &mut [T]) {
+    for i in 0..n {
+        let row = &l[i * ld..i * ld + i];
+        let s = x[i] - dot(row, &x[..i]);
+        x[i] = s / l[i * ld + i];
+    }
+}
+
+/// Solves `L' x = b` in place (`L` lower triangular, row-major, stride `ld`).
+pub fn backward_solve_transposed<T: Real>(l: &[T], n: usize, ld: usize, x: &mut [T]) {
+    for i in (0..n).rev() {
+        let xi = x[i] / l[i * ld + i];
+        x[i] = xi;
+        for k in 0..i {
+            x[k] -= l[i * ld + k] * xi;
+        }
+    }
+}

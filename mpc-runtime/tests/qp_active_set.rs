@@ -1,0 +1,248 @@
+//! Full condensing + dual active set: LQR, Clarabel agreement, infeasibility, bad data, warm
+//! start and the prepare/feedback split.
+
+mod qp_common;
+
+use mpc_runtime::qp::{ClarabelOcpQp, CondensingActiveSet};
+use mpc_runtime::{OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
+use qp_common::*;
+
+/// Tolerance of the oracle (the 1e-10).
+const ORACLE_TOL: f64 = 1e-10;
+/// Required agreement with the oracle.
+const AGREE: f64 = 1e-6;
+/// KKT residual required of our own solutions.
+const KKT_TOL: f64 = 1e-8;
+/// Required agreement with the Riccati recursion.
+const LQR_TOL: f64 = 1e-9;
+
+fn settings() -> QpSettings<f64> {
+    QpSettings {
+        tolerance: 1e-10,
+        max_iterations: 500,
+        ..QpSettings::default()
+    }
+}
+
+fn lqr_case<const N: usize, const NU: usize, const NZ: usize>(seed: u64) {
+    let mut rng = Rng::new(seed);
+    let mut qp: OcpQp<f64, 4, NU, N> = random_qp(&mut rng, Kind::Box, 1.0);
+    for k in 0..N {
+        qp.lbu[k] = [f64::NEG_INFINITY; NU];
+        qp.ubu[k] = [f64::INFINITY; NU];
+    }
+    let reference = lqr(&qp);
+    let mut solver = CondensingActiveSet::<f64, 4, NU, N, NZ>::new(settings());
+    let mut sol = OcpQpSolution::new();
+    assert_eq!(solver.solve(&qp, &mut sol), QpStatus::Solved);
+    let dp = primal_diff(&sol, &reference);
+    let dd = dual_diff(&sol, &reference);
+    assert!(dp < LQR_TOL, "primal differs from LQR by {dp}");
+    assert!(dd < LQR_TOL, "multipliers differ from LQR by {dd}");
+}
+
+#[test]
+fn unconstrained_equals_lqr() {
+    for seed in 0..5 {
+        lqr_case::<20, 1, 20>(seed);
+        lqr_case::<12, 2, 24>(100 + seed);
+    }
+}
+
+/// Solves `count` random problems and compares with Clarabel; returns how many had at least
+/// `many` active bounds.
+fn compare<const N: usize, const NU: usize, const NZ: usize>(
+    seed: u64,
+    count: usize,
+    kind: Kind,
+    many: usize,
+) -> usize {
+    let mut rng = Rng::new(seed);
+    let mut solver = CondensingActiveSet::<f64, 4, NU, N, NZ>::new(settings());
+    let mut oracle = ClarabelOcpQp::new(ORACLE_TOL);
+    let mut with_many = 0;
+    for case in 0..count {
+        let push = [1.0, 5.0, 20.0][case % 3];
+        let qp: OcpQp<f64, 4, NU, N> = random_qp(&mut rng, kind, push);
+        let mut reference = OcpQpSolution::new();
+        assert_eq!(
+            oracle.solve(&qp, &mut reference),
+            QpStatus::Solved,
+            "oracle, case {case}"
+        );
+        let mut sol = OcpQpSolution::new();
+        let status = solver.solve(&qp, &mut sol);
+        assert_eq!(
+            status,
+            QpStatus::Solved,
+            "{kind:?} N={N} NU={NU} case {case}"
+        );
+        let dp = primal_diff(&sol, &reference);
+        let dd = dual_diff(&sol, &reference);
+        let kkt = kkt_residual(&qp, &sol);
+        assert!(
+            dp < AGREE,
+            "{kind:?} N={N} NU={NU} case {case}: primal diff {dp}"
+        );
+        // Multipliers: relative agreement (the oracle's duals carry its conditioning when many
+        // bounds are active) and an exact KKT check of our own solution.
+        let scale = 1.0 + max_abs_dual(&reference);
+        assert!(
+            dd < AGREE * scale,
+            "{kind:?} N={N} NU={NU} case {case}: dual diff {dd} (scale {scale})"
+        );
+        assert!(
+            kkt < KKT_TOL,
+            "{kind:?} N={N} NU={NU} case {case}: KKT residual {kkt}"
+        );
+        if active_count(&reference) >= many {
+            with_many += 1;
+        }
+    }
+    with_many
+}
+
+#[test]
+fn agrees_with_clarabel_on_random_problems() {
+    let mut many = 0;
+    let mut total = 0;
+    for (i, kind) in [Kind::Box, Kind::State, Kind::Soft].into_iter().enumerate() {
+        let s = 1000 * i as u64;
+        many += compare::<20, 1, 100>(s + 1, 30, kind, 8);
+        many += compare::<10, 1, 50>(s + 2, 20, kind, 8);
+        many += compare::<15, 2, 90>(s + 3, 20, kind, 8);
+        total += 70;
+    }
+    assert!(total >= 200);
+    // Many of them must have many active bounds.
+    assert!(
+        many >= total / 4,
+        "only {many} of {total} problems had 8 or more active bounds"
+    );
+}
+
+fn infeasible_case<const N: usize, const NU: usize, const NZ: usize>(seed: u64, kind: Kind) {
+    let mut rng = Rng::new(seed);
+    let mut qp: OcpQp<f64, 4, NU, N> = random_qp(&mut rng, kind, 1.0);
+    make_infeasible(&mut qp, (seed % 4) as usize);
+    let mut oracle = ClarabelOcpQp::new(ORACLE_TOL);
+    let mut sol = OcpQpSolution::new();
+    assert_eq!(oracle.solve(&qp, &mut sol), QpStatus::Infeasible);
+    let mut solver = CondensingActiveSet::<f64, 4, NU, N, NZ>::new(settings());
+    assert_eq!(
+        solver.solve(&qp, &mut sol),
+        QpStatus::Infeasible,
+        "seed {seed} {kind:?}"
+    );
+}
+
+#[test]
+fn reports_infeasible() {
+    for seed in 0..12 {
+        infeasible_case::<20, 1, 100>(
+            seed,
+            [Kind::Box, Kind::State, Kind::Soft][seed as usize % 3],
+        );
+        infeasible_case::<10, 2, 60>(
+            50 + seed,
+            [Kind::Box, Kind::State, Kind::Soft][seed as usize % 3],
+        );
+    }
+}
+
+#[test]
+fn non_finite_data_is_reported() {
+    let mut rng = Rng::new(7);
+    let base: OcpQp<f64, 4, 1, 20> = random_qp(&mut rng, Kind::State, 1.0);
+    let mut solver = CondensingActiveSet::<f64, 4, 1, 20, 20>::new(settings());
+    let mut sol = OcpQpSolution::new();
+    let edits: [fn(&mut OcpQp<f64, 4, 1, 20>); 6] = [
+        |q| q.a[3][1][2] = f64::NAN,
+        |q| q.q_mat[5][0][0] = f64::INFINITY,
+        |q| q.r_vec[2][0] = f64::NAN,
+        |q| q.lbx[4][1] = f64::NAN,
+        |q| q.x0[0] = f64::INFINITY,
+        |q| q.soft_linear = f64::NAN,
+    ];
+    for edit in edits {
+        let mut qp = base.clone();
+        edit(&mut qp);
+        assert_eq!(solver.solve(&qp, &mut sol), QpStatus::NonFiniteData);
+    }
+    // A NaN initial state at feedback after a good prepare.
+    assert!(solver.prepare(&base).is_ok());
+    assert_eq!(
+        solver.feedback(&base, &[f64::NAN; 4], &mut sol),
+        QpStatus::NonFiniteData
+    );
+    // And the solver still works afterwards.
+    assert_eq!(solver.solve(&base, &mut sol), QpStatus::Solved);
+    assert!(sol.u.as_flattened().iter().all(|u| u.is_finite()));
+}
+
+#[test]
+fn warm_start_equals_cold_start_and_saves_iterations() {
+    let mut rng = Rng::new(11);
+    let mut warm = CondensingActiveSet::<f64, 4, 1, 20, 100>::new(settings());
+    let mut cold = CondensingActiveSet::<f64, 4, 1, 20, 100>::new(settings());
+    cold.warm_start = false;
+    let (mut warm_iters, mut cold_iters) = (0, 0);
+    for case in 0..30 {
+        let kind = [Kind::State, Kind::Soft][case % 2];
+        let qp: OcpQp<f64, 4, 1, 20> = random_qp(&mut rng, kind, 10.0);
+        let mut a = OcpQpSolution::new();
+        let mut b = OcpQpSolution::new();
+        assert_eq!(cold.solve(&qp, &mut a), QpStatus::Solved);
+        // Warm: first a solve from a perturbed x0 (sets the working set), then the real one.
+        assert!(warm.prepare(&qp).is_ok());
+        let mut x0 = qp.x0;
+        x0[0] += 0.01;
+        let mut tmp = OcpQpSolution::new();
+        assert_eq!(warm.feedback(&qp, &x0, &mut tmp), QpStatus::Solved);
+        assert_eq!(warm.feedback(&qp, &qp.x0, &mut b), QpStatus::Solved);
+        assert!(
+            primal_diff(&a, &b) < 1e-9,
+            "case {case}: {}",
+            primal_diff(&a, &b)
+        );
+        assert!(
+            dual_diff(&a, &b) < 1e-8,
+            "case {case}: {}",
+            dual_diff(&a, &b)
+        );
+        warm_iters += b.iterations;
+        cold_iters += a.iterations;
+    }
+    assert!(
+        warm_iters < cold_iters,
+        "warm {warm_iters} vs cold {cold_iters} iterations"
+    );
+}
+
+#[test]
+fn prepare_feedback_with_other_x0_equals_solve() {
+    let mut rng = Rng::new(21);
+    let mut split = CondensingActiveSet::<f64, 4, 2, 15, 90>::new(settings());
+    let mut whole = CondensingActiveSet::<f64, 4, 2, 15, 90>::new(settings());
+    for case in 0..20 {
+        let kind = [Kind::Box, Kind::State, Kind::Soft][case % 3];
+        let mut qp: OcpQp<f64, 4, 2, 15> = random_qp(&mut rng, kind, 5.0);
+        assert!(split.prepare(&qp).is_ok());
+        let x0 = [
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        ];
+        let mut a = OcpQpSolution::new();
+        let sa = split.feedback(&qp, &x0, &mut a);
+        qp.x0 = x0;
+        let mut b = OcpQpSolution::new();
+        let sb = whole.solve(&qp, &mut b);
+        assert_eq!(sa, sb);
+        if sa == QpStatus::Solved {
+            assert!(primal_diff(&a, &b) < 1e-9);
+            assert!(dual_diff(&a, &b) < 1e-8);
+        }
+    }
+}
