@@ -68,7 +68,7 @@ fn compare<const N: usize, const NU: usize, const NZ: usize>(
         assert_eq!(
             oracle.solve(&qp, &mut reference),
             QpStatus::Solved,
-            "oracle, case {case}"
+            "oracle, {kind:?} N={N} NU={NU} case {case}"
         );
         let mut sol = OcpQpSolution::new();
         let status = solver.solve(&qp, &mut sol);

@@ -111,7 +111,15 @@ pub fn random_qp<const NX: usize, const NU: usize, const N: usize>(
             qp.q_mat_n[i][i] += 1.0;
         }
     }
-    // Reference trajectory and bounds around it.
+    if kind == Kind::Soft {
+        for i in 0..NX {
+            qp.soft[i] = rng.chance(0.6);
+        }
+        qp.soft[0] = true;
+        qp.soft_linear = rng.range(0.0, 2.0);
+        qp.soft_quadratic = rng.range(0.5, 20.0);
+    }
+    // Reference trajectory and bounds around it (soft bounds may exclude it).
     let mut x = qp.x0;
     for k in 0..N {
         let mut u = [0.0; NU];
@@ -153,7 +161,7 @@ pub fn random_qp<const NX: usize, const NU: usize, const N: usize>(
             };
             for i in 0..NX {
                 if rng.chance(0.6) {
-                    let centre = if kind == Kind::Soft {
+                    let centre = if qp.soft[i] {
                         x[i] + rng.range(-0.3, 0.3)
                     } else {
                         x[i]
@@ -169,14 +177,6 @@ pub fn random_qp<const NX: usize, const NU: usize, const N: usize>(
                 }
             }
         }
-    }
-    if kind == Kind::Soft {
-        for i in 0..NX {
-            qp.soft[i] = rng.chance(0.6);
-        }
-        qp.soft[0] = true;
-        qp.soft_linear = rng.range(0.0, 2.0);
-        qp.soft_quadratic = rng.range(0.5, 20.0);
     }
     qp
 }
@@ -340,11 +340,11 @@ pub fn kkt_residual<const NX: usize, const NU: usize, const N: usize>(
                     r = r.max(l);
                     continue;
                 }
-                if s > 0.0 {
+                if s > SOFT_ACTIVE {
                     r = r.max((l - qp.soft_linear - qp.soft_quadratic * s).abs());
                 } else {
                     r = r.max((l - qp.soft_linear).max(0.0));
-                    r = r.max((l * gap).abs());
+                    r = r.max((l * gap.max(0.0)).abs());
                 }
             }
         } else {
@@ -422,6 +422,9 @@ pub fn kkt_residual<const NX: usize, const NU: usize, const N: usize>(
     }
     res
 }
+
+/// A soft bound counts as violated (slack in use) beyond this.
+const SOFT_ACTIVE: f64 = 1e-9;
 
 /// Number of active (nonzero-multiplier) bounds.
 pub fn active_count<const NX: usize, const NU: usize, const N: usize>(
