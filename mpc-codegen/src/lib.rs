@@ -50,7 +50,7 @@ use std::path::{Path, PathBuf};
 
 pub use diff::DiffMode;
 pub use emit::{CodegenError, OpCount};
-pub use pendulum::{Actuation, EmittedModule, PendulumModule};
+pub use pendulum::{Actuation, AngleSum, EmittedModule, PendulumModule};
 
 /// Generates a set of modules into `OUT_DIR`, in the manner of `prost-build`.
 #[derive(Clone, Debug, Default)]

@@ -107,11 +107,42 @@ pub struct DoublePendulum {
     pub actuation: Actuation,
     /// Slope of the smooth Coulomb friction.
     pub friction_slope: f64,
+    /// How `sin(q1 + q2)` and `cos(q1 + q2)` are computed.
+    pub angle_sum: AngleSum,
+}
+
+/// How the sine and cosine of the absolute angle `q1 + q2` of link 2 are computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum AngleSum {
+    /// By the angle-addition identities from `sin_cos(q1)` and `sin_cos(q2)`: 2 `sin_cos` calls per
+    /// dynamics evaluation instead of 3, for 6 multiply-adds (differs from `Direct` by rounding).
+    #[default]
+    Expand,
+    /// By `sin_cos(q1 + q2)`.
+    Direct,
 }
 
 impl DoublePendulum {
     fn par(p: &[Id], k: Param) -> Id {
         p[k as usize]
+    }
+
+    /// `(sin(q1 + q2), cos(q1 + q2))`.
+    fn sin_cos_sum(&self, g: &mut Graph, q1: Id, q2: Id) -> (Id, Id) {
+        match self.angle_sum {
+            AngleSum::Direct => {
+                let q12 = g.add(q1, q2);
+                (g.sin(q12), g.cos(q12))
+            }
+            AngleSum::Expand => {
+                let (s1, c1, s2, c2) = (g.sin(q1), g.cos(q1), g.sin(q2), g.cos(q2));
+                let a = g.mul(s1, c2);
+                let b = g.mul(c1, s2);
+                let c = g.mul(c1, c2);
+                let d = g.mul(s1, s2);
+                (g.add(a, b), g.sub(c, d))
+            }
+        }
     }
 
     /// The mass matrix `M(q)`.
@@ -173,8 +204,7 @@ impl DoublePendulum {
         let [[m11, m12], [_, m22]] = self.mass_matrix(g, x, p);
         let s1 = g.sin(q1);
         let s2 = g.sin(q2);
-        let q12 = g.add(q1, q2);
-        let s12 = g.sin(q12);
+        let (s12, _) = self.sin_cos_sum(g, q1, q2);
         // Coriolis and centrifugal terms C(q, dq) dq.
         let l1r2 = g.mul(l1, r2);
         let m2l1r2 = g.mul(m2, l1r2);
@@ -262,8 +292,7 @@ impl DoublePendulum {
         let half = g.constant(0.5);
         let kin = g.mul(half, quad);
         let c1 = g.cos(x[0]);
-        let q12 = g.add(x[0], x[1]);
-        let c12 = g.cos(q12);
+        let (_, c12) = self.sin_cos_sum(g, x[0], x[1]);
         let m1r1 = g.mul(m1, r1);
         let m1gr1 = g.mul(m1r1, grav);
         let p1 = g.mul(m1gr1, c1);
@@ -281,9 +310,7 @@ impl DoublePendulum {
         let (l1, l2) = (Self::par(p, Param::L1), Self::par(p, Param::L2));
         let s1 = g.sin(x[0]);
         let c1 = g.cos(x[0]);
-        let q12 = g.add(x[0], x[1]);
-        let s12 = g.sin(q12);
-        let c12 = g.cos(q12);
+        let (s12, c12) = self.sin_cos_sum(g, x[0], x[1]);
         let a = g.mul(l1, s1);
         let b = g.mul(l2, s12);
         let ex = g.add(a, b);
@@ -301,6 +328,7 @@ pub struct PendulumModule {
     actuation: Actuation,
     rk4_substeps: usize,
     friction_slope: f64,
+    angle_sum: AngleSum,
     diff_mode: DiffMode,
 }
 
@@ -341,6 +369,7 @@ impl PendulumModule {
             actuation,
             rk4_substeps: DEFAULT_RK4_SUBSTEPS,
             friction_slope: FRICTION_SLOPE,
+            angle_sum: AngleSum::default(),
             diff_mode: DiffMode::Auto,
         }
     }
@@ -354,6 +383,12 @@ impl PendulumModule {
     /// The slope of the smooth Coulomb friction (default [`FRICTION_SLOPE`]).
     pub fn friction_slope(mut self, k: f64) -> Self {
         self.friction_slope = k;
+        self
+    }
+
+    /// How `sin`/`cos` of `q1 + q2` are computed (default [`AngleSum::Expand`]).
+    pub fn angle_sum(mut self, a: AngleSum) -> Self {
+        self.angle_sum = a;
         self
     }
 
@@ -372,6 +407,7 @@ impl PendulumModule {
         DoublePendulum {
             actuation: self.actuation,
             friction_slope: self.friction_slope,
+            angle_sum: self.angle_sum,
         }
     }
 
@@ -817,12 +853,16 @@ mod tests {
         let (x, u) = ([0.3, -0.7, 1.1, -2.0], [0.5, -1.2]);
         let mut g = Graph::new();
         let s = PendulumModule::symbols(&mut g, 2);
-        let m = DoublePendulum {
-            actuation: Actuation::TwoInput,
-            friction_slope: FRICTION_SLOPE,
-        };
-        let f = m.dynamics(&mut g, &s.x, &s.u, &s.p);
-        let v = g.eval(&f, |sy| match sy.kind {
+        let mut outs = Vec::new();
+        for angle_sum in [AngleSum::Expand, AngleSum::Direct] {
+            let m = DoublePendulum {
+                actuation: Actuation::TwoInput,
+                friction_slope: FRICTION_SLOPE,
+                angle_sum,
+            };
+            outs.extend(m.dynamics(&mut g, &s.x, &s.u, &s.p));
+        }
+        let v = g.eval(&outs, |sy| match sy.kind {
             SymbolKind::State => x[sy.index],
             SymbolKind::Input => u[sy.index],
             SymbolKind::Param => p[sy.index],
@@ -849,14 +889,12 @@ mod tests {
             (m22 * rhs[0] - m12 * rhs[1]) / det,
             (m11 * rhs[1] - m12 * rhs[0]) / det,
         ];
-        assert_eq!(&v[..2], &x[2..]);
-        for i in 0..2 {
-            assert!(
-                (v[2 + i] - qdd[i]).abs() < 1e-12 * qdd[i].abs(),
-                "{} vs {}",
-                v[2 + i],
-                qdd[i]
-            );
+        for v in v.chunks(4) {
+            assert_eq!(&v[..2], &x[2..]);
+            for i in 0..2 {
+                let d = (v[2 + i] - qdd[i]).abs();
+                assert!(d < 1e-12 * qdd[i].abs(), "{} vs {}", v[2 + i], qdd[i]);
+            }
         }
     }
 }
