@@ -1,0 +1,153 @@
+//! Snapshots of the emitted source (the exact text `generated` compiles), and the generator's
+//! sensitivity to its model and options.
+//!
+//! Accept intended changes with `INSTA_UPDATE=always cargo test -p tests --test codegen_snapshots`
+//! and commit `tests/tests/snapshots/`; with `CI=true` a stale or missing snapshot fails.
+
+use mpc_codegen::emit::HEADER;
+use mpc_codegen::pendulum::FRICTION_SLOPE;
+use mpc_codegen::{Actuation, AngleSum, Builder, CodegenError, DiffMode, PendulumModule};
+
+fn emit(m: PendulumModule) -> String {
+    m.emit().expect("emission succeeds").source
+}
+
+#[test]
+fn snapshot_acrobot() {
+    insta::assert_snapshot!("acrobot", generated::source::ACROBOT);
+}
+
+#[test]
+fn snapshot_pendubot() {
+    insta::assert_snapshot!("pendubot", generated::source::PENDUBOT);
+}
+
+#[test]
+fn snapshot_two_input() {
+    insta::assert_snapshot!("two_input", generated::source::TWO_INPUT);
+}
+
+#[test]
+fn snapshot_op_count() {
+    insta::assert_snapshot!("op_count", generated::source::OP_COUNT);
+}
+
+/// The compiled modules are exactly what the public API emits with the controller options.
+#[test]
+fn compiled_source_is_the_api_output() {
+    let sub = generated::acrobot::RK4_SUBSTEPS;
+    for (name, a, src) in [
+        ("acrobot", Actuation::Acrobot, generated::source::ACROBOT),
+        ("pendubot", Actuation::Pendubot, generated::source::PENDUBOT),
+        (
+            "two_input",
+            Actuation::TwoInput,
+            generated::source::TWO_INPUT,
+        ),
+    ] {
+        assert_eq!(
+            emit(PendulumModule::new(name, a).rk4_substeps(sub)),
+            src,
+            "{name}"
+        );
+        assert!(
+            src.starts_with(HEADER),
+            "{name} starts with the do-not-edit header"
+        );
+    }
+}
+
+/// Every option and the model itself reach the emitted text (the snapshots are not shells).
+#[test]
+fn model_and_option_changes_change_the_source() {
+    let base = || PendulumModule::new("acrobot", Actuation::Acrobot);
+    let reference = emit(base());
+    let variants = [
+        ("rk4_substeps(2)", emit(base().rk4_substeps(2))),
+        (
+            "friction_slope",
+            emit(base().friction_slope(FRICTION_SLOPE * 2.0)),
+        ),
+        (
+            "angle_sum(Direct)",
+            emit(base().angle_sum(AngleSum::Direct)),
+        ),
+        (
+            "diff_mode(Forward)",
+            emit(base().diff_mode(DiffMode::Forward)),
+        ),
+        (
+            "actuation",
+            emit(PendulumModule::new("acrobot", Actuation::Pendubot)),
+        ),
+    ];
+    for (what, src) in &variants {
+        assert_ne!(src, &reference, "{what} must change the emitted source");
+    }
+    // The substeps show in the constant and in the op counts of the integrator.
+    assert!(reference.contains("pub const RK4_SUBSTEPS: usize = 1;"));
+    assert!(variants[0].1.contains("pub const RK4_SUBSTEPS: usize = 2;"));
+    assert!(variants[1]
+        .1
+        .contains(&format!("T::lit({:?})", FRICTION_SLOPE * 2.0)));
+    // Emission is deterministic.
+    assert_eq!(emit(base()), reference);
+}
+
+#[test]
+fn non_finite_constants_are_rejected_with_a_clear_error() {
+    for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+        let err = PendulumModule::new("acrobot", Actuation::Acrobot)
+            .friction_slope(bad)
+            .emit()
+            .expect_err("a non-finite constant must not be emitted");
+        match &err {
+            CodegenError::NonFiniteConstant { function, value } => {
+                assert_eq!(function, "dynamics", "the first function using it is named");
+                // A negative infinite factor is emitted as the negation of +inf.
+                assert!(
+                    !value.is_finite() && value.is_nan() == bad.is_nan(),
+                    "{value}"
+                );
+            }
+            other => panic!("wrong error: {other:?}"),
+        }
+        let msg = err.to_string();
+        assert!(
+            msg.contains("non-finite constant") && msg.contains("`dynamics`"),
+            "{msg}"
+        );
+    }
+}
+
+#[test]
+fn invalid_options_are_rejected() {
+    let m = PendulumModule::new("acrobot", Actuation::Acrobot).rk4_substeps(0);
+    assert!(matches!(m.emit(), Err(CodegenError::Config(_))));
+    let m = PendulumModule::new("not an ident", Actuation::Acrobot);
+    assert!(matches!(m.emit(), Err(CodegenError::Config(_))));
+    let dir = std::env::temp_dir().join(format!("mpc-codegen-dup-{}", std::process::id()));
+    let dup = Builder::new()
+        .module(PendulumModule::new("a", Actuation::Acrobot))
+        .module(PendulumModule::new("a", Actuation::Pendubot))
+        .out_dir(&dir)
+        .compile();
+    assert!(matches!(dup, Err(CodegenError::Config(_))));
+}
+
+#[test]
+fn builder_writes_the_modules_and_op_count_file() {
+    let dir = std::env::temp_dir().join(format!("mpc-codegen-builder-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = Builder::new()
+        .module(PendulumModule::new("pendubot", Actuation::Pendubot))
+        .out_dir(&dir)
+        .compile()
+        .unwrap();
+    assert_eq!(out.len(), 1);
+    let text = std::fs::read_to_string(dir.join("pendubot.rs")).unwrap();
+    assert_eq!(text, generated::source::PENDUBOT);
+    let ops = std::fs::read_to_string(dir.join("op_count.rs")).unwrap();
+    assert_eq!(ops, generated::source::OP_COUNT);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
