@@ -150,7 +150,7 @@ impl Controller for PdStabiliser {
     }
     fn settings(&self) -> String {
         format!(
-            "fully actuated PD + gravity comp. (kp {:?}, kd {:?})",
+            "PD + gravity comp., fully actuated (kp {:?}, kd {:?})",
             self.config.kp, self.config.kd
         )
     }
