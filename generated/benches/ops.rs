@@ -15,7 +15,7 @@ const BATCHES: usize = 21;
 const CALLS: usize = 20_000;
 /// Distinct states cycled through.
 const STATES: usize = 64;
-/// Shooting interval of the controller [s].
+/// Shooting interval of the controller (s).
 const DT: f64 = 0.025;
 
 /// Deterministic states and inputs spread over a swing-up's range.

@@ -47,57 +47,57 @@ pub const NP: usize = 15;
 /// The physical parameters of the double pendulum (realaigym.md §1), in `p` order.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PendulumParams<T> {
-    /// Mass of link 1 [kg].
+    /// Mass of link 1 (kg).
     pub m1: T,
-    /// Mass of link 2 [kg].
+    /// Mass of link 2 (kg).
     pub m2: T,
-    /// Length of link 1 [m].
+    /// Length of link 1 (m).
     pub l1: T,
-    /// Length of link 2 [m].
+    /// Length of link 2 (m).
     pub l2: T,
-    /// Centre-of-mass distance of link 1 from the shoulder [m].
+    /// Centre-of-mass distance of link 1 from the shoulder (m).
     pub r1: T,
-    /// Centre-of-mass distance of link 2 from the elbow [m].
+    /// Centre-of-mass distance of link 2 from the elbow (m).
     pub r2: T,
-    /// Inertia of link 1 about the shoulder [kg m^2].
+    /// Inertia of link 1 about the shoulder (kg m^2).
     pub i1: T,
-    /// Inertia of link 2 about the elbow [kg m^2].
+    /// Inertia of link 2 about the elbow (kg m^2).
     pub i2: T,
-    /// Viscous damping of the shoulder [N m s].
+    /// Viscous damping of the shoulder (N m s).
     pub b1: T,
-    /// Viscous damping of the elbow [N m s].
+    /// Viscous damping of the elbow (N m s).
     pub b2: T,
-    /// Coulomb friction of the shoulder [N m].
+    /// Coulomb friction of the shoulder (N m).
     pub cf1: T,
-    /// Coulomb friction of the elbow [N m].
+    /// Coulomb friction of the elbow (N m).
     pub cf2: T,
-    /// Motor rotor inertia [kg m^2].
+    /// Motor rotor inertia (kg m^2).
     pub ir: T,
     /// Gear ratio.
     pub gr: T,
-    /// Gravity [m/s^2].
+    /// Gravity (m/s^2).
     pub g: T,
 }
 
-/// Link masses of both models [kg].
+/// Link masses of both models (kg).
 pub const MASS: [f64; 2] = [0.5234602302310271, 0.6255677234174437];
-/// Link lengths of both models [m].
+/// Link lengths of both models (m).
 pub const LENGTH: [f64; 2] = [0.2, 0.3];
-/// Centre-of-mass distances of both models [m].
+/// Centre-of-mass distances of both models (m).
 pub const COM: [f64; 2] = [0.2, 0.25569305436052964];
-/// Link inertias of both models [kg m^2].
+/// Link inertias of both models (kg m^2).
 pub const INERTIA: [f64; 2] = [0.031887199591513114, 0.05086984812807257];
-/// Viscous damping of model 1.0 [N m s] (model 1.1 has none).
+/// Viscous damping of model 1.0 (N m s) (model 1.1 has none).
 pub const DAMPING_1_0: [f64; 2] = [0.001, 0.001];
-/// Coulomb friction of model 1.0 [N m] (model 1.1 has none).
+/// Coulomb friction of model 1.0 (N m) (model 1.1 has none).
 pub const COULOMB_1_0: [f64; 2] = [0.16, 0.12];
-/// Motor rotor inertia of model 1.0 [kg m^2] (model 1.1 has none).
+/// Motor rotor inertia of model 1.0 (kg m^2) (model 1.1 has none).
 pub const ROTOR_INERTIA_1_0: f64 = 6.287203962819607e-05;
 /// Gear ratio of both models.
 pub const GEAR_RATIO: f64 = 6.0;
-/// Gravity [m/s^2].
+/// Gravity (m/s^2).
 pub const GRAVITY: f64 = 9.81;
-/// Torque limit of the active joint [N m].
+/// Torque limit of the active joint (N m).
 pub const TORQUE_LIMIT: f64 = 6.0;
 
 impl<T: Real> PendulumParams<T> {

@@ -32,9 +32,11 @@ pub fn gauss_newton(g: &mut Graph, r: &[Id], w: &[Id], x: &[Id], mode: DiffMode)
         .collect();
     let zero = g.constant(0.0);
     let mut hess = vec![vec![zero; n]; n];
-    for a in 0..n {
-        for b in a..n {
-            let h = g.dot(&col(&j, a), &col(&wj, b));
+    let cols: Vec<Vec<Id>> = (0..n).map(|k| col(&j, k)).collect();
+    let wcols: Vec<Vec<Id>> = (0..n).map(|k| col(&wj, k)).collect();
+    for (a, ca) in cols.iter().enumerate() {
+        for (b, cb) in wcols.iter().enumerate().skip(a) {
+            let h = g.dot(ca, cb);
             hess[a][b] = h;
             hess[b][a] = h;
         }

@@ -14,11 +14,18 @@
 //! `M^-1` is the closed-form 2x2 inverse `[[M22, -M12], [-M12, M11]] / det M`.
 //!
 //! Differentiation mode: the RK4 sensitivities `d x_next / d (x, u)` have 4 outputs and 4 + NU
-//! inputs. [`DiffMode::Auto`] builds both modes and keeps the smaller graph; measured op counts of
-//! the emitted `rk4_sensitivity` (1 substep, adds + muls + divs + negs, excluding calls) are
-//! reported by `cargo test -p mpc-codegen -- --nocapture diff_mode_op_counts`; forward mode wins
-//! for every variant (the tangents of `x` and `u` share the per-stage partials, and the 4 reverse
-//! sweeps each re-traverse all 4 stages).
+//! inputs. Forward mode needs 4 + NU tangent sweeps, reverse mode 4 adjoint sweeps; both reuse the
+//! hash-consed local partials of each node. Measured total op counts of the emitted
+//! `rk4_sensitivity` (1 substep, default options, all ops and calls):
+//!
+//! | variant   | forward | reverse |
+//! |-----------|---------|---------|
+//! | acrobot   | 1475    | 1370    |
+//! | pendubot  | 1481    | 1359    |
+//! | two_input | 1677    | 1384    |
+//!
+//! so reverse mode is used; [`DiffMode::Auto`] (the default) builds both and keeps the smaller,
+//! and the test `diff_mode_op_counts` checks that reverse mode wins for every variant.
 
 use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
@@ -42,35 +49,35 @@ pub const DEFAULT_RK4_SUBSTEPS: usize = 1;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(usize)]
 pub enum Param {
-    /// Mass of link 1 [kg].
+    /// Mass of link 1 (kg).
     M1,
-    /// Mass of link 2 [kg].
+    /// Mass of link 2 (kg).
     M2,
-    /// Length of link 1 [m].
+    /// Length of link 1 (m).
     L1,
-    /// Length of link 2 [m].
+    /// Length of link 2 (m).
     L2,
-    /// Centre-of-mass distance of link 1 [m].
+    /// Centre-of-mass distance of link 1 (m).
     R1,
-    /// Centre-of-mass distance of link 2 [m].
+    /// Centre-of-mass distance of link 2 (m).
     R2,
-    /// Inertia of link 1 about its joint [kg m^2].
+    /// Inertia of link 1 about its joint (kg m^2).
     I1,
-    /// Inertia of link 2 about its joint [kg m^2].
+    /// Inertia of link 2 about its joint (kg m^2).
     I2,
-    /// Viscous damping of joint 1 [N m s].
+    /// Viscous damping of joint 1 (N m s).
     B1,
-    /// Viscous damping of joint 2 [N m s].
+    /// Viscous damping of joint 2 (N m s).
     B2,
-    /// Coulomb friction of joint 1 [N m].
+    /// Coulomb friction of joint 1 (N m).
     Cf1,
-    /// Coulomb friction of joint 2 [N m].
+    /// Coulomb friction of joint 2 (N m).
     Cf2,
-    /// Motor rotor inertia [kg m^2].
+    /// Motor rotor inertia (kg m^2).
     Ir,
     /// Gear ratio.
     Gr,
-    /// Gravity [m/s^2].
+    /// Gravity (m/s^2).
     G,
 }
 

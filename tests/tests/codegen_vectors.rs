@@ -202,3 +202,80 @@ fn energy_and_end_effector_at_rest_and_upright() {
         close(two_input::energy(&X, &p), kin + pot, "energy at X");
     }
 }
+
+#[test]
+fn params_round_trip_and_named_values() {
+    let p = PendulumParams::<f64>::model_1_0();
+    let a = p.to_array();
+    assert_eq!(PendulumParams::from_array(&a), p);
+    // `p` order: m1, m2, l1, l2, r1, r2, I1, I2, b1, b2, cf1, cf2, Ir, gr, g.
+    assert_eq!(
+        a,
+        [
+            0.5234602302310271,
+            0.6255677234174437,
+            0.2,
+            0.3,
+            0.2,
+            0.25569305436052964,
+            0.031887199591513114,
+            0.05086984812807257,
+            0.001,
+            0.001,
+            0.16,
+            0.12,
+            6.287203962819607e-05,
+            6.0,
+            9.81
+        ]
+    );
+    let q = PendulumParams::<f64>::model_1_1().to_array();
+    assert_eq!(
+        &q[8..13],
+        &[0.0; 5],
+        "model 1.1 has no damping, friction or motor inertia"
+    );
+    assert_eq!(q[..8], a[..8]);
+    assert_eq!(q[13..], a[13..]);
+}
+
+#[test]
+fn model_dispatches_to_the_free_functions() {
+    use mpc_runtime::{OcpModel, StateCost};
+    let p = PendulumParams::<f64>::model_1_0().to_array();
+    let m = acrobot::Model::new(p);
+    let (x, u, dt) = (X, [U[1]], 0.025);
+    assert_eq!(m.continuous(&x, &u), acrobot::dynamics(&x, &u, &p));
+    assert_eq!(m.discrete(&x, &u, dt), acrobot::rk4(&x, &u, &p, dt));
+    let s = m.discrete_sensitivity(&x, &u, dt);
+    let t = acrobot::rk4_sensitivity(&x, &u, &p, dt);
+    assert_eq!((s.x_next, s.a, s.b), (t.x_next, t.a, t.b));
+    let (xr, w) = ([core::f64::consts::PI, 0.0, 0.0, 0.0], [1.0, 2.0, 3.0, 4.0]);
+    type Cost =
+        fn(&[f64; 4], &[f64; 4], &[f64; 4], &[f64; 15]) -> mpc_runtime::StateQuadratic<f64, 4>;
+    let kinds: [(StateCost, Cost); 3] = [
+        (StateCost::Linear, acrobot::state_cost_linear),
+        (StateCost::Embedding, acrobot::state_cost_embedding),
+        (StateCost::Energy, acrobot::state_cost_energy),
+    ];
+    let mut values = Vec::new();
+    for (kind, f) in kinds {
+        let a = m.state_cost(kind, &x, &xr, &w);
+        let b = f(&x, &xr, &w, &p);
+        assert_eq!(
+            (a.value, a.grad, a.hess),
+            (b.value, b.grad, b.hess),
+            "{kind:?}"
+        );
+        values.push(a.value);
+    }
+    assert!(
+        values[0] != values[1] && values[1] != values[2],
+        "the three kinds differ: {values:?}"
+    );
+    let pm = pendubot::Model::new(p);
+    assert_eq!(
+        pm.continuous(&x, &[U[0]]),
+        pendubot::dynamics(&x, &[U[0]], &p)
+    );
+}
