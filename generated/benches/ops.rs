@@ -1,7 +1,8 @@
 //! ns per call of the generated functions, and their operation counts.
 //!
 //! `cargo bench -p generated`. Each figure is the median over `BATCHES` batches of `CALLS` calls
-//! cycling through `STATES` pseudo-random states (inputs behind `black_box`).
+//! cycling through `STATES` pseudo-random states (inputs behind `black_box`), with the fastest
+//! batch in parentheses (the least disturbed by other load on the machine).
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -35,7 +36,8 @@ fn samples<T: Real>() -> Vec<([T; 4], T)> {
         .collect()
 }
 
-fn median_ns(mut f: impl FnMut(usize)) -> f64 {
+/// (median, min) ns per call over the batches.
+fn median_ns(mut f: impl FnMut(usize)) -> (f64, f64) {
     let mut t: Vec<f64> = (0..BATCHES)
         .map(|_| {
             let start = Instant::now();
@@ -46,7 +48,11 @@ fn median_ns(mut f: impl FnMut(usize)) -> f64 {
         })
         .collect();
     t.sort_by(f64::total_cmp);
-    t[BATCHES / 2]
+    (t[BATCHES / 2], t[0])
+}
+
+fn cell((median, min): (f64, f64)) -> String {
+    format!("{median:.1} ({min:.1})")
 }
 
 macro_rules! bench_robot {
@@ -77,12 +83,12 @@ macro_rules! bench_robot {
             ));
         });
         println!(
-            "{:<9} {:<4} {:>10.1} {:>10.1} {:>18.1}",
+            "{:<9} {:<4} {:>16} {:>16} {:>18}",
             stringify!($m),
             stringify!($t),
-            f,
-            r,
-            s
+            cell(f),
+            cell(r),
+            cell(s)
         );
     }};
 }
@@ -111,13 +117,13 @@ fn print_ops(name: &str, counts: &[(&str, OpCount)]) {
 
 fn main() {
     println!(
-        "ns per call (median of {BATCHES} batches x {CALLS} calls, model 1.0, dt = {DT} s, \
-         RK4 substeps {} / {})",
+        "ns per call, median (min) of {BATCHES} batches x {CALLS} calls, model 1.0, dt = {DT} s, \
+         RK4 substeps {} / {}",
         acrobot::RK4_SUBSTEPS,
         pendubot::RK4_SUBSTEPS
     );
     println!(
-        "{:<9} {:<4} {:>10} {:>10} {:>18}",
+        "{:<9} {:<4} {:>16} {:>16} {:>18}",
         "robot", "type", "f", "rk4", "rk4_sensitivity"
     );
     bench_robot!(acrobot, f64);
