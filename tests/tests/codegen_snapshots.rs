@@ -151,3 +151,62 @@ fn builder_writes_the_modules_and_op_count_file() {
     assert_eq!(ops, generated::source::OP_COUNT);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The body of `pub fn name` in `src` (from the signature to the closing brace).
+fn body<'a>(src: &'a str, name: &str) -> &'a str {
+    let start = src
+        .find(&format!("pub fn {name}<"))
+        .expect("function is emitted");
+    let len = src[start..].find("\n}\n").expect("function ends");
+    &src[start..start + len]
+}
+
+/// The emitted op-count constants agree with the operators and calls in the emitted text, and
+/// every sine/cosine pair is one `sin_cos` call.
+#[test]
+fn op_counts_match_the_emitted_text() {
+    let modules = [
+        (
+            generated::source::ACROBOT,
+            &generated::acrobot::OP_COUNTS[..],
+        ),
+        (
+            generated::source::PENDUBOT,
+            &generated::pendubot::OP_COUNTS[..],
+        ),
+        (
+            generated::source::TWO_INPUT,
+            &generated::two_input::OP_COUNTS[..],
+        ),
+    ];
+    for (src, counts) in modules {
+        assert_eq!(counts.len(), 10);
+        for (name, ops) in counts {
+            let b = body(src, name);
+            let n = |pat: &str| b.matches(pat).count();
+            assert_eq!(n(" + ") + n(" - "), ops.adds, "{name} adds");
+            assert_eq!(n(" * "), ops.muls, "{name} muls");
+            assert_eq!(n(" / "), ops.divs, "{name} divs");
+            let calls = [".sin_cos()", ".sin()", ".cos()", ".atan()", ".tanh()"];
+            assert_eq!(
+                calls.iter().map(|c| n(c)).sum::<usize>(),
+                ops.trig,
+                "{name} trig"
+            );
+            assert_eq!(n(".sqrt()"), ops.sqrt, "{name} sqrt");
+            assert_eq!(n(".powi("), ops.powi, "{name} powi");
+        }
+        // One RK4 interval: per stage one sin_cos of q1 and one of q2 (q1 + q2 by angle addition)
+        // and two friction atans; its sensitivities reuse the same calls.
+        for f in ["rk4", "rk4_sensitivity"] {
+            let b = body(src, f);
+            assert_eq!(b.matches(".sin_cos()").count(), 8, "{f}");
+            assert_eq!(
+                b.matches(".sin()").count() + b.matches(".cos()").count(),
+                0,
+                "{f}"
+            );
+            assert_eq!(b.matches(".atan()").count(), 8, "{f}");
+        }
+    }
+}
