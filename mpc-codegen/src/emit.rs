@@ -4,8 +4,8 @@
 //! result. Only the nodes reachable from the result are emitted, in arena (topological) order. A
 //! node used once is written inline into its consumer, a node used more than once gets a
 //! `let tN = ...;`, and a sine and a cosine of the same argument become one
-//! `let (tS, tC) = a.sin_cos();`. Constants are written as `T::lit(<unsuffixed f64>)` and must be
-//! finite. The tokens are parsed back into a [`syn::File`] and pretty-printed, so malformed output
+//! `let (tS, tC) = a.sin_cos();`. Constants are written as `T::ZERO`, `T::ONE` or
+//! `T::lit(<unsuffixed f64>)` and must be finite. The tokens are parsed back into a [`syn::File`] and pretty-printed, so malformed output
 //! is an error here, never in the user's build.
 
 use std::collections::HashMap;
@@ -235,6 +235,12 @@ fn literal(function: &str, value: f64) -> Result<Expr, CodegenError> {
             function: function.to_string(),
             value,
         });
+    }
+    if value == 0.0 {
+        return Ok(Expr::atom(quote!(T::ZERO)));
+    }
+    if value == 1.0 {
+        return Ok(Expr::atom(quote!(T::ONE)));
     }
     let lit = Literal::f64_unsuffixed(value.abs());
     Ok(if value.is_sign_negative() && value != 0.0 {
