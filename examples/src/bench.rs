@@ -202,6 +202,18 @@ mod tests {
     }
 
     #[test]
+    fn one_sample_per_controller_call_in_a_competition_run() {
+        let mut z = crate::controller::ZeroController;
+        let mut timed = TimedController::new(&mut z);
+        let run = crate::competition::compete(&mut timed, crate::model::Robot::Acrobot, 4);
+        assert_eq!(timed.samples.len(), run.controller_calls);
+        assert_eq!(run.controller_calls, 30000 - 15 * 100);
+        let r = TimingReport::from_samples(&timed.samples);
+        assert_eq!((r.source, r.steps), (TimingSource::Host, 28500));
+        assert!(r.solve_us.unwrap().max >= r.feedback_us.unwrap().max);
+    }
+
+    #[test]
     fn controller_reports_take_precedence() {
         let rep = |p, f, it, ok| StepSample {
             control_us: 1000.0,

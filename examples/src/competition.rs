@@ -198,6 +198,20 @@ pub struct RunResult {
     pub trajectory: Trajectory,
 }
 
+impl RunResult {
+    /// Time [s] from which the end effector stays above the threshold until the end of the run,
+    /// or `None` if it is not up at the end.
+    pub fn held_up_from(&self) -> Option<f64> {
+        let thr = UPTIME_FRACTION * MODEL_1_1.upright_height();
+        let h = &self.trajectory.ee_height;
+        if h.last().is_none_or(|v| *v <= thr) {
+            return None;
+        }
+        let first = h.iter().rposition(|v| *v <= thr).map_or(0, |i| i + 1);
+        Some(self.trajectory.t[first])
+    }
+}
+
 /// Uptime [s] of a sampled end-effector height: samples above `threshold`, times `dt`.
 pub fn uptime(heights: &[f64], threshold: f64, dt: f64) -> f64 {
     heights.iter().filter(|h| **h > threshold).count() as f64 * dt
@@ -386,6 +400,7 @@ mod tests {
         );
         assert_eq!(res.score, 0.0);
         assert_eq!(res.swingups, 0);
+        assert_eq!(res.held_up_from(), None);
         // 60 s / 0.002 s = 30000 steps, 15 resets of 100 steps each are not the controller's.
         assert_eq!(res.controller_calls, 30000 - 15 * 100);
         assert_eq!(c.0.len(), 28500);
@@ -420,6 +435,7 @@ mod tests {
         assert!((res.score - 1.0).abs() < 1e-12);
         assert_eq!(res.swingups, 1);
         assert!(res.max_passive_torque < 1e-9);
+        assert_eq!(res.held_up_from(), Some(0.0));
     }
 
     #[test]
@@ -442,6 +458,10 @@ mod tests {
         let mean = scores.iter().sum::<f64>() / 3.0;
         eprintln!("PD competition scores {scores:?}");
         assert!((0.75..=0.9).contains(&mean), "{scores:?}");
+        // A plain swing-up from hanging down: held from some time under 2 s on.
+        let r = swingup(&mut pd, Robot::Acrobot, [0.0; 4], 5.0);
+        let t_up = r.held_up_from().unwrap();
+        assert!(t_up > 0.1 && t_up < 2.0, "{t_up}");
         // Zero controller from hanging down never gets up outside the resets' pushes.
         let r = compete(&mut ZeroController, Robot::Pendubot, 0);
         assert!(r.score < mean);

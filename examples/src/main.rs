@@ -3,11 +3,11 @@
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use examples::bench::{Stats, TimedController, TimingReport};
-use examples::competition::{self, RunResult, UPTIME_FRACTION};
+use examples::competition::{self, RunResult};
 use examples::controller::{
     ControllerFactory, ControllerKind, ControllerSpec, SolverChoice, StandardFactory,
 };
-use examples::model::{Robot, State, MODEL_1_1};
+use examples::model::{Robot, State};
 use examples::plots;
 use examples::robustness::{self, Criterion, RobustnessOptions, RobustnessResult};
 use examples::serve;
@@ -232,17 +232,6 @@ fn save_run(dir: &Path, stem: &str, run: &RunResult, title: &str) -> Result<(), 
     plots::plot_run(&dir.join(format!("{stem}.png")), run, title)
 }
 
-/// Time from which the end effector stays above the threshold until the end, if it does.
-fn held_from(run: &RunResult) -> Option<f64> {
-    let thr = UPTIME_FRACTION * MODEL_1_1.upright_height();
-    let h = &run.trajectory.ee_height;
-    if h.last().is_none_or(|v| *v <= thr) {
-        return None;
-    }
-    let first_up = h.iter().rposition(|v| *v <= thr).map_or(0, |i| i + 1);
-    Some(run.trajectory.t[first_up])
-}
-
 fn cmd_swingup(ctx: &Ctx, x0: Option<State>, t_final: f64) -> Result<Value, String> {
     let x0 = x0.unwrap_or([0.0; 4]);
     let dir = ctx.out_dir()?;
@@ -250,7 +239,7 @@ fn cmd_swingup(ctx: &Ctx, x0: Option<State>, t_final: f64) -> Result<Value, Stri
     for robot in ctx.common.robot.robots() {
         let mut c = ctx.factory.build(&ctx.spec(robot))?;
         let run = competition::swingup(c.as_mut(), robot, x0, t_final);
-        let held = held_from(&run);
+        let held = run.held_up_from();
         let last = run.trajectory.x.last().copied().unwrap_or(x0);
         println!(
             "{robot}: swing-up from {x0:?} for {t_final} s with {}{}: uptime {:.3} s, {}",
@@ -449,8 +438,12 @@ fn cmd_robustness(
     let criteria: Vec<Criterion> = if criteria.is_empty() {
         Criterion::ALL.to_vec()
     } else {
-        let mut v = criteria.to_vec();
-        v.dedup();
+        let mut v: Vec<Criterion> = vec![];
+        for c in criteria {
+            if !v.contains(c) {
+                v.push(*c);
+            }
+        }
         v
     };
     let dir = ctx.out_dir()?;
@@ -459,9 +452,9 @@ fn cmd_robustness(
     let total = robustness::total_runs(&criteria, quick) * robots.len();
     let bar = if show_bar {
         let b = indicatif::ProgressBar::new(total as u64);
-        if let Ok(style) = indicatif::ProgressStyle::with_template(
-            "{msg} [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}",
-        ) {
+        if let Ok(style) =
+            indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} runs, ETA {eta}")
+        {
             b.set_style(style.progress_chars("=> "));
         }
         b
