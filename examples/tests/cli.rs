@@ -102,6 +102,7 @@ fn print_config_round_trips() {
 
 #[test]
 fn compete_json_over_seeds() {
+    let dir = std::env::temp_dir().join(format!("pmpc-compete-{}", std::process::id()));
     let o = run(&[
         "compete",
         "--robot",
@@ -111,6 +112,8 @@ fn compete_json_over_seeds() {
         "--seeds",
         "0..2",
         "--json",
+        "--out",
+        dir.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let j = last_json(&o);
@@ -126,6 +129,17 @@ fn compete_json_over_seeds() {
     let mean = j["score"].as_f64().unwrap();
     assert!((mean - (scores[0] + scores[1]) / 2.0).abs() < 1e-12);
     assert!((j["uptime_s"].as_f64().unwrap() - 60.0 * mean).abs() < 1e-9);
+    for f in [
+        "pendubot_compete_seed0.png",
+        "pendubot_compete_seed1.png",
+        "pendubot_disturbed.png",
+    ] {
+        let len = std::fs::metadata(dir.join(f)).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 10_000, "{f}: {len} bytes");
+    }
+    let csv = std::fs::read_to_string(dir.join("pendubot_compete_seed1.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 30001);
+    assert!(csv.starts_with("time,pos_meas1,pos_meas2,vel_meas1,vel_meas2,tau_con1,tau_con2\n"));
 }
 
 #[test]
