@@ -42,9 +42,9 @@ impl Stats {
 /// What the timer saw in one step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepSample {
-    /// Host-measured wall time of `control` [us].
+    /// Host-measured wall time of `control` (us).
     pub control_us: f64,
-    /// Host-measured wall time of `after_output` [us].
+    /// Host-measured wall time of `after_output` (us).
     pub after_output_us: f64,
     /// What the controller reported, if anything.
     pub reported: Option<StepTiming>,
@@ -110,7 +110,7 @@ pub enum TimingSource {
     Host,
 }
 
-/// The solve-time distribution of a run [us].
+/// The solve-time distribution of a run (us).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TimingReport {
     /// Where the figures come from.

@@ -9,27 +9,27 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use std::f64::consts::PI;
 
-/// Length of a competition run [s].
+/// Length of a competition run (s).
 pub const T_FINAL: f64 = 60.0;
 /// Number of resets (disturbances) in a run.
 pub const N_RESETS: usize = 15;
-/// Reset `k` starts at about `k` times this [s].
+/// Reset `k` starts at about `k` times this (s).
 pub const RESET_PERIOD: f64 = 3.75;
-/// Half-width of the uniform jitter of each reset start [s].
+/// Half-width of the uniform jitter of each reset start (s).
 pub const RESET_JITTER: f64 = 1.0;
-/// Duration of one reset [s].
+/// Duration of one reset (s).
 pub const RESET_DURATION: f64 = 0.2;
-/// Proportional gain of the reset PID [N m / rad].
+/// Proportional gain of the reset PID (N m / rad).
 pub const RESET_KP: f64 = 10.0;
-/// Integral gain of the reset PID [N m / (rad s)].
+/// Integral gain of the reset PID (N m / (rad s)).
 pub const RESET_KI: f64 = 0.1;
-/// Derivative gain of the reset PID [N m s / rad].
+/// Derivative gain of the reset PID (N m s / rad).
 pub const RESET_KD: f64 = 1.0;
-/// Clip of the reset PID output before gravity compensation [N m].
+/// Clip of the reset PID output before gravity compensation (N m).
 pub const RESET_PID_CLIP: f64 = 6.0;
 /// The end effector counts as up above this fraction of `l1 + l2`.
 pub const UPTIME_FRACTION: f64 = 0.9;
-/// A swing-up is counted when the end effector rises above the threshold and stays there this long [s].
+/// A swing-up is counted when the end effector rises above the threshold and stays there this long (s).
 pub const SWINGUP_HOLD: f64 = 1.0;
 
 /// Number of whole simulator steps in `duration`.
@@ -44,16 +44,16 @@ pub struct ResetEvent {
     pub start_step: usize,
     /// Number of steps the reset lasts.
     pub steps: usize,
-    /// Target `(q1, q2)` of the reset PID [rad].
+    /// Target `(q1, q2)` of the reset PID (rad).
     pub target: [f64; 2],
 }
 
 impl ResetEvent {
-    /// Start time [s].
+    /// Start time (s).
     pub fn start(&self) -> f64 {
         self.start_step as f64 * DT
     }
-    /// End time [s].
+    /// End time (s).
     pub fn end(&self) -> f64 {
         (self.start_step + self.steps) as f64 * DT
     }
@@ -133,17 +133,17 @@ impl ResetPid {
 /// A recorded run, one entry per simulator step (the state before the step).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Trajectory {
-    /// Time [s].
+    /// Time (s).
     pub t: Vec<f64>,
     /// True state.
     pub x: Vec<State>,
     /// Measured state.
     pub x_meas: Vec<State>,
-    /// Commanded torque (the controller's, or the reset PID's during a reset) [N m].
+    /// Commanded torque (the controller's, or the reset PID's during a reset) (N m).
     pub u_cmd: Vec<[f64; 2]>,
-    /// Torque applied to the plant [N m].
+    /// Torque applied to the plant (N m).
     pub u_applied: Vec<[f64; 2]>,
-    /// End-effector height [m].
+    /// End-effector height (m).
     pub ee_height: Vec<f64>,
 }
 
@@ -180,9 +180,9 @@ impl Trajectory {
 pub struct RunResult {
     /// Robot driven.
     pub robot: Robot,
-    /// Length of the run [s].
+    /// Length of the run (s).
     pub t_final: f64,
-    /// Time with the end effector above the threshold [s].
+    /// Time with the end effector above the threshold (s).
     pub uptime_s: f64,
     /// `uptime_s / t_final`.
     pub score: f64,
@@ -190,7 +190,7 @@ pub struct RunResult {
     pub swingups: usize,
     /// Number of controller calls.
     pub controller_calls: usize,
-    /// Largest torque the controller commanded on the passive joint (must be 0 under the rules) [N m].
+    /// Largest torque the controller commanded on the passive joint (must be 0 under the rules) (N m).
     pub max_passive_torque: f64,
     /// The resets applied.
     pub schedule: Schedule,
@@ -199,7 +199,7 @@ pub struct RunResult {
 }
 
 impl RunResult {
-    /// Time [s] from which the end effector stays above the threshold until the end of the run,
+    /// Time (s) from which the end effector stays above the threshold until the end of the run,
     /// or `None` if it is not up at the end.
     pub fn held_up_from(&self) -> Option<f64> {
         let thr = UPTIME_FRACTION * MODEL_1_1.upright_height();
@@ -212,7 +212,7 @@ impl RunResult {
     }
 }
 
-/// Uptime [s] of a sampled end-effector height: samples above `threshold`, times `dt`.
+/// Uptime (s) of a sampled end-effector height: samples above `threshold`, times `dt`.
 pub fn uptime(heights: &[f64], threshold: f64, dt: f64) -> f64 {
     heights.iter().filter(|h| **h > threshold).count() as f64 * dt
 }

@@ -19,11 +19,11 @@ pub enum SolveOutcome {
 /// `prepare_us` and `feedback_us`, a full SQP or DDP controller fills `solve_us`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StepTiming {
-    /// Wall time of the preparation phase run after the previous output [us].
+    /// Wall time of the preparation phase run after the previous output (us).
     pub prepare_us: Option<f64>,
-    /// Wall time of the feedback phase, from measurement to torque [us].
+    /// Wall time of the feedback phase, from measurement to torque (us).
     pub feedback_us: Option<f64>,
-    /// Wall time of a whole solve (SQP, DDP) [us].
+    /// Wall time of a whole solve (SQP, DDP) (us).
     pub solve_us: Option<f64>,
     /// QP (or backward-pass) iterations summed over the step's solve.
     pub qp_iterations: Option<u32>,
@@ -43,7 +43,7 @@ pub trait Controller: Send {
         self.name()
     }
 
-    /// Torque for both joints from the measured state `x` at time `t` [s].
+    /// Torque for both joints from the measured state `x` at time `t` (s).
     ///
     /// Calls may jump in time and state (the competition does not call the controller during a reset).
     fn control(&mut self, x: &State, t: f64) -> [f64; 2];
@@ -90,11 +90,11 @@ impl Controller for ZeroController {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PdConfig {
-    /// Proportional gains on the wrapped angle errors to upright [N m / rad].
+    /// Proportional gains on the wrapped angle errors to upright (N m / rad).
     pub kp: [f64; 2],
-    /// Derivative gains on the joint velocities [N m s / rad].
+    /// Derivative gains on the joint velocities (N m s / rad).
     pub kd: [f64; 2],
-    /// Output clip on both joints [N m].
+    /// Output clip on both joints (N m).
     pub torque_limit: f64,
 }
 

@@ -21,7 +21,7 @@ use std::process::ExitCode;
 const DEFAULT_CONTROLLER: ControllerKind = ControllerKind::Pd;
 /// Output folder of the main job (no subcommand).
 const DEFAULT_OUT: &str = "out";
-/// Default length of a swing-up run [s].
+/// Default length of a swing-up run (s).
 const DEFAULT_SWINGUP_T: f64 = 10.0;
 
 #[derive(Parser, Debug)]
@@ -94,7 +94,7 @@ enum Command {
         /// Initial state `q1,q2,dq1,dq2` [rad, rad/s].
         #[arg(long, value_parser = parse_x0, allow_hyphen_values = true, value_name = "Q1,Q2,DQ1,DQ2")]
         x0: Option<State>,
-        /// Length of the run [s].
+        /// Length of the run (s).
         #[arg(long, default_value_t = DEFAULT_SWINGUP_T, value_parser = parse_duration, allow_hyphen_values = true)]
         t_final: f64,
     },

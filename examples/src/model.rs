@@ -6,13 +6,13 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Gravitational acceleration used by both RealAIGym models [m/s^2].
+/// Gravitational acceleration used by both RealAIGym models (m/s^2).
 pub const GRAVITY: f64 = 9.81;
 /// Slope of the smooth Coulomb friction `cf atan(slope dq)`.
 pub const COULOMB_SLOPE: f64 = 100.0;
-/// Torque limit on the active joint in the competition and the robustness benchmark [N m].
+/// Torque limit on the active joint in the competition and the robustness benchmark (N m).
 pub const TORQUE_LIMIT: f64 = 6.0;
-/// Integration step of the RealAIGym simulator [s].
+/// Integration step of the RealAIGym simulator (s).
 pub const DT: f64 = 0.002;
 
 /// The two robots of the AI Olympics: which joint carries the motor.
@@ -67,41 +67,41 @@ impl std::fmt::Display for Robot {
 /// Physical parameters of the double pendulum (`realaigym.md` §1, table "design C.1").
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Params {
-    /// Link masses [kg].
+    /// Link masses (kg).
     pub m: [f64; 2],
-    /// Link lengths [m].
+    /// Link lengths (m).
     pub l: [f64; 2],
-    /// Distances from the joints to the links' centres of mass [m].
+    /// Distances from the joints to the links' centres of mass (m).
     pub r: [f64; 2],
-    /// Link inertias about their joints [kg m^2].
+    /// Link inertias about their joints (kg m^2).
     pub inertia: [f64; 2],
-    /// Viscous damping [N m s].
+    /// Viscous damping (N m s).
     pub b: [f64; 2],
-    /// Coulomb friction [N m].
+    /// Coulomb friction (N m).
     pub cf: [f64; 2],
-    /// Motor rotor inertia [kg m^2].
+    /// Motor rotor inertia (kg m^2).
     pub ir: f64,
     /// Gear ratio.
     pub gr: f64,
-    /// Gravitational acceleration [m/s^2].
+    /// Gravitational acceleration (m/s^2).
     pub g: f64,
 }
 
-/// Masses of model 1.0/1.1 [kg].
+/// Masses of model 1.0/1.1 (kg).
 pub const MASSES: [f64; 2] = [0.5234602302310271, 0.6255677234174437];
-/// Link lengths [m].
+/// Link lengths (m).
 pub const LENGTHS: [f64; 2] = [0.2, 0.3];
-/// Centre-of-mass distances [m].
+/// Centre-of-mass distances (m).
 pub const COM: [f64; 2] = [0.2, 0.25569305436052964];
-/// Link inertias [kg m^2].
+/// Link inertias (kg m^2).
 pub const INERTIAS: [f64; 2] = [0.031887199591513114, 0.05086984812807257];
 /// Gear ratio of both motors.
 pub const GEAR_RATIO: f64 = 6.0;
-/// Viscous damping of model 1.0 [N m s].
+/// Viscous damping of model 1.0 (N m s).
 pub const DAMPING_1_0: [f64; 2] = [0.001, 0.001];
-/// Coulomb friction of model 1.0 [N m].
+/// Coulomb friction of model 1.0 (N m).
 pub const COULOMB_1_0: [f64; 2] = [0.16, 0.12];
-/// Motor inertia of model 1.0 [kg m^2].
+/// Motor inertia of model 1.0 (kg m^2).
 pub const ROTOR_INERTIA_1_0: f64 = 6.287203962819607e-05;
 
 /// Model 1.1: the competition simulation (no friction, no motor inertia).
@@ -146,7 +146,7 @@ impl Params {
         }
     }
 
-    /// Upright end-effector height `l1 + l2` [m].
+    /// Upright end-effector height `l1 + l2` (m).
     pub fn upright_height(&self) -> f64 {
         self.l[0] + self.l[1]
     }
@@ -220,7 +220,7 @@ impl Params {
         [0, 1, 2, 3].map(|i| x[i] + dt * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]) / 6.0)
     }
 
-    /// Positions of the elbow and of the end effector `(ee1, ee2)`, each `(x, y)` [m].
+    /// Positions of the elbow and of the end effector `(ee1, ee2)`, each `(x, y)` (m).
     pub fn forward_kinematics(&self, q1: f64, q2: f64) -> ([f64; 2], [f64; 2]) {
         let ee1 = [self.l[0] * q1.sin(), -self.l[0] * q1.cos()];
         let ee2 = [
@@ -230,12 +230,12 @@ impl Params {
         (ee1, ee2)
     }
 
-    /// End-effector height `ee2_y` [m].
+    /// End-effector height `ee2_y` (m).
     pub fn ee_height(&self, x: &State) -> f64 {
         self.forward_kinematics(x[0], x[1]).1[1]
     }
 
-    /// Total energy `1/2 dq^T M dq + E_pot` [J].
+    /// Total energy `1/2 dq^T M dq + E_pot` (J).
     pub fn energy(&self, x: &State) -> f64 {
         let m = self.mass_matrix(x[1]);
         let dq = [x[2], x[3]];

@@ -18,7 +18,7 @@ pub const FONT_PATHS: [&str; 3] = [
     "/usr/share/fonts/dejavu/DejaVuSans.ttf",
     "/usr/share/fonts/TTF/DejaVuSans.ttf",
 ];
-/// The end-effector threshold line drawn on height plots [m].
+/// The end-effector threshold line drawn on height plots (m).
 pub const HEIGHT_THRESHOLD: f64 = 0.45;
 
 const FONT: &str = "sans-serif";

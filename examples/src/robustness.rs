@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::f64::consts::PI;
 
-/// Length of one benchmark run [s].
+/// Length of one benchmark run (s).
 pub const RUN_TIME: f64 = 10.0;
 /// Levels per criterion (and values per model-parameter sweep).
 pub const LEVELS: usize = 21;
@@ -24,21 +24,21 @@ pub const PERTURBATION_RUNS: usize = 50;
 pub const QUICK_PERTURBATION_RUNS: usize = 10;
 /// Success tolerance on `(q1, q2, dq1, dq2)` around upright.
 pub const SUCCESS_TOLERANCE: [f64; 4] = [0.35, 0.35, 1.0, 1.0];
-/// Range of the velocity-noise sigma [rad/s].
+/// Range of the velocity-noise sigma (rad/s).
 pub const VELOCITY_NOISE_RANGE: [f64; 2] = [0.0, 0.5];
-/// Range of the torque-noise sigma [N m].
+/// Range of the torque-noise sigma (N m).
 pub const TORQUE_NOISE_RANGE: [f64; 2] = [0.0, 1.1];
 /// Range of the responsiveness `k_resp`.
 pub const RESPONSIVENESS_RANGE: [f64; 2] = [0.1, 2.0];
-/// Range of the measurement delay [s].
+/// Range of the measurement delay (s).
 pub const DELAY_RANGE: [f64; 2] = [0.0, 0.04];
 /// Gaussian torque pulses per joint in a perturbation run.
 pub const PULSES_PER_JOINT: usize = 3;
-/// Range of a pulse's width sigma [s].
+/// Range of a pulse's width sigma (s).
 pub const PULSE_WIDTH_RANGE: [f64; 2] = [0.05, 0.1];
-/// Range of a pulse's absolute amplitude [N m].
+/// Range of a pulse's absolute amplitude (N m).
 pub const PULSE_AMPLITUDE_RANGE: [f64; 2] = [0.5, 5.0];
-/// Minimum distance between the centres of the pulses on one joint [s].
+/// Minimum distance between the centres of the pulses on one joint (s).
 pub const PULSE_MIN_SEPARATION: f64 = 1.0;
 
 /// `n` evenly spaced values from `a` to `b` inclusive, as numpy's `linspace` computes them.
@@ -160,11 +160,11 @@ pub enum ModelParam {
 
 /// Range of a multiplicative sweep.
 pub const FACTOR_RANGE: [f64; 2] = [0.75, 1.25];
-/// Range of the motor-inertia sweep [kg m^2].
+/// Range of the motor-inertia sweep (kg m^2).
 pub const IR_RANGE: [f64; 2] = [0.0, 1e-4];
-/// Range of the damping sweeps [N m s].
+/// Range of the damping sweeps (N m s).
 pub const DAMPING_RANGE: [f64; 2] = [-0.1, 0.1];
-/// Range of the Coulomb friction sweeps [N m].
+/// Range of the Coulomb friction sweeps (N m).
 pub const COULOMB_RANGE: [f64; 2] = [-0.2, 0.2];
 
 impl ModelParam {

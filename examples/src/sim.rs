@@ -19,11 +19,11 @@ pub fn standard_normal<R: Rng + ?Sized>(rng: &mut R) -> f64 {
 /// One Gaussian torque pulse `amplitude exp(-(t - centre)^2 / (2 width^2))`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pulse {
-    /// Centre time [s].
+    /// Centre time (s).
     pub centre: f64,
-    /// Width sigma [s].
+    /// Width sigma (s).
     pub width: f64,
-    /// Signed amplitude [N m].
+    /// Signed amplitude (N m).
     pub amplitude: f64,
 }
 
@@ -54,15 +54,15 @@ impl Perturbation {
 pub struct SimConfig {
     /// Plant parameters.
     pub params: Params,
-    /// Per-joint torque limit of the plant [N m] (0 on a joint that cannot be driven).
+    /// Per-joint torque limit of the plant (N m) (0 on a joint that cannot be driven).
     pub torque_limit: [f64; 2],
-    /// Integration step [s].
+    /// Integration step (s).
     pub dt: f64,
-    /// Measurement delay of the whole state [s].
+    /// Measurement delay of the whole state (s).
     pub delay: f64,
-    /// Sigma of the Gaussian noise on the measured velocities [rad/s].
+    /// Sigma of the Gaussian noise on the measured velocities (rad/s).
     pub velocity_noise: f64,
-    /// Per-joint sigma of the Gaussian torque noise [N m].
+    /// Per-joint sigma of the Gaussian torque noise (N m).
     pub torque_noise: [f64; 2],
     /// Motor responsiveness `k_resp` (1 = ideal).
     pub responsiveness: f64,
@@ -95,7 +95,7 @@ impl SimConfig {
 /// What one simulator step did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepRecord {
-    /// Time before the step [s].
+    /// Time before the step (s).
     pub t: f64,
     /// True state before the step.
     pub x: State,
@@ -140,7 +140,7 @@ impl Simulator {
         self.x
     }
 
-    /// Current time [s] (step count times `dt`, so no round-off accumulates).
+    /// Current time (s) (step count times `dt`, so no round-off accumulates).
     pub fn time(&self) -> f64 {
         self.t
     }
