@@ -553,6 +553,136 @@ fn output_expr(o: &Output, exprs: &[Option<Expr>]) -> Result<TokenStream, Codege
     })
 }
 
+/// One emitted function with its name and operation counts.
+#[derive(Clone, Debug)]
+pub struct FunctionReport {
+    /// The function name.
+    pub name: String,
+    /// Its operation counts.
+    pub ops: OpCount,
+}
+
+/// An emitted module: its source text and per-function operation counts.
+#[derive(Clone, Debug)]
+pub struct EmittedModule {
+    /// The module name (file stem).
+    pub name: String,
+    /// The pretty-printed source.
+    pub source: String,
+    /// Operation counts, one per function.
+    pub functions: Vec<FunctionReport>,
+}
+
+/// The `<NAME>_OPS` constants and the `OP_COUNTS` table of a module (type `crate::OpCount`, see
+/// [`crate::pendulum::op_count_struct`]).
+pub fn op_count_items(reports: &[FunctionReport]) -> TokenStream {
+    let consts = reports.iter().map(|r| {
+        let name = format_ident!("{}_OPS", r.name.to_uppercase());
+        let doc = format!(" Operation counts of [`{}`].", r.name);
+        let o = r.ops;
+        let [a, m, d, n, t, s, p] =
+            [o.adds, o.muls, o.divs, o.negs, o.trig, o.sqrt, o.powi].map(Literal::usize_unsuffixed);
+        quote! {
+            #[doc = #doc]
+            pub const #name: crate::OpCount = crate::OpCount {
+                adds: #a, muls: #m, divs: #d, negs: #n, trig: #t, sqrt: #s, powi: #p,
+            };
+        }
+    });
+    let names = reports.iter().map(|r| {
+        let n = &r.name;
+        let c = format_ident!("{}_OPS", r.name.to_uppercase());
+        quote!((#n, #c))
+    });
+    let count = Literal::usize_unsuffixed(reports.len());
+    quote! {
+        #(#consts)*
+        /// The operation counts of every emitted function, by name.
+        pub const OP_COUNTS: [(&str, crate::OpCount); #count] = [#(#names),*];
+    }
+}
+
+/// A module of user-defined functions, each over its own graph: the generic counterpart of
+/// [`crate::PendulumModule`] (a CasADi-style `Function` set compiled to one Rust module).
+///
+/// ```
+/// use mpc_codegen::emit::{Arg, Function, FunctionModule, Output};
+/// use mpc_codegen::expr::{Graph, SymbolKind};
+///
+/// let mut g = Graph::new();
+/// let x = g.symbols(SymbolKind::State, 2);
+/// let s = g.sin(x[0]);
+/// let y = g.mul(s, x[1]);
+/// let module = FunctionModule::new("my_model").function(
+///     g,
+///     Function {
+///         name: "f".into(),
+///         doc: "`sin(x0) x1`.".into(),
+///         args: vec![Arg::array("x", SymbolKind::State, 2)],
+///         output: Output::Scalar(y),
+///     },
+/// );
+/// let emitted = module.emit().unwrap();
+/// assert!(emitted.source.contains("pub fn f<T: Real>(x: &[T; 2]) -> T"));
+/// ```
+#[derive(Clone, Debug)]
+pub struct FunctionModule {
+    name: String,
+    functions: Vec<(Graph, Function)>,
+}
+
+impl FunctionModule {
+    /// An empty module named `name` (a Rust identifier; the file is `<name>.rs`).
+    pub fn new(name: &str) -> Self {
+        FunctionModule {
+            name: name.to_string(),
+            functions: Vec::new(),
+        }
+    }
+
+    /// Adds a function over graph `g`.
+    pub fn function(mut self, g: Graph, f: Function) -> Self {
+        self.functions.push((g, f));
+        self
+    }
+
+    /// The module name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Emits `use mpc_runtime::Real;`, the functions and their op-count constants.
+    pub fn emit(&self) -> Result<EmittedModule, CodegenError> {
+        check_ident(&self.name)?;
+        let mut items = quote!(
+            use mpc_runtime::Real;
+        );
+        let mut reports = Vec::new();
+        for (g, f) in &self.functions {
+            check_ident(&f.name)?;
+            let e = emit_function(g, f)?;
+            items.extend(e.tokens);
+            reports.push(FunctionReport {
+                name: f.name.clone(),
+                ops: e.ops,
+            });
+        }
+        items.extend(op_count_items(&reports));
+        Ok(EmittedModule {
+            name: self.name.clone(),
+            source: render(items)?,
+            functions: reports,
+        })
+    }
+}
+
+/// Checks that `name` is a Rust identifier.
+pub(crate) fn check_ident(name: &str) -> Result<(), CodegenError> {
+    syn::parse_str::<syn::Ident>(name)
+        .map(|_| ())
+        .map_err(|_| CodegenError::Config(format!("`{name}` is not a Rust identifier")))
+}
+
 /// Parses emitted items into a file and pretty-prints it with the [`HEADER`].
 pub fn render(items: TokenStream) -> Result<String, CodegenError> {
     let file: syn::File = syn::parse2(items).map_err(|e| CodegenError::Syntax {

@@ -49,13 +49,50 @@ pub mod pendulum;
 use std::path::{Path, PathBuf};
 
 pub use diff::DiffMode;
-pub use emit::{CodegenError, OpCount};
-pub use pendulum::{Actuation, AngleSum, EmittedModule, PendulumModule};
+pub use emit::EmittedModule;
+pub use emit::{CodegenError, FunctionModule, OpCount};
+pub use pendulum::{Actuation, AngleSum, PendulumModule};
+
+/// One module for [`Builder::module`]: the double pendulum or a set of user-defined functions.
+#[derive(Clone, Debug)]
+pub enum ModuleSpec {
+    /// A double-pendulum module.
+    Pendulum(PendulumModule),
+    /// User-defined functions.
+    Functions(FunctionModule),
+}
+
+impl ModuleSpec {
+    fn name(&self) -> &str {
+        match self {
+            ModuleSpec::Pendulum(m) => m.name(),
+            ModuleSpec::Functions(m) => m.name(),
+        }
+    }
+    fn emit(&self) -> Result<EmittedModule, CodegenError> {
+        match self {
+            ModuleSpec::Pendulum(m) => m.emit(),
+            ModuleSpec::Functions(m) => m.emit(),
+        }
+    }
+}
+
+impl From<PendulumModule> for ModuleSpec {
+    fn from(m: PendulumModule) -> Self {
+        ModuleSpec::Pendulum(m)
+    }
+}
+
+impl From<FunctionModule> for ModuleSpec {
+    fn from(m: FunctionModule) -> Self {
+        ModuleSpec::Functions(m)
+    }
+}
 
 /// Generates a set of modules into `OUT_DIR`, in the manner of `prost-build`.
 #[derive(Clone, Debug, Default)]
 pub struct Builder {
-    modules: Vec<PendulumModule>,
+    modules: Vec<ModuleSpec>,
     out_dir: Option<PathBuf>,
 }
 
@@ -66,8 +103,8 @@ impl Builder {
     }
 
     /// Adds a module; it is written to `<out_dir>/<name>.rs`.
-    pub fn module(mut self, module: PendulumModule) -> Self {
-        self.modules.push(module);
+    pub fn module(mut self, module: impl Into<ModuleSpec>) -> Self {
+        self.modules.push(module.into());
         self
     }
 

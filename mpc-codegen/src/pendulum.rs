@@ -28,11 +28,13 @@
 //! and the test `diff_mode_op_counts` checks that reverse mode wins for every variant.
 
 use proc_macro2::{Literal, TokenStream};
-use quote::{format_ident, quote};
+use quote::quote;
 
 use crate::cost::gauss_newton;
 use crate::diff::{jacobian, DiffMode};
-use crate::emit::{emit_function, render, Arg, CodegenError, Function, OpCount, Output};
+use crate::emit::{
+    emit_function, render, Arg, CodegenError, EmittedModule, Function, FunctionReport, Output,
+};
 use crate::expr::{Graph, Id, SymbolKind};
 use crate::integrator::rk4;
 
@@ -339,26 +341,6 @@ pub struct PendulumModule {
     diff_mode: DiffMode,
 }
 
-/// One emitted function with its name and operation counts.
-#[derive(Clone, Debug)]
-pub struct FunctionReport {
-    /// The function name.
-    pub name: String,
-    /// Its operation counts.
-    pub ops: OpCount,
-}
-
-/// An emitted module: its source text and per-function operation counts.
-#[derive(Clone, Debug)]
-pub struct EmittedModule {
-    /// The module name (file stem).
-    pub name: String,
-    /// The pretty-printed source.
-    pub source: String,
-    /// Operation counts, one per function.
-    pub functions: Vec<FunctionReport>,
-}
-
 struct Symbols {
     x: Vec<Id>,
     u: Vec<Id>,
@@ -439,12 +421,7 @@ impl PendulumModule {
 
     /// Builds and emits every function; returns the source and the operation counts.
     pub fn emit(&self) -> Result<EmittedModule, CodegenError> {
-        if syn::parse_str::<syn::Ident>(&self.name).is_err() {
-            return Err(CodegenError::Config(format!(
-                "module name `{}` is not a Rust identifier",
-                self.name
-            )));
-        }
+        crate::emit::check_ident(&self.name)?;
         if self.rk4_substeps == 0 {
             return Err(CodegenError::Config(
                 "rk4_substeps must be at least 1".into(),
@@ -642,26 +619,7 @@ impl PendulumModule {
             Actuation::TwoInput => "two inputs: both joints are driven, `B = I`",
         };
         let nu_doc = format!(" Number of inputs ({act}).");
-        let consts = reports.iter().map(|r| {
-            let name = format_ident!("{}_OPS", r.name.to_uppercase());
-            let doc = format!(" Operation counts of [`{}`].", r.name);
-            let o = r.ops;
-            let f = [o.adds, o.muls, o.divs, o.negs, o.trig, o.sqrt, o.powi]
-                .map(Literal::usize_unsuffixed);
-            let [a, m, d, n, t, s, p] = f;
-            quote! {
-                #[doc = #doc]
-                pub const #name: crate::OpCount = crate::OpCount {
-                    adds: #a, muls: #m, divs: #d, negs: #n, trig: #t, sqrt: #s, powi: #p,
-                };
-            }
-        });
-        let names = reports.iter().map(|r| {
-            let n = &r.name;
-            let c = format_ident!("{}_OPS", r.name.to_uppercase());
-            quote!((#n, #c))
-        });
-        let count = Literal::usize_unsuffixed(reports.len());
+        let counts = crate::emit::op_count_items(reports);
         quote! {
             use mpc_runtime::{OcpModel, Real, Sensitivity, StateCost, StateQuadratic};
             /// Number of states `(q1, q2, dq1, dq2)`.
@@ -672,9 +630,7 @@ impl PendulumModule {
             pub const NP: usize = #np;
             /// RK4 substeps per shooting interval in [`rk4`] and [`rk4_sensitivity`].
             pub const RK4_SUBSTEPS: usize = #sub;
-            #(#consts)*
-            /// The operation counts of every emitted function, by name.
-            pub const OP_COUNTS: [(&str, crate::OpCount); #count] = [#(#names),*];
+            #counts
         }
     }
 }
@@ -822,7 +778,7 @@ pub fn op_count_struct() -> Result<String, CodegenError> {
 mod tests {
     use super::*;
 
-    fn sens_ops(a: Actuation, mode: DiffMode) -> OpCount {
+    fn sens_ops(a: Actuation, mode: DiffMode) -> crate::emit::OpCount {
         let e = PendulumModule::new("m", a).diff_mode(mode).emit().unwrap();
         e.functions
             .iter()

@@ -210,3 +210,48 @@ fn op_counts_match_the_emitted_text() {
         }
     }
 }
+
+#[test]
+fn builder_emits_user_defined_function_modules() {
+    use mpc_codegen::emit::{Arg, Function, Output};
+    use mpc_codegen::expr::{Graph, SymbolKind};
+    use mpc_codegen::FunctionModule;
+    let mut g = Graph::new();
+    let x = g.symbols(SymbolKind::State, 2);
+    let dt = g.symbol(SymbolKind::TimeStep, 0);
+    let (s, c) = (g.sin(x[0]), g.cos(x[0]));
+    let sc = g.mul(s, c);
+    let y = g.mul(sc, dt);
+    let j = mpc_codegen::diff::jacobian(&mut g, &[y], &x, DiffMode::Auto, &[y]);
+    let f = Function {
+        name: "pair".into(),
+        doc: "`(sin x0 cos x0 dt, its gradient)`.".into(),
+        args: vec![
+            Arg::array("x", SymbolKind::State, 2),
+            Arg::scalar("dt", SymbolKind::TimeStep),
+        ],
+        output: Output::Tuple(vec![Output::Scalar(y), Output::vector(&j[0])]),
+    };
+    let dir = std::env::temp_dir().join(format!("mpc-codegen-custom-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = Builder::new()
+        .module(FunctionModule::new("custom").function(g, f))
+        .out_dir(&dir)
+        .compile()
+        .unwrap();
+    let text = std::fs::read_to_string(dir.join("custom.rs")).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(text, out[0].source);
+    assert!(text.starts_with(HEADER));
+    assert!(
+        text.contains("pub fn pair<T: Real>(x: &[T; 2], dt: T) -> (T, [T; 2])"),
+        "{text}"
+    );
+    assert_eq!(text.matches(".sin_cos()").count(), 1, "{text}");
+    assert!(
+        text.contains("T::ZERO"),
+        "d/dx1 is a structural zero: {text}"
+    );
+    assert!(text.contains("pub const PAIR_OPS: crate::OpCount"));
+    assert_eq!(out[0].functions[0].ops.trig, 1);
+}
