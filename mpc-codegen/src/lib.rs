@@ -35,6 +35,9 @@
 //! }
 //! ```
 //!
+//! Other models: build a [`expr::Graph`], differentiate it with [`diff::jacobian`], describe each
+//! function with [`emit::Function`] and pass a [`FunctionModule`] to [`Builder::module`].
+//!
 //! Files are written to `OUT_DIR` only (or to [`Builder::out_dir`]). Each module file starts with
 //! the [`emit::HEADER`] "do not edit" line.
 #![deny(missing_docs)]
