@@ -769,10 +769,8 @@ mod tests {
 
     #[test]
     fn zero_controller_scores_zero_everywhere() {
-        let opts = RobustnessOptions {
-            quick: true,
-            ..RobustnessOptions::default()
-        };
+        // The full grid: 722 runs of 10 s.
+        let opts = RobustnessOptions::default();
         let r = run_robustness(
             &StandardFactory,
             &spec(ControllerKind::Zero, Robot::Acrobot),
@@ -782,6 +780,13 @@ mod tests {
         )
         .unwrap();
         assert_eq!(r.criteria.len(), 6);
+        let runs: usize = r
+            .criteria
+            .iter()
+            .flat_map(|c| &c.levels)
+            .map(|l| l.runs)
+            .sum();
+        assert_eq!(runs, 210 + 210 + 210 + 21 + 21 + 50);
         for c in &r.criteria {
             assert_eq!(c.score, 0.0, "{:?}", c.criterion);
         }
