@@ -158,7 +158,11 @@ fn panel(
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.mix(0.6)));
     }
     for s in series {
-        let pts: Vec<(f64, f64)> = thin(t.len(), 6000).map(|k| (t[k], s.values[k])).collect();
+        // A diverged run may hold non-finite values: they are left out, not drawn.
+        let pts: Vec<(f64, f64)> = thin(t.len(), 6000)
+            .map(|k| (t[k], s.values[k]))
+            .filter(|(_, v)| v.is_finite())
+            .collect();
         let c = s.colour;
         chart
             .draw_series(LineSeries::new(pts, ShapeStyle::from(&c).stroke_width(1)))
@@ -530,4 +534,38 @@ pub fn plot_criterion_levels(
         crate::robustness::CriterionSpec::new(criterion, true).rule == PassRule::Majority;
     success_chart(&root, title, criterion.level_label(), &curves, majority)?;
     root.present().map_err(err)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::competition::{swingup, Trajectory};
+    use crate::controller::ZeroController;
+
+    #[test]
+    fn tick_labels() {
+        assert_eq!(fmt_tick(&-0.0), "0");
+        assert_eq!(fmt_tick(&-1e-17), "0");
+        assert_eq!(fmt_tick(&5e-5), "5e-5");
+        assert_eq!(fmt_tick(&0.25), "0.25");
+        assert_eq!(fmt_tick(&10.0), "10");
+    }
+
+    #[test]
+    fn a_diverged_run_still_plots() {
+        let mut run = swingup(
+            &mut ZeroController,
+            Robot::Pendubot,
+            [0.5, 0.0, 0.0, 0.0],
+            0.2,
+        );
+        let tr: &mut Trajectory = &mut run.trajectory;
+        tr.x_meas[50] = [f64::NAN, f64::INFINITY, 0.0, 0.0];
+        tr.ee_height[60] = f64::NAN;
+        let dir = std::env::temp_dir().join(format!("pmpc-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("run.png");
+        plot_run(&p, &run, "test").unwrap();
+        assert!(std::fs::metadata(&p).unwrap().len() > 10_000);
+    }
 }
