@@ -11,7 +11,7 @@ use std::vec::Vec;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 
-use super::dense::no_nan;
+use super::common::check_data;
 use super::{OcpQp, OcpQpSolution, OcpQpSolver, QpStatus};
 use crate::real::Real;
 
@@ -73,29 +73,10 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpQpSolver<T, N
     for ClarabelOcpQp
 {
     fn prepare(&mut self, qp: &OcpQp<T, NX, NU, N>) -> Result<(), QpStatus> {
-        let finite = |s: &[T]| s.iter().all(|x| x.is_finite());
-        let ok = finite(qp.a.as_flattened().as_flattened())
-            && finite(qp.b.as_flattened().as_flattened())
-            && finite(qp.c.as_flattened())
-            && finite(qp.q_mat.as_flattened().as_flattened())
-            && finite(qp.s_mat.as_flattened().as_flattened())
-            && finite(qp.r_mat.as_flattened().as_flattened())
-            && finite(qp.q_vec.as_flattened())
-            && finite(qp.r_vec.as_flattened())
-            && finite(qp.q_mat_n.as_flattened())
-            && finite(&qp.q_vec_n)
-            && qp.soft_linear.is_finite()
-            && qp.soft_quadratic.is_finite()
-            && no_nan(qp.lbu.as_flattened())
-            && no_nan(qp.ubu.as_flattened())
-            && no_nan(qp.lbx.as_flattened())
-            && no_nan(qp.ubx.as_flattened())
-            && no_nan(&qp.lbx_n)
-            && no_nan(&qp.ubx_n);
-        if ok {
-            Ok(())
-        } else {
-            Err(QpStatus::NonFiniteData)
+        match check_data(qp) {
+            Err(QpStatus::NonFiniteData) => Err(QpStatus::NonFiniteData),
+            // Empty bound pairs are left to Clarabel's infeasibility detection.
+            _ => Ok(()),
         }
     }
 

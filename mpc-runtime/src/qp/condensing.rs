@@ -34,7 +34,8 @@
 //! re-entered at the next solve (dropping rows with negative multipliers until the start is dual
 //! feasible), which in SQP-RTI typically leaves zero or one iteration.
 
-use super::dense::{axpy, backward_solve_transposed, cholesky, dot, forward_solve, no_nan};
+use super::common::{check_data, expand_states_and_pi, node_bounds};
+use super::dense::{axpy, backward_solve_transposed, cholesky, dot, forward_solve};
 use super::{OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
 use crate::real::Real;
 
@@ -370,59 +371,10 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         self.d.ns
     }
 
-    fn check_data(qp: &OcpQp<T, NX, NU, N>) -> Result<(), QpStatus> {
-        let finite = |s: &[T]| s.iter().all(|x| x.is_finite());
-        let ok = finite(qp.a.as_flattened().as_flattened())
-            && finite(qp.b.as_flattened().as_flattened())
-            && finite(qp.c.as_flattened())
-            && finite(qp.q_mat.as_flattened().as_flattened())
-            && finite(qp.s_mat.as_flattened().as_flattened())
-            && finite(qp.r_mat.as_flattened().as_flattened())
-            && finite(qp.q_vec.as_flattened())
-            && finite(qp.r_vec.as_flattened())
-            && finite(qp.q_mat_n.as_flattened())
-            && finite(&qp.q_vec_n)
-            && qp.soft_linear.is_finite()
-            && qp.soft_quadratic.is_finite()
-            && no_nan(qp.lbu.as_flattened())
-            && no_nan(qp.ubu.as_flattened())
-            && no_nan(qp.lbx.as_flattened())
-            && no_nan(qp.ubx.as_flattened())
-            && no_nan(&qp.lbx_n)
-            && no_nan(&qp.ubx_n);
-        if !ok {
-            return Err(QpStatus::NonFiniteData);
-        }
-        let bad = |lb: &[T], ub: &[T]| {
-            lb.iter()
-                .zip(ub.iter())
-                .any(|(l, u)| *l > *u || *l == T::INFINITY || *u == -T::INFINITY)
-        };
-        if bad(qp.lbu.as_flattened(), qp.ubu.as_flattened())
-            || bad(
-                qp.lbx[1.min(N)..].as_flattened(),
-                qp.ubx[1.min(N)..].as_flattened(),
-            )
-            || bad(&qp.lbx_n, &qp.ubx_n)
-        {
-            return Err(QpStatus::Infeasible);
-        }
-        Ok(())
-    }
-
-    /// State bounds of node `k + 1`.
-    fn state_bounds(qp: &OcpQp<T, NX, NU, N>, k: usize) -> (&[T; NX], &[T; NX]) {
-        if k + 1 < N {
-            (&qp.lbx[k + 1], &qp.ubx[k + 1])
-        } else {
-            (&qp.lbx_n, &qp.ubx_n)
-        }
-    }
-
     fn prepare_impl(&mut self, qp: &OcpQp<T, NX, NU, N>) -> Result<(), QpStatus> {
         let d = &mut self.d;
         d.prepared = false;
-        Self::check_data(qp)?;
+        check_data(qp)?;
         let nv = N * NU;
         let z = T::ZERO;
 
@@ -608,7 +560,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         // State rows: which exist, slacks, and L^{-1} Gamma.
         let mut ns = 0;
         for k in 0..N {
-            let (lb, ub) = Self::state_bounds(qp, k);
+            let (lb, ub) = node_bounds(qp, k + 1);
             for i in 0..NX {
                 let has = lb[i].is_finite() || ub[i].is_finite();
                 d.has_row[k][i] = has;
@@ -662,7 +614,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
             d.bl[id] = if lb.is_finite() { -lb - mf } else { inf };
         }
         for k in 0..N {
-            let (lb, ub) = Self::state_bounds(qp, k);
+            let (lb, ub) = node_bounds(qp, k + 1);
             for i in 0..NX {
                 if !d.has_row[k][i] {
                     d.sbu[k][i] = inf;
@@ -957,38 +909,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                 }
             }
         }
-        // States by forward simulation.
-        let mut x = *x0;
-        for k in 0..N {
-            sol.x[k] = x;
-            let mut nx = qp.c[k];
-            for (i, ni) in nx.iter_mut().enumerate() {
-                *ni += dot(&qp.a[k][i], &x) + dot(&qp.b[k][i], &sol.u[k]);
-            }
-            x = nx;
-        }
-        sol.x_n = x;
-        // Dynamics multipliers by the backward sweep of the stationarity conditions.
-        let mut pi = [z; NX];
-        for (i, pii) in pi.iter_mut().enumerate() {
-            *pii = dot(&qp.q_mat_n[i], &sol.x_n) + qp.q_vec_n[i] + sol.lam_x_n[i];
-        }
-        sol.pi[N - 1] = pi;
-        for k in (1..N).rev() {
-            let mut np = [z; NX];
-            for (i, npi) in np.iter_mut().enumerate() {
-                let mut s = dot(&qp.q_mat[k][i], &sol.x[k]) + qp.q_vec[k][i] + sol.lam_x[k][i];
-                for r in 0..NU {
-                    s += qp.s_mat[k][r][i] * sol.u[k][r];
-                }
-                for m in 0..NX {
-                    s += qp.a[k][m][i] * pi[m];
-                }
-                *npi = s;
-            }
-            pi = np;
-            sol.pi[k - 1] = pi;
-        }
+        expand_states_and_pi(qp, x0, sol);
     }
 }
 

@@ -221,9 +221,12 @@ pub trait OcpQpSolver<T: Real, const NX: usize, const NU: usize, const N: usize>
 
 #[cfg(feature = "clarabel")]
 pub mod clarabel_backend;
+mod common;
 pub mod condensing;
 pub mod dense;
+pub mod ipm;
 
 #[cfg(feature = "clarabel")]
 pub use clarabel_backend::ClarabelOcpQp;
 pub use condensing::CondensingActiveSet;
+pub use ipm::RiccatiIpm;

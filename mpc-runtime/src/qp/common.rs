@@ -1,0 +1,104 @@
+//! Helpers shared by the QP solvers: data checks and the primal-dual expansion.
+
+use super::dense::{dot, no_nan};
+use super::{OcpQp, OcpQpSolution, QpStatus};
+use crate::real::Real;
+
+/// Checks that all cost and dynamics data are finite and no bound is NaN
+/// ([`QpStatus::NonFiniteData`]), and that no bound pair is empty ([`QpStatus::Infeasible`]).
+pub(crate) fn check_data<T: Real, const NX: usize, const NU: usize, const N: usize>(
+    qp: &OcpQp<T, NX, NU, N>,
+) -> Result<(), QpStatus> {
+    let finite = |s: &[T]| s.iter().all(|x| x.is_finite());
+    let ok = finite(qp.a.as_flattened().as_flattened())
+        && finite(qp.b.as_flattened().as_flattened())
+        && finite(qp.c.as_flattened())
+        && finite(qp.q_mat.as_flattened().as_flattened())
+        && finite(qp.s_mat.as_flattened().as_flattened())
+        && finite(qp.r_mat.as_flattened().as_flattened())
+        && finite(qp.q_vec.as_flattened())
+        && finite(qp.r_vec.as_flattened())
+        && finite(qp.q_mat_n.as_flattened())
+        && finite(&qp.q_vec_n)
+        && qp.soft_linear.is_finite()
+        && qp.soft_quadratic.is_finite()
+        && no_nan(qp.lbu.as_flattened())
+        && no_nan(qp.ubu.as_flattened())
+        && no_nan(qp.lbx.as_flattened())
+        && no_nan(qp.ubx.as_flattened())
+        && no_nan(&qp.lbx_n)
+        && no_nan(&qp.ubx_n);
+    if !ok {
+        return Err(QpStatus::NonFiniteData);
+    }
+    let bad = |lb: &[T], ub: &[T]| {
+        lb.iter()
+            .zip(ub.iter())
+            .any(|(l, u)| *l > *u || *l == T::INFINITY || *u == -T::INFINITY)
+    };
+    let from = 1.min(N);
+    if bad(qp.lbu.as_flattened(), qp.ubu.as_flattened())
+        || bad(qp.lbx[from..].as_flattened(), qp.ubx[from..].as_flattened())
+        || bad(&qp.lbx_n, &qp.ubx_n)
+    {
+        return Err(QpStatus::Infeasible);
+    }
+    Ok(())
+}
+
+/// State bounds `(lb, ub)` of node `j` (`1..=N`).
+#[inline(always)]
+pub(crate) fn node_bounds<T: Real, const NX: usize, const NU: usize, const N: usize>(
+    qp: &OcpQp<T, NX, NU, N>,
+    j: usize,
+) -> (&[T; NX], &[T; NX]) {
+    if j < N {
+        (&qp.lbx[j], &qp.ubx[j])
+    } else {
+        (&qp.lbx_n, &qp.ubx_n)
+    }
+}
+
+/// Given `sol.u`, `x0` and the bound multipliers in `sol`, fills the states by forward
+/// simulation and the dynamics multipliers by the backward sweep of the stationarity
+/// conditions in the states (`pi_{k-1} = Q_k x_k + S_k' u_k + q_k + A_k' pi_k + lam_x_k`).
+pub(crate) fn expand_states_and_pi<T: Real, const NX: usize, const NU: usize, const N: usize>(
+    qp: &OcpQp<T, NX, NU, N>,
+    x0: &[T; NX],
+    sol: &mut OcpQpSolution<T, NX, NU, N>,
+) {
+    let z = T::ZERO;
+    let mut x = *x0;
+    for k in 0..N {
+        sol.x[k] = x;
+        let mut nx = qp.c[k];
+        for (i, ni) in nx.iter_mut().enumerate() {
+            *ni += dot(&qp.a[k][i], &x) + dot(&qp.b[k][i], &sol.u[k]);
+        }
+        x = nx;
+    }
+    sol.x_n = x;
+    if N == 0 {
+        return;
+    }
+    let mut pi = [z; NX];
+    for (i, pii) in pi.iter_mut().enumerate() {
+        *pii = dot(&qp.q_mat_n[i], &sol.x_n) + qp.q_vec_n[i] + sol.lam_x_n[i];
+    }
+    sol.pi[N - 1] = pi;
+    for k in (1..N).rev() {
+        let mut np = [z; NX];
+        for (i, npi) in np.iter_mut().enumerate() {
+            let mut s = dot(&qp.q_mat[k][i], &sol.x[k]) + qp.q_vec[k][i] + sol.lam_x[k][i];
+            for r in 0..NU {
+                s += qp.s_mat[k][r][i] * sol.u[k][r];
+            }
+            for m in 0..NX {
+                s += qp.a[k][m][i] * pi[m];
+            }
+            *npi = s;
+        }
+        pi = np;
+        sol.pi[k - 1] = pi;
+    }
+}
