@@ -7,10 +7,6 @@ use mpc_runtime::qp::{ClarabelOcpQp, CondensingActiveSet};
 use mpc_runtime::{OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
 use qp_common::*;
 
-/// Tolerance of the oracle (the 1e-10).
-const ORACLE_TOL: f64 = 1e-10;
-/// Required agreement with the oracle.
-const AGREE: f64 = 1e-6;
 /// KKT residual required of our own solutions.
 const KKT_TOL: f64 = 1e-8;
 /// Required agreement with the Riccati recursion.
@@ -56,46 +52,24 @@ fn compare<const N: usize, const NU: usize, const NZ: usize>(
     count: usize,
     kind: Kind,
     many: usize,
+    refined: &mut usize,
 ) -> usize {
     let mut rng = Rng::new(seed);
     let mut solver = CondensingActiveSet::<f64, 4, NU, N, NZ>::new(settings());
-    let mut oracle = ClarabelOcpQp::new(ORACLE_TOL);
     let mut with_many = 0;
     for case in 0..count {
         let push = [1.0, 5.0, 20.0][case % 3];
         let qp: OcpQp<f64, 4, NU, N> = random_qp(&mut rng, kind, push);
-        let mut reference = OcpQpSolution::new();
-        assert_eq!(
-            oracle.solve(&qp, &mut reference),
-            QpStatus::Solved,
-            "oracle, {kind:?} N={N} NU={NU} case {case}"
-        );
         let mut sol = OcpQpSolution::new();
         let status = solver.solve(&qp, &mut sol);
-        assert_eq!(
-            status,
-            QpStatus::Solved,
-            "{kind:?} N={N} NU={NU} case {case}"
-        );
-        let dp = primal_diff(&sol, &reference);
-        let dd = dual_diff(&sol, &reference);
+        let tag = format!("{kind:?} N={N} NU={NU} case {case}");
+        assert_eq!(status, QpStatus::Solved, "{tag}");
         let kkt = kkt_residual(&qp, &sol);
-        assert!(
-            dp < AGREE,
-            "{kind:?} N={N} NU={NU} case {case}: primal diff {dp}"
-        );
-        // Multipliers: relative agreement (the oracle's duals carry its conditioning when many
-        // bounds are active) and an exact KKT check of our own solution.
-        let scale = 1.0 + max_abs_dual(&reference);
-        assert!(
-            dd < AGREE * scale,
-            "{kind:?} N={N} NU={NU} case {case}: dual diff {dd} (scale {scale})"
-        );
-        assert!(
-            kkt < KKT_TOL,
-            "{kind:?} N={N} NU={NU} case {case}: KKT residual {kkt}"
-        );
-        if active_count(&reference) >= many {
+        assert!(kkt < KKT_TOL, "{tag}: KKT residual {kkt}");
+        if check_against_oracle(&qp, &sol, &tag) {
+            *refined += 1;
+        }
+        if active_count(&sol) >= many {
             with_many += 1;
         }
     }
@@ -106,14 +80,18 @@ fn compare<const N: usize, const NU: usize, const NZ: usize>(
 fn agrees_with_clarabel_on_random_problems() {
     let mut many = 0;
     let mut total = 0;
+    let mut refined = 0;
     for (i, kind) in [Kind::Box, Kind::State, Kind::Soft].into_iter().enumerate() {
         let s = 1000 * i as u64;
-        many += compare::<20, 1, 100>(s + 1, 30, kind, 8);
-        many += compare::<10, 1, 50>(s + 2, 20, kind, 8);
-        many += compare::<15, 2, 90>(s + 3, 20, kind, 8);
+        many += compare::<20, 1, 100>(s + 1, 30, kind, 8, &mut refined);
+        many += compare::<10, 1, 50>(s + 2, 20, kind, 8, &mut refined);
+        many += compare::<15, 2, 90>(s + 3, 20, kind, 8, &mut refined);
         total += 70;
     }
     assert!(total >= 200);
+    println!("{total} problems, {many} with 8 or more active bounds, {refined} needed the refined oracle");
+    // The refined oracle is an exception for degenerate problems, not the rule.
+    assert!(refined * 10 <= total, "{refined} of {total} needed the refined oracle");
     // Many of them must have many active bounds.
     assert!(
         many >= total / 4,

@@ -48,6 +48,8 @@ const POLISH_ITERATIONS: usize = 12;
 const POLISH_PENALTY: f64 = 1e4;
 /// The polish stops when the active constraints hold to this fraction of the tolerance.
 const POLISH_FEASIBILITY: f64 = 1e-2;
+/// Multipliers above this are tested as an infeasibility certificate during the iterations.
+const DUAL_DIVERGENCE: f64 = 1e8;
 /// Tolerance of the Farkas certificate test (relative to the normalised duals).
 const CERTIFICATE_TOL: f64 = 1e-7;
 
@@ -1163,6 +1165,24 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
         self.row_values(false);
     }
 
+    /// Largest dynamics or hard-bound multiplier.
+    fn max_dual(&mut self) -> T {
+        let mut nu = T::ZERO;
+        for b in 0..self.nb {
+            for v in self.pi[b] {
+                nu = nu.max(v.abs());
+            }
+        }
+        self.for_each_row(|r| {
+            for side in r.side.iter() {
+                if side.on && !r.soft {
+                    nu = nu.max(side.lam);
+                }
+            }
+        });
+        nu
+    }
+
     /// Tests the current (normalised) duals as a Farkas certificate of primal infeasibility.
     fn infeasibility_certificate(&mut self, qp: &OcpQp<T, NX, NU, N>, x0: &[T; NX]) -> bool {
         let z = T::ZERO;
@@ -1189,9 +1209,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
             return false;
         }
         let tol = T::lit(CERTIFICATE_TOL);
-        if soft_lam / nu > tol {
-            return false;
-        }
+
         // Homogeneous stationarity (the cost is dropped): A' pi - pi_prev + D' lam = 0.
         self.residuals(qp, x0, false);
         let mut worst = z;
@@ -1206,9 +1224,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
         for v in self.rxt {
             worst = worst.max(v.abs());
         }
-        if worst / nu > tol {
-            return false;
-        }
+
         // Value e'y + f'y_in with pi_{-1} = -(A_0' pi_0 + D_x0' lam).
         let mut value = z;
         for b in 0..nb {
@@ -1253,7 +1269,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                 value -= r.side[1].lam * r.lo;
             }
         }
-        value / nu < -tol
+        value / nu < -tol && worst / nu <= tol && soft_lam / nu <= tol
     }
 
     /// Active-set polish: fixes the active set the interior point identified, solves the
@@ -1460,6 +1476,10 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
             }
             self.take_step(alpha);
             last_alpha = alpha;
+            // Diverging multipliers: test them as an infeasibility certificate right away.
+            if self.max_dual() > T::lit(DUAL_DIVERGENCE) && self.infeasibility_certificate(qp, x0) {
+                return (QpStatus::Infeasible, iters);
+            }
         }
     }
 

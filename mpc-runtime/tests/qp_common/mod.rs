@@ -456,3 +456,42 @@ pub fn max_abs_dual<const NX: usize, const NU: usize, const N: usize>(
         .chain(&sol.lam_x_n)
         .fold(0.0, |m, v| m.max(v.abs()))
 }
+
+/// Tolerance of the oracle (the 1e-10).
+pub const ORACLE_TOL: f64 = 1e-10;
+/// Tighter oracle tolerance, used only when Clarabel at [`ORACLE_TOL`] is the less accurate of
+/// the two solutions (larger KKT residual) on a degenerate problem.
+pub const ORACLE_TOL_REFINED: f64 = 1e-12;
+/// Required agreement with the oracle (multipliers: relative to `1 + max |dual|`).
+pub const AGREE: f64 = 1e-6;
+
+/// Compares `sol` with Clarabel's solution of `qp`, panicking with `tag` on disagreement.
+/// Returns true when the refined oracle was needed.
+pub fn check_against_oracle<const NX: usize, const NU: usize, const N: usize>(
+    qp: &OcpQp<f64, NX, NU, N>,
+    sol: &OcpQpSolution<f64, NX, NU, N>,
+    tag: &str,
+) -> bool {
+    use mpc_runtime::qp::ClarabelOcpQp;
+    use mpc_runtime::{OcpQpSolver, QpStatus};
+    let mut refined = false;
+    let mut tol = ORACLE_TOL;
+    loop {
+        let mut oracle = ClarabelOcpQp::new(tol);
+        let mut reference = OcpQpSolution::new();
+        assert_eq!(oracle.solve(qp, &mut reference), QpStatus::Solved, "oracle, {tag}");
+        let dp = primal_diff(sol, &reference);
+        let dd = dual_diff(sol, &reference);
+        let scale = 1.0 + max_abs_dual(&reference);
+        if dp < AGREE && dd < AGREE * scale {
+            return refined;
+        }
+        let (ko, ks) = (kkt_residual(qp, &reference), kkt_residual(qp, sol));
+        assert!(
+            !refined && ko > ks,
+            "{tag}: primal diff {dp}, dual diff {dd} (scale {scale}), KKT {ks:e} vs oracle {ko:e}"
+        );
+        refined = true;
+        tol = ORACLE_TOL_REFINED;
+    }
+}
