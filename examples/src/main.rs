@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// The controller used when `--controller` is not given.
-const DEFAULT_CONTROLLER: ControllerKind = ControllerKind::Pd;
+const DEFAULT_CONTROLLER: ControllerKind = ControllerKind::Mpc;
 /// Output folder of the main job (no subcommand).
 const DEFAULT_OUT: &str = "out";
 /// Default length of a swing-up run (s).

@@ -9,7 +9,10 @@ use crate::nlp::ddp::{DdpSettings, DdpSolver};
 use crate::nlp::sqp::{SqpSettings, SqpSolver};
 use crate::nlp::{Clock, NlpStatus, OcpDefinition, Trajectory};
 use crate::problem::{OcpModel, StateCost};
-use crate::qp::{IpmMode, OcpQpSolver};
+use crate::qp::{
+    CondensingActiveSet, IpmMode, OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus,
+    RiccatiIpm,
+};
 use crate::real::Real;
 
 /// Number of states of the double pendulum.
@@ -373,6 +376,59 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     }
 }
 
+/// The QP solver chosen at run time by [`ControllerOptions::qp_solver`]. `NZ` is the dense
+/// variable capacity of the active-set solver: `N * NU`, plus one per soft-bound row if soft
+/// velocity bounds are used with it (`N * NU + 2 * N` for the pendulum).
+#[derive(Clone)]
+pub enum QpBackend<T, const NU: usize, const N: usize, const NZ: usize> {
+    /// Full condensing and the dense active-set solver.
+    Dense(CondensingActiveSet<T, NX, NU, N, NZ>),
+    /// Partial condensing and the Riccati interior-point solver.
+    Ipm(RiccatiIpm<T, NX, NU, N>),
+}
+
+impl<T: Real, const NU: usize, const N: usize, const NZ: usize> QpBackend<T, NU, N, NZ> {
+    /// The backend, tolerance and mode the options ask for.
+    pub fn from_options(options: &ControllerOptions<T, NU, N>) -> Self {
+        let settings = QpSettings {
+            tolerance: options.qp_solver_tolerance,
+            mode: options.hpipm_mode,
+            ..QpSettings::default()
+        };
+        match options.qp_solver {
+            QpSolverKind::FullCondensingActiveSet => {
+                QpBackend::Dense(CondensingActiveSet::new(settings))
+            }
+            QpSolverKind::PartialCondensingIpm { block_size } => {
+                QpBackend::Ipm(RiccatiIpm::new(settings, block_size))
+            }
+        }
+    }
+}
+
+impl<T: Real, const NU: usize, const N: usize, const NZ: usize> OcpQpSolver<T, NX, NU, N>
+    for QpBackend<T, NU, N, NZ>
+{
+    fn prepare(&mut self, qp: &OcpQp<T, NX, NU, N>) -> Result<(), QpStatus> {
+        match self {
+            QpBackend::Dense(s) => s.prepare(qp),
+            QpBackend::Ipm(s) => s.prepare(qp),
+        }
+    }
+
+    fn feedback(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N>,
+        x0: &[T; NX],
+        sol: &mut OcpQpSolution<T, NX, NU, N>,
+    ) -> QpStatus {
+        match self {
+            QpBackend::Dense(s) => s.feedback(qp, x0, sol),
+            QpBackend::Ipm(s) => s.feedback(qp, x0, sol),
+        }
+    }
+}
+
 /// What happened in the last call of [`Controller::control`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ControlStatus {
@@ -409,6 +465,22 @@ pub struct Controller<T, M, S, const NU: usize, const N: usize> {
     u_hold: [T; NU],
     pid_integral: T,
     last_status: ControlStatus,
+}
+
+impl<T, M, const NU: usize, const N: usize, const NZ: usize>
+    Controller<T, M, QpBackend<T, NU, N, NZ>, NU, N>
+where
+    T: Real,
+    M: OcpModel<T, NX, NU>,
+{
+    /// Builds the controller with the QP solver its options name.
+    pub fn with_options(
+        options: ControllerOptions<T, NU, N>,
+        model: M,
+    ) -> Result<Self, OptionError> {
+        let qp = QpBackend::from_options(&options);
+        Self::new(options, model, qp)
+    }
 }
 
 impl<T, M, S, const NU: usize, const N: usize> Controller<T, M, S, NU, N>
