@@ -334,18 +334,16 @@ pub fn kkt_residual<const NX: usize, const NU: usize, const N: usize>(
         let mut r: f64 = 0.0;
         if soft {
             let (su, sl) = ((v - ub).max(0.0), (lb - v).max(0.0));
-            // Upper side: s > 0 => lam_u = l + q s; s = 0 => 0 <= lam_u <= l and lam_u (ub - v) = 0.
+            // Per side: slack s = violation, its multiplier eta = l + q s - lam must be
+            // non-negative with eta s = 0; lam >= 0 with lam (gap) = 0 where not violated.
             for (s, l, gap) in [(su, lu, ub - v), (sl, ll, v - lb)] {
                 if !gap.is_finite() {
                     r = r.max(l);
                     continue;
                 }
-                if s > SOFT_ACTIVE {
-                    r = r.max((l - qp.soft_linear - qp.soft_quadratic * s).abs());
-                } else {
-                    r = r.max((l - qp.soft_linear).max(0.0));
-                    r = r.max((l * gap.max(0.0)).abs());
-                }
+                let eta = qp.soft_linear + qp.soft_quadratic * s - l;
+                r = r.max((-eta).max(0.0)).max((eta * s).abs());
+                r = r.max((l * gap.max(0.0)).abs());
             }
         } else {
             r = r.max((lb - v).max(0.0)).max((v - ub).max(0.0));
@@ -423,9 +421,6 @@ pub fn kkt_residual<const NX: usize, const NU: usize, const N: usize>(
     res
 }
 
-/// A soft bound counts as violated (slack in use) beyond this.
-const SOFT_ACTIVE: f64 = 1e-9;
-
 /// Number of active (nonzero-multiplier) bounds.
 pub fn active_count<const NX: usize, const NU: usize, const N: usize>(
     sol: &OcpQpSolution<f64, NX, NU, N>,
@@ -479,7 +474,11 @@ pub fn check_against_oracle<const NX: usize, const NU: usize, const N: usize>(
     loop {
         let mut oracle = ClarabelOcpQp::new(tol);
         let mut reference = OcpQpSolution::new();
-        assert_eq!(oracle.solve(qp, &mut reference), QpStatus::Solved, "oracle, {tag}");
+        assert_eq!(
+            oracle.solve(qp, &mut reference),
+            QpStatus::Solved,
+            "oracle, {tag}"
+        );
         let dp = primal_diff(sol, &reference);
         let dd = dual_diff(sol, &reference);
         let scale = 1.0 + max_abs_dual(&reference);
