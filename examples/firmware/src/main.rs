@@ -1,11 +1,48 @@
-//! The swing-up NMPC on a Cortex-M4F (see the README's firmware section).
+//! The swing-up NMPC on a Cortex-M4F.
+//!
+//! Runs the pendubot and then the acrobot swing-up in closed loop on the target (5 s simulated
+//! each, SQP-RTI at 500 Hz, f32 throughout), prints per robot the median and maximum counts of
+//! the RTI phases, the stack high-water mark and the image sizes, and exits with status 0 only
+//! if every swing-up succeeds and every budget holds.
 #![no_std]
 #![no_main]
 
+mod arena;
 mod board;
 mod memory;
+mod robot;
+mod stats;
+mod swing_up;
 
 use core::arch::asm;
+use core::mem::{size_of, MaybeUninit};
+
+use generated::PendulumParams;
+use mpc_runtime::controller::ControllerOptions;
+use mpc_runtime::qp::QpSettings;
+
+use robot::Robot;
+use swing_up::{Mpc, QpSolver, Samples, DT, NX};
+
+/// Budget on the median of preparation + feedback per step (issue 6), in counts.
+const BUDGET_STEP_MEDIAN: u32 = 400_000;
+/// Budget on the stack high-water mark, bytes.
+const BUDGET_STACK: usize = 32 * 1024;
+/// Aims (reported, not asserted): preparation + feedback, feedback, code, static RAM, stack.
+const AIM_STEP: u32 = 168_000;
+const AIM_FEEDBACK: u32 = 30_000;
+const AIM_CODE: usize = 96 * 1024;
+const AIM_STATIC_RAM: usize = 16 * 1024;
+const AIM_STACK: usize = 8 * 1024;
+/// QP iteration limit of the active-set solver.
+const QP_MAX_ITERATIONS: u32 = 100;
+/// Hanging down at rest.
+const X0: [f32; NX] = [0.0; NX];
+
+/// Storage for the controller of the robot that runs.
+static CONTROLLER: arena::Arena<{ size_of::<Mpc<Robot>>() }> = arena::Arena::new();
+/// Storage for the per-step counts.
+static SAMPLES: arena::Slot<Samples> = arena::Slot::new(Samples::new());
 
 /// Runs `n` iterations of a two-instruction loop (`subs`, `bne`).
 #[inline(never)]
@@ -16,7 +53,7 @@ fn known_loop(n: u32) {
     }
 }
 
-/// Counts a loop of known length twice and returns (instructions executed, counted).
+/// Counts a loop of known length and returns (instructions executed, counted).
 fn calibrate() -> (u32, u32) {
     const SHORT: u32 = 100_000;
     const LONG: u32 = 1_100_000;
@@ -31,13 +68,125 @@ fn calibrate() -> (u32, u32) {
     (executed, counted)
 }
 
+/// Runs one robot; returns whether its swing-up succeeded and its budgets held.
+fn robot(name: &str, preset: ControllerOptions<f32, 1, { swing_up::N }>, model: Robot) -> bool {
+    let options = swing_up::options(preset);
+    if let Err(e) = options.validate() {
+        out!("{}: invalid controller options: {}", name, e);
+        return false;
+    }
+    let plant_p = PendulumParams::<f32>::model_1_1().to_array();
+    let plant = |x: &[f32; NX], tau: &[f32; 2]| generated::two_input::rk4(x, tau, &plant_p, DT);
+    memory::repaint_stack();
+    CONTROLLER.with(
+        |slot| build(options, model, slot),
+        |mpc| {
+            let stack_build = memory::stack_high_water();
+            memory::repaint_stack();
+            SAMPLES.with(|samples| {
+                let result = swing_up::run(mpc, X0, plant, samples);
+                let stack = memory::stack_high_water();
+                out!("stack high-water mark while building the controller {} B", stack_build);
+                report(name, &result, samples, stack)
+            })
+        },
+    )
+}
+
+/// Builds the controller (in its own frame: `Controller::new` returns it by value, so this
+/// frame holds a temporary copy, which must not stay on the stack during the control loop).
+#[inline(never)]
+fn build(
+    options: ControllerOptions<f32, 1, { swing_up::N }>,
+    model: Robot,
+    slot: &mut MaybeUninit<Mpc<Robot>>,
+) {
+    let qp = QpSolver::new(QpSettings {
+        tolerance: options.qp_solver_tolerance,
+        max_iterations: QP_MAX_ITERATIONS,
+        mode: options.hpipm_mode,
+    });
+    // The options were validated by the caller.
+    slot.write(Mpc::new(options, model, qp).unwrap_or_else(|_| unreachable!()));
+}
+
+/// Prints the figures of one run and checks its success test and budgets.
+fn report(name: &str, result: &swing_up::RunResult, samples: &mut Samples, stack: usize) -> bool {
+    let unit = board::COUNT_UNIT;
+    let first = samples.total[0];
+    let fb = stats::summarize(&mut samples.feedback);
+    let prep = stats::summarize(&mut samples.prepare);
+    let total = stats::summarize(&mut samples.total);
+    let x = result.x;
+    let success = swing_up::is_success(&x);
+    out!("== {}: 5 s closed loop, SQP-RTI, N = {}, 500 Hz ==", name, swing_up::N);
+    out!(
+        "final state q1 {} q2 {} dq1 {} dq2 {}; max |tau| {} N m; held steps {}, unsuccessful solves {}",
+        x[0], x[1], x[2], x[3], result.max_torque, result.held, result.failed_solves
+    );
+    out!("feedback  median {} max {} {} (steps >= 1: max {})", fb.median, fb.max, unit, fb.max_after_first);
+    out!("prepare   median {} max {} {} (steps >= 1: max {})", prep.median, prep.max, unit, prep.max_after_first);
+    out!(
+        "step      median {} max {} {} (steps >= 1: max {}); first step (warm-start SQP) {}",
+        total.median, total.max, unit, total.max_after_first, first
+    );
+    out!("stack high-water mark of the control loop {} B", stack);
+    let checks = [
+        ("swing-up success (realaigym.md 4)", success),
+        ("step median <= 400 000", total.median <= BUDGET_STEP_MEDIAN),
+        ("stack <= 32 KiB", stack <= BUDGET_STACK),
+    ];
+    let mut ok = true;
+    for (what, pass) in checks {
+        out!("check {}: {}", what, if pass { "pass" } else { "FAIL" });
+        ok &= pass;
+    }
+    out!(
+        "aims: step median {} <= {}: {}; feedback median {} <= {}: {}; stack {} <= {}: {}",
+        total.median, AIM_STEP, verdict(total.median <= AIM_STEP),
+        fb.median, AIM_FEEDBACK, verdict(fb.median <= AIM_FEEDBACK),
+        stack, AIM_STACK, verdict(stack <= AIM_STACK)
+    );
+    ok
+}
+
+fn verdict(met: bool) -> &'static str {
+    if met {
+        "met"
+    } else {
+        "missed"
+    }
+}
+
 #[cortex_m_rt::entry]
 fn main() -> ! {
     board::init();
     let (executed, counted) = calibrate();
-    out!("calibration: {} loop instructions counted as {} {}", executed, counted, board::COUNT_UNIT);
+    out!(
+        "calibration: {} loop instructions counted as {} {}",
+        executed,
+        counted,
+        board::COUNT_UNIT
+    );
+    let p = PendulumParams::<f32>::model_1_1().to_array();
+    let ok_p = robot(
+        "pendubot",
+        ControllerOptions::pendubot(),
+        Robot::Pendubot(generated::pendubot::Model::new(p)),
+    );
+    let ok_a = robot(
+        "acrobot",
+        ControllerOptions::acrobot(),
+        Robot::Acrobot(generated::acrobot::Model::new(p)),
+    );
     let sizes = memory::image_sizes();
-    out!("text {} B, data {} B, bss {} B, stack region {} B", sizes.text, sizes.data, sizes.bss, sizes.stack_region);
+    out!(
+        "text {} B, data {} B, bss {} B, stack region {} B",
+        sizes.text,
+        sizes.data,
+        sizes.bss,
+        sizes.stack_region
+    );
     out!("stack high-water mark {} B", memory::stack_high_water());
-    board::exit(true)
+    board::exit(ok_p && ok_a)
 }

@@ -73,3 +73,11 @@ macro_rules! out {
 /// No pin on QEMU.
 #[inline(always)]
 pub fn debug_pin(_high: bool) {}
+
+/// A fault (for example a stack overflow, which flip-link turns into one) ends the run with a
+/// failure status instead of hanging in the default handler.
+#[cortex_m_rt::exception]
+unsafe fn HardFault(frame: &cortex_m_rt::ExceptionFrame) -> ! {
+    cortex_m_semihosting::hprintln!("HardFault at pc {:#010x}", frame.pc());
+    exit(false)
+}

@@ -1,0 +1,181 @@
+//! The closed loop run on the target: the f32 controller (SQP-RTI) against an f32 plant (the
+//! generated two-input RK4 with the torque on the active joint only), from hanging down.
+
+use core::cell::Cell;
+use core::f32::consts::{PI, TAU};
+
+use mpc_runtime::controller::{ControlStatus, Controller, ControllerOptions};
+use mpc_runtime::nlp::Clock;
+use mpc_runtime::qp::CondensingActiveSet;
+use mpc_runtime::{OcpModel, Real};
+
+use crate::board;
+
+/// Shooting intervals of the horizon.
+pub const N: usize = 20;
+/// Inputs of the single-input models.
+pub const NU: usize = 1;
+/// States.
+pub const NX: usize = 4;
+/// Dense variables of the condensed QP: the `N * NU` inputs only. Soft velocity bounds would
+/// add one slack per bound row (two velocities at nodes `1..=N`: `NZ = 60`), which makes the QP
+/// solver's storage 84 KB instead of 17 KB; the firmware uses hard velocity bounds instead.
+pub const NZ: usize = N * NU;
+/// Plant and control step, s (RealAIGym's simulator step; one control per step: 500 Hz).
+pub const DT: f32 = 0.002;
+/// Simulated time per robot, s.
+pub const DURATION: f32 = 5.0;
+/// Plant steps per run.
+pub const STEPS: usize = 2500;
+const _: () = assert!((STEPS as f32 * DT - DURATION) * (STEPS as f32 * DT - DURATION) < 1e-12);
+
+/// The QP solver: full condensing and the dense dual active-set method.
+pub type QpSolver = CondensingActiveSet<f32, NX, NU, N, NZ>;
+/// The controller of one robot.
+pub type Mpc<M> = Controller<f32, M, QpSolver, NU, N>;
+
+/// Steps between trace lines (0.5 s).
+const TRACE_EVERY: usize = 250;
+
+/// Success box of the robustness benchmark (`realaigym.md` §4) around `(pi, 0, 0, 0)`.
+const SUCCESS_TOLERANCE: [f32; NX] = [0.35, 0.35, 1.0, 1.0];
+
+/// Per-step instruction (QEMU) or cycle (board) counts of one run.
+pub struct Samples {
+    /// `Controller::control`: the RTI feedback phase (on the first step: the warm-start SQP).
+    pub feedback: [u32; STEPS],
+    /// `Controller::prepare`: the RTI preparation phase for the next step.
+    pub prepare: [u32; STEPS],
+    /// Both phases of the step.
+    pub total: [u32; STEPS],
+}
+
+impl Samples {
+    /// All zero.
+    pub const fn new() -> Self {
+        Self {
+            feedback: [0; STEPS],
+            prepare: [0; STEPS],
+            total: [0; STEPS],
+        }
+    }
+}
+
+/// The time budget of a solve counts on the board's clock: on QEMU, at one instruction per
+/// cycle of a 168 MHz core, so that the budget cuts where it would on the board.
+pub struct BoardClock {
+    last: Cell<u32>,
+    high: Cell<u64>,
+}
+
+/// Core clock the time budget refers to, MHz.
+const CORE_MHZ: u64 = 168;
+
+impl BoardClock {
+    /// A clock starting now.
+    pub fn new() -> Self {
+        Self {
+            last: Cell::new(board::ticks()),
+            high: Cell::new(0),
+        }
+    }
+}
+
+impl Clock for BoardClock {
+    fn micros(&self) -> u64 {
+        let now = board::ticks();
+        let delta = now.wrapping_sub(self.last.get());
+        self.last.set(now);
+        let total = self.high.get() + u64::from(board::to_count(delta));
+        self.high.set(total);
+        total / CORE_MHZ
+    }
+}
+
+/// What one run measured.
+pub struct RunResult {
+    /// Final state.
+    pub x: [f32; NX],
+    /// Largest torque magnitude applied.
+    pub max_torque: f32,
+    /// Steps without a solve (the held torque was applied).
+    pub held: u32,
+    /// Steps whose solve did not succeed (fallback or failure).
+    pub failed_solves: u32,
+}
+
+/// Runs the closed loop for [`STEPS`] steps from `x0`, recording the counts in `samples`.
+/// `plant` advances the plant by [`DT`] under the two joint torques.
+#[inline(never)]
+pub fn run<M: OcpModel<f32, NX, NU>>(
+    mpc: &mut Mpc<M>,
+    x0: [f32; NX],
+    mut plant: impl FnMut(&[f32; NX], &[f32; 2]) -> [f32; NX],
+    samples: &mut Samples,
+) -> RunResult {
+    let clock = BoardClock::new();
+    let mut x = x0;
+    let mut max_torque: f32 = 0.0;
+    let mut failed_solves = 0;
+    let mut held = 0;
+    for step in 0..STEPS {
+        let t = step as f32 * DT;
+        board::debug_pin(true);
+        let t0 = board::ticks();
+        let tau = mpc.control(&x, t, &clock);
+        let t1 = board::ticks();
+        mpc.prepare();
+        let t2 = board::ticks();
+        board::debug_pin(false);
+        samples.feedback[step] = board::to_count(t1.wrapping_sub(t0));
+        samples.prepare[step] = board::to_count(t2.wrapping_sub(t1));
+        samples.total[step] = board::to_count(t2.wrapping_sub(t0));
+        match mpc.last_status() {
+            ControlStatus::Solved(_) => {}
+            ControlStatus::Held => held += 1,
+            _ => failed_solves += 1,
+        }
+        max_torque = max_torque.max(tau[0].abs()).max(tau[1].abs());
+        x = plant(&x, &tau);
+        if step % TRACE_EVERY == 0 {
+            crate::out!("t {} s: x ({}, {}, {}, {}), tau ({}, {})", t, x[0], x[1], x[2], x[3], tau[0], tau[1]);
+        }
+    }
+    RunResult {
+        x,
+        max_torque,
+        held,
+        failed_solves,
+    }
+}
+
+/// `a` wrapped into `[lo, lo + 2 pi)`.
+fn wrap_from(a: f32, lo: f32) -> f32 {
+    let w = a - TAU * Real::floor((a - lo) / TAU);
+    if w >= lo + TAU {
+        w - TAU
+    } else {
+        w
+    }
+}
+
+/// The success test of `realaigym.md` §4: `q1` wrapped into `[0, 2 pi)`, `q2` into `[-pi, pi)`,
+/// within `(0.35, 0.35, 1, 1)` of `(pi, 0, 0, 0)`.
+pub fn is_success(x: &[f32; NX]) -> bool {
+    let e = [wrap_from(x[0], 0.0) - PI, wrap_from(x[1], -PI), x[2], x[3]];
+    e.iter()
+        .zip(SUCCESS_TOLERANCE.iter())
+        .all(|(e, tol)| e.abs() < *tol)
+}
+
+/// `mpc_cycle_dt` as a fraction of [`DT`]: the controller solves when `t - t_last >=
+/// mpc_cycle_dt * (1 - 1e-6)`, but in f32 at `t` near 5 s the difference of two step times is
+/// only good to about 5e-7 s, so an exact 0.002 would skip about a third of the solves.
+const CYCLE_MARGIN: f32 = 1.0 - 1e-3;
+
+/// The seed's preset with one solve per plant step and hard velocity bounds (see [`NZ`]).
+pub fn options(mut preset: ControllerOptions<f32, NU, N>) -> ControllerOptions<f32, NU, N> {
+    preset.mpc_cycle_dt = DT * CYCLE_MARGIN;
+    preset.soft_velocity_bounds = false;
+    preset
+}
