@@ -3,11 +3,14 @@
 
 mod qp_common;
 
-use mpc_runtime::qp::{ClarabelOcpQp, CondensingActiveSet};
+#[cfg(feature = "clarabel")]
+use mpc_runtime::qp::ClarabelOcpQp;
+use mpc_runtime::qp::CondensingActiveSet;
 use mpc_runtime::{OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
 use qp_common::*;
 
 /// KKT residual required of our own solutions.
+#[cfg(feature = "clarabel")]
 const KKT_TOL: f64 = 1e-8;
 /// Required agreement with the Riccati recursion.
 const LQR_TOL: f64 = 1e-9;
@@ -47,6 +50,7 @@ fn unconstrained_equals_lqr() {
 
 /// Solves `count` random problems and compares with Clarabel; returns how many had at least
 /// `many` active bounds.
+#[cfg(feature = "clarabel")]
 fn compare<const N: usize, const NU: usize, const NZ: usize>(
     seed: u64,
     count: usize,
@@ -76,6 +80,7 @@ fn compare<const N: usize, const NU: usize, const NZ: usize>(
     with_many
 }
 
+#[cfg(feature = "clarabel")]
 #[test]
 fn agrees_with_clarabel_on_random_problems() {
     let mut many = 0;
@@ -91,7 +96,10 @@ fn agrees_with_clarabel_on_random_problems() {
     assert!(total >= 200);
     println!("{total} problems, {many} with 8 or more active bounds, {refined} needed the refined oracle");
     // The refined oracle is an exception for degenerate problems, not the rule.
-    assert!(refined * 10 <= total, "{refined} of {total} needed the refined oracle");
+    assert!(
+        refined * 10 <= total,
+        "{refined} of {total} needed the refined oracle"
+    );
     // Many of them must have many active bounds.
     assert!(
         many >= total / 4,
@@ -99,6 +107,7 @@ fn agrees_with_clarabel_on_random_problems() {
     );
 }
 
+#[cfg(feature = "clarabel")]
 fn infeasible_case<const N: usize, const NU: usize, const NZ: usize>(seed: u64, kind: Kind) {
     let mut rng = Rng::new(seed);
     let mut qp: OcpQp<f64, 4, NU, N> = random_qp(&mut rng, kind, 1.0);
@@ -114,6 +123,7 @@ fn infeasible_case<const N: usize, const NU: usize, const NZ: usize>(seed: u64, 
     );
 }
 
+#[cfg(feature = "clarabel")]
 #[test]
 fn reports_infeasible() {
     for seed in 0..12 {

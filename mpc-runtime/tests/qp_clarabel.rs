@@ -1,6 +1,8 @@
 //! The Clarabel backend: LQR, its multipliers (KKT in the sign convention of `qp`), bad data,
 //! and cross-checks of the two in-house solvers against each other.
 
+#![cfg(feature = "clarabel")]
+
 mod qp_common;
 
 use mpc_runtime::qp::{ClarabelOcpQp, CondensingActiveSet, RiccatiIpm};

@@ -3,11 +3,14 @@
 
 mod qp_common;
 
-use mpc_runtime::qp::{ClarabelOcpQp, RiccatiIpm};
+#[cfg(feature = "clarabel")]
+use mpc_runtime::qp::ClarabelOcpQp;
+use mpc_runtime::qp::RiccatiIpm;
 use mpc_runtime::{IpmMode, OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
 use qp_common::*;
 
 /// KKT residual required of our own solutions.
+#[cfg(feature = "clarabel")]
 const KKT_TOL: f64 = 1e-8;
 /// Required agreement with the Riccati recursion.
 const LQR_TOL: f64 = 1e-9;
@@ -33,8 +36,14 @@ fn lqr_case<const N: usize, const NU: usize>(seed: u64, block: usize) {
     assert_eq!(solver.solve(&qp, &mut sol), QpStatus::Solved);
     let dp = primal_diff(&sol, &reference);
     let dd = dual_diff(&sol, &reference);
-    assert!(dp < LQR_TOL, "block {block}: primal differs from LQR by {dp}");
-    assert!(dd < LQR_TOL, "block {block}: multipliers differ from LQR by {dd}");
+    assert!(
+        dp < LQR_TOL,
+        "block {block}: primal differs from LQR by {dp}"
+    );
+    assert!(
+        dd < LQR_TOL,
+        "block {block}: multipliers differ from LQR by {dd}"
+    );
 }
 
 #[test]
@@ -49,6 +58,7 @@ fn unconstrained_equals_lqr() {
     }
 }
 
+#[cfg(feature = "clarabel")]
 fn compare<const N: usize, const NU: usize>(
     seed: u64,
     count: usize,
@@ -80,6 +90,7 @@ fn compare<const N: usize, const NU: usize>(
     with_many
 }
 
+#[cfg(feature = "clarabel")]
 #[test]
 fn agrees_with_clarabel_on_random_problems() {
     let mut many = 0;
@@ -95,10 +106,17 @@ fn agrees_with_clarabel_on_random_problems() {
     assert!(total >= 200);
     println!("{total} problems, {many} with 8 or more active bounds, {refined} needed the refined oracle");
     // The refined oracle is an exception for degenerate problems, not the rule.
-    assert!(refined * 10 <= total, "{refined} of {total} needed the refined oracle");
-    assert!(many >= total / 4, "only {many} of {total} problems had 8 or more active bounds");
+    assert!(
+        refined * 10 <= total,
+        "{refined} of {total} needed the refined oracle"
+    );
+    assert!(
+        many >= total / 4,
+        "only {many} of {total} problems had 8 or more active bounds"
+    );
 }
 
+#[cfg(feature = "clarabel")]
 fn infeasible_case<const N: usize, const NU: usize>(seed: u64, kind: Kind, block: usize) {
     let mut rng = Rng::new(seed);
     let mut qp: OcpQp<f64, 4, NU, N> = random_qp(&mut rng, kind, 1.0);
@@ -116,12 +134,21 @@ fn infeasible_case<const N: usize, const NU: usize>(seed: u64, kind: Kind, block
     }
 }
 
+#[cfg(feature = "clarabel")]
 #[test]
 fn reports_infeasible() {
     let kinds = [Kind::Box, Kind::State, Kind::Soft];
     for seed in 0..12 {
-        infeasible_case::<20, 1>(seed, kinds[seed as usize % 3], [1, 4, 20][seed as usize % 3]);
-        infeasible_case::<10, 2>(50 + seed, kinds[seed as usize % 3], [1, 3][seed as usize % 2]);
+        infeasible_case::<20, 1>(
+            seed,
+            kinds[seed as usize % 3],
+            [1, 4, 20][seed as usize % 3],
+        );
+        infeasible_case::<10, 2>(
+            50 + seed,
+            kinds[seed as usize % 3],
+            [1, 3][seed as usize % 2],
+        );
     }
 }
 

@@ -4,6 +4,9 @@
 //! initial state and the dynamics are equality rows, every finite bound one non-negative row, so
 //! Clarabel's duals map one to one onto the multipliers of [`OcpQpSolution`].
 
+// Index loops mirror the matrix layout.
+#![allow(clippy::needless_range_loop)]
+
 extern crate std;
 
 use std::vec::Vec;

@@ -1,5 +1,8 @@
 //! Helpers shared by the QP solvers: data checks and the primal-dual expansion.
 
+// Index loops mirror the matrix formulas.
+#![allow(clippy::needless_range_loop)]
+
 use super::dense::{dot, no_nan};
 use super::{OcpQp, OcpQpSolution, QpStatus};
 use crate::real::Real;

@@ -34,6 +34,9 @@
 //! re-entered at the next solve (dropping rows with negative multipliers until the start is dual
 //! feasible), which in SQP-RTI typically leaves zero or one iteration.
 
+// Index loops mirror the matrix formulas of the condensing.
+#![allow(clippy::needless_range_loop)]
+
 use super::common::{check_data, expand_states_and_pi, node_bounds};
 use super::dense::{axpy, backward_solve_transposed, cholesky, dot, forward_solve};
 use super::{OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
@@ -278,7 +281,7 @@ impl<T: Real, const NX: usize, const N: usize, const NZ: usize> Work<T, NX, N, N
             for j in 0..=i {
                 let s = self.gram[i][j] - dot(&self.lw[i][..j], &self.lw[j][..j]);
                 if i == j {
-                    if !(s > T::ZERO) {
+                    if s <= T::ZERO || !s.is_finite() {
                         return false;
                     }
                     self.lw[i][i] = s.sqrt();
@@ -805,7 +808,8 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         let mut iters = 0u32;
         loop {
             let (e, viol) = self.most_violated();
-            if !(viol > tol) {
+            // (`viol` is finite or -inf: the data were checked.)
+            if viol <= tol {
                 return (QpStatus::Solved, iters);
             }
             let mut lam_e = T::ZERO;

@@ -27,8 +27,8 @@ pub fn all_finite<T: Real>(a: &[T]) -> bool {
 
 /// True when no entry is NaN (infinite entries are allowed: absent bounds).
 pub fn no_nan<T: Real>(a: &[T]) -> bool {
-    // NaN is the only value that is not equal to itself.
-    a.iter().all(|x| *x == *x)
+    // NaN is the only value not comparable with itself.
+    a.iter().all(|x| x.partial_cmp(x).is_some())
 }
 
 /// In-place lower Cholesky factor of the leading `n x n` block of a row-major matrix with row
@@ -42,7 +42,7 @@ pub fn cholesky<T: Real>(a: &mut [T], n: usize, ld: usize) -> bool {
                 s -= a[i * ld + k] * a[j * ld + k];
             }
             if i == j {
-                if !(s > T::ZERO) || !s.is_finite() {
+                if s <= T::ZERO || !s.is_finite() {
                     return false;
                 }
                 a[i * ld + i] = s.sqrt();

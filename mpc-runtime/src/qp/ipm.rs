@@ -21,6 +21,13 @@
 //! zero while steps are short, and retries a failed factorisation with a diagonal
 //! regularisation. When the iterations do not converge, the normalised dual iterate is tested as
 //! a Farkas certificate, so primal infeasibility is reported as [`QpStatus::Infeasible`].
+//!
+//! Once the average complementarity is small, an active-set polish (the active set the interior
+//! point identified, solved exactly by augmented-Lagrangian refinement on the same Riccati
+//! recursion) gives the exact solution and multipliers; it is kept only if it passes a KKT check.
+
+// Index loops mirror the matrix formulas of the Riccati recursion.
+#![allow(clippy::needless_range_loop)]
 
 use super::common::{check_data, expand_states_and_pi, node_bounds};
 use super::dense::{cholesky, dot};
@@ -237,7 +244,9 @@ pub struct RiccatiIpm<T, const NX: usize, const NU: usize, const N: usize> {
     rt: [[[[T; NU]; N]; NU]; N],
 }
 
-impl<T: Real, const NX: usize, const NU: usize, const N: usize> Default for RiccatiIpm<T, NX, NU, N> {
+impl<T: Real, const NX: usize, const NU: usize, const N: usize> Default
+    for RiccatiIpm<T, NX, NU, N>
+{
     fn default() -> Self {
         Self::new(QpSettings::default(), 1)
     }
@@ -344,14 +353,18 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
             let mut qb = [[z; NX]; NX];
             let mut qv = [z; NX];
             {
-                let sb = &mut self.sbar.as_flattened_mut().as_flattened_mut()[om * NX..(om + m) * NX];
+                let sb =
+                    &mut self.sbar.as_flattened_mut().as_flattened_mut()[om * NX..(om + m) * NX];
                 for v in sb.iter_mut() {
                     *v = z;
                 }
             }
             {
-                let rb = &mut self.rbar.as_flattened_mut().as_flattened_mut().as_flattened_mut()
-                    [omm..omm + m * m];
+                let rb = &mut self
+                    .rbar
+                    .as_flattened_mut()
+                    .as_flattened_mut()
+                    .as_flattened_mut()[omm..omm + m * m];
                 for v in rb.iter_mut() {
                     *v = z;
                 }
@@ -410,9 +423,13 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                     qv[i] += s;
                 }
                 // The cross term (E u)' S (Phi x + Gamma u + phi) feeds S_bar, R_bar and r_bar.
-                let sb = &mut self.sbar.as_flattened_mut().as_flattened_mut()[om * NX..(om + m) * NX];
-                let rb = &mut self.rbar.as_flattened_mut().as_flattened_mut().as_flattened_mut()
-                    [omm..omm + m * m];
+                let sb =
+                    &mut self.sbar.as_flattened_mut().as_flattened_mut()[om * NX..(om + m) * NX];
+                let rb = &mut self
+                    .rbar
+                    .as_flattened_mut()
+                    .as_flattened_mut()
+                    .as_flattened_mut()[omm..omm + m * m];
                 let rv = &mut self.rvbar.as_flattened_mut()[om..om + m];
                 for c in 0..m {
                     // S_bar[c][:] += Gamma_k[:, c]' Q Phi + (E' S Phi)[c]
@@ -495,9 +512,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                         }
                         row[c] = s;
                     }
-                    for r in 0..NU {
-                        row[loc + r] = qp.b[k][i][r];
-                    }
+                    row[loc..loc + NU].copy_from_slice(&qp.b[k][i]);
                 }
                 if k + 1 < k1 {
                     self.phi[k + 1] = nphi;
@@ -506,8 +521,8 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                 } else {
                     self.abar[b] = nphi;
                     self.cbar[b] = nphic;
-                    let bt =
-                        &mut self.bbar_t.as_flattened_mut().as_flattened_mut()[om * NX..(om + m) * NX];
+                    let bt = &mut self.bbar_t.as_flattened_mut().as_flattened_mut()
+                        [om * NX..(om + m) * NX];
                     for c in 0..m {
                         for i in 0..NX {
                             bt[c * NX + i] = ng[i].as_flattened()[c];
@@ -554,7 +569,14 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
     }
 
     /// Value of state `i` at node `j` (`1..=N`) from block variables `xb`, `xt`, `u`.
-    fn node_value(&self, j: usize, i: usize, xb: &[[T; NX]; N], xt: &[T; NX], u: &[[T; NU]; N]) -> T {
+    fn node_value(
+        &self,
+        j: usize,
+        i: usize,
+        xb: &[[T; NX]; N],
+        xt: &[T; NX],
+        u: &[[T; NU]; N],
+    ) -> T {
         if j == N {
             return xt[i];
         }
@@ -564,7 +586,11 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
         }
         let k0 = self.start[b];
         let m = (j - k0) * NU;
-        dot(&self.phi[j][i], &xb[b]) + dot(&self.gam[j][i].as_flattened()[..m], &u[k0..].as_flattened()[..m])
+        dot(&self.phi[j][i], &xb[b])
+            + dot(
+                &self.gam[j][i].as_flattened()[..m],
+                &u[k0..].as_flattened()[..m],
+            )
     }
 
     /// Constraint values `v` (or `dv` for a step) of every row.
@@ -672,7 +698,8 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
             for c in 0..m {
                 let mut s = dot(&bt[c * NX..c * NX + NX], &self.pi[b]);
                 if with_cost {
-                    s += rv[c] + dot(&sb[c * NX..c * NX + NX], &x) + dot(&rbm[c * m..c * m + m], ub);
+                    s +=
+                        rv[c] + dot(&sb[c * NX..c * NX + NX], &x) + dot(&rbm[c * m..c * m + m], ub);
                 }
                 s += self.urow.as_flattened()[om + c].signed();
                 ru[c] = s;
@@ -825,7 +852,12 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                 if !side.on {
                     continue;
                 }
-                let mut pairs = [(side.t, side.dt), (side.lam, side.dlam), (T::ONE, T::ZERO), (T::ONE, T::ZERO)];
+                let mut pairs = [
+                    (side.t, side.dt),
+                    (side.lam, side.dlam),
+                    (T::ONE, T::ZERO),
+                    (T::ONE, T::ZERO),
+                ];
                 if soft {
                     pairs[2] = (side.s, side.ds);
                     pairs[3] = (side.eta, side.deta);
@@ -860,8 +892,11 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
             let mut qt = self.qbar[b];
             let st = &mut self.st.as_flattened_mut().as_flattened_mut()[om * NX..(om + m) * NX];
             st.copy_from_slice(&self.sbar.as_flattened().as_flattened()[om * NX..(om + m) * NX]);
-            let rt = &mut self.rt.as_flattened_mut().as_flattened_mut().as_flattened_mut()
-                [omm..omm + m * m];
+            let rt = &mut self
+                .rt
+                .as_flattened_mut()
+                .as_flattened_mut()
+                .as_flattened_mut()[omm..omm + m * m];
             rt.copy_from_slice(
                 &self.rbar.as_flattened().as_flattened().as_flattened()[omm..omm + m * m],
             );
@@ -902,8 +937,11 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
             let p = self.p[b];
             let bt = &self.bbar_t.as_flattened().as_flattened()[om * NX..(om + m) * NX];
             let yf = &mut self.yfac.as_flattened_mut().as_flattened_mut()[om * NX..(om + m) * NX];
-            let lf = &mut self.lfac.as_flattened_mut().as_flattened_mut().as_flattened_mut()
-                [omm..omm + m * m];
+            let lf = &mut self
+                .lfac
+                .as_flattened_mut()
+                .as_flattened_mut()
+                .as_flattened_mut()[omm..omm + m * m];
             let a = &self.abar[b];
             for c in 0..m {
                 let mut btp = [z; NX];
@@ -1140,7 +1178,12 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
         for i in 0..NX {
             self.xt[i] += alpha * self.dxt[i];
         }
-        for (u, du) in self.u.as_flattened_mut().iter_mut().zip(self.du.as_flattened()) {
+        for (u, du) in self
+            .u
+            .as_flattened_mut()
+            .iter_mut()
+            .zip(self.du.as_flattened())
+        {
             *u += alpha * *du;
         }
         for b in 0..nb {
@@ -1205,7 +1248,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                 }
             }
         });
-        if !(nu > z) || !nu.is_finite() {
+        if nu <= z || !nu.is_finite() {
             return false;
         }
         let tol = T::lit(CERTIFICATE_TOL);
@@ -1348,7 +1391,12 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                 for i in 0..NX {
                     self.xt[i] += self.dxt[i];
                 }
-                for (uu, du) in self.u.as_flattened_mut().iter_mut().zip(self.du.as_flattened()) {
+                for (uu, du) in self
+                    .u
+                    .as_flattened_mut()
+                    .iter_mut()
+                    .zip(self.du.as_flattened())
+                {
                     *uu += *du;
                 }
                 for b in 0..nb {
@@ -1388,7 +1436,9 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                     let good = match side.act {
                         Act::Off => e <= tol,
                         Act::Equal => {
-                            side.lam >= -tol && e.abs() <= tol && (!soft || side.lam <= soft_l + tol)
+                            side.lam >= -tol
+                                && e.abs() <= tol
+                                && (!soft || side.lam <= soft_l + tol)
                         }
                         Act::Penalty => e >= -tol,
                     };
@@ -1441,7 +1491,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
             self.set_rm(T::ZERO, false);
             self.eliminate();
             if !self.factorise(qp, T::ZERO)
-                && !(robust && self.factorise(qp, T::lit(REGULARISATION)))
+                && (!robust || !self.factorise(qp, T::lit(REGULARISATION)))
             {
                 return (QpStatus::NumericalFailure, iters);
             }
@@ -1483,7 +1533,12 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
         }
     }
 
-    fn expand(&self, qp: &OcpQp<T, NX, NU, N>, x0: &[T; NX], sol: &mut OcpQpSolution<T, NX, NU, N>) {
+    fn expand(
+        &self,
+        qp: &OcpQp<T, NX, NU, N>,
+        x0: &[T; NX],
+        sol: &mut OcpQpSolution<T, NX, NU, N>,
+    ) {
         sol.u = self.u;
         for k in 0..N {
             for c in 0..NU {

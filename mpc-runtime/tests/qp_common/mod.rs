@@ -460,6 +460,7 @@ pub const ORACLE_TOL_REFINED: f64 = 1e-12;
 /// Required agreement with the oracle (multipliers: relative to `1 + max |dual|`).
 pub const AGREE: f64 = 1e-6;
 
+#[cfg(feature = "clarabel")]
 /// Compares `sol` with Clarabel's solution of `qp`, panicking with `tag` on disagreement.
 /// Returns true when the refined oracle was needed.
 pub fn check_against_oracle<const NX: usize, const NU: usize, const N: usize>(
