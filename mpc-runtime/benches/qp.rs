@@ -40,32 +40,41 @@ fn report(name: &str, (med, p99): (f64, f64)) {
     println!("{name:<44} median {med:8.2} us   p99 {p99:8.2} us");
 }
 
-/// Extra width added to every bound of the random problem, so that a moderate number of bounds
-/// is active (as in a swing-up with torque saturation).
-const WIDEN: f64 = 0.3;
+/// Velocity-like states (the double pendulum's `dq1`, `dq2`) that carry state bounds.
+const BOUNDED_STATES: [usize; 2] = [2, 3];
+/// Input bound (symmetric).
+const U_MAX: f64 = 1.5;
+/// Margin of the state bounds around the reference trajectory.
+const STATE_MARGIN: f64 = 0.5;
 
-/// A representative problem: random dynamics near the identity, input bounds and state bounds,
-/// some of them active.
+/// A representative problem: random dynamics near the identity, input bounds around a random
+/// reference (several of them active, like torque saturation in a swing-up) and bounds on two
+/// "velocity" states at every node.
 fn problem() -> OcpQp<f64, NX, NU, N> {
     let mut rng = Rng::new(2024);
-    let mut qp = random_qp::<NX, NU, N>(&mut rng, Kind::State, 1.0);
-    for v in qp
-        .lbu
-        .as_flattened_mut()
-        .iter_mut()
-        .chain(qp.lbx.as_flattened_mut())
-        .chain(&mut qp.lbx_n)
-    {
-        *v -= WIDEN;
-    }
-    for v in qp
-        .ubu
-        .as_flattened_mut()
-        .iter_mut()
-        .chain(qp.ubx.as_flattened_mut())
-        .chain(&mut qp.ubx_n)
-    {
-        *v += WIDEN;
+    let mut qp = random_qp::<NX, NU, N>(&mut rng, Kind::Box, 1.0);
+    let mut x = qp.x0;
+    for k in 0..N {
+        qp.lbu[k] = [-U_MAX; NU];
+        qp.ubu[k] = [U_MAX; NU];
+        // Place the state bounds around the trajectory of zero input.
+        let u = [0.0; NU];
+        let mut nx = [0.0; NX];
+        for i in 0..NX {
+            nx[i] = qp.c[k][i]
+                + (0..NX).map(|j| qp.a[k][i][j] * x[j]).sum::<f64>()
+                + (0..NU).map(|r| qp.b[k][i][r] * u[r]).sum::<f64>();
+        }
+        x = nx;
+        let (lb, ub) = if k + 1 < N {
+            (&mut qp.lbx[k + 1], &mut qp.ubx[k + 1])
+        } else {
+            (&mut qp.lbx_n, &mut qp.ubx_n)
+        };
+        for i in BOUNDED_STATES {
+            lb[i] = x[i] - STATE_MARGIN;
+            ub[i] = x[i] + STATE_MARGIN;
+        }
     }
     qp
 }

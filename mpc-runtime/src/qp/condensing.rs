@@ -85,7 +85,8 @@ struct Condensed<T, const NX: usize, const NU: usize, const N: usize, const NZ: 
     phi: [[[T; NX]; NX]; N],
     /// `phi_{k+1}`.
     phi_c: [[T; NX]; N],
-    /// Lower Cholesky factor of the condensed Hessian (the `nv x nv` block; slacks are diagonal).
+    /// Lower Cholesky factor of the condensed Hessian (the `nv x nv` block; slacks are diagonal),
+    /// with the reciprocal diagonal (see [`cholesky`]).
     l: [[T; NZ]; NZ],
     /// `linv[i]` is column `i` of `L^{-1}` (nonzero in rows `i..nv`).
     linv: [[T; NZ]; NZ],
@@ -240,7 +241,7 @@ struct Work<T, const NX: usize, const N: usize, const NZ: usize> {
     nw: usize,
     /// Lower triangle of the working set's Gram matrix.
     gram: [[T; NZ]; NZ],
-    /// Its Cholesky factor.
+    /// Its Cholesky factor (reciprocal diagonal).
     lw: [[T; NZ]; NZ],
     in_v: [bool; NZ],
     in_s: [[bool; NX]; N],
@@ -284,9 +285,9 @@ impl<T: Real, const NX: usize, const N: usize, const NZ: usize> Work<T, NX, N, N
                     if s <= T::ZERO || !s.is_finite() {
                         return false;
                     }
-                    self.lw[i][i] = s.sqrt();
+                    self.lw[i][i] = T::ONE / s.sqrt();
                 } else {
-                    self.lw[i][j] = s / self.lw[j][j];
+                    self.lw[i][j] = s * self.lw[j][j];
                 }
             }
         }
@@ -545,7 +546,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                 for m in i..r {
                     s -= lf[r * NZ + m] * col[m];
                 }
-                col[r] = s / lf[r * NZ + r];
+                col[r] = s * lf[r * NZ + r];
             }
         }
         forward_solve(lf, nv, NZ, &mut d.f0[..nv]);
@@ -581,7 +582,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                     let row = &mut d.srow[k][i];
                     for r in lo..nv {
                         let s = row[r] - dot(&lf[r * NZ + lo..r * NZ + r], &row[lo..r]);
-                        row[r] = s / lf[r * NZ + r];
+                        row[r] = s * lf[r * NZ + r];
                     }
                 }
             }
@@ -729,7 +730,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
             self.w.lw[nw][j] = self.w.r[j];
         }
         self.w.gram[nw][nw] = self.d.dot_entries(e, e);
-        self.w.lw[nw][nw] = dd.sqrt();
+        self.w.lw[nw][nw] = T::ONE / dd.sqrt();
         self.w.ids[nw] = e;
         self.w.lam[nw] = lam;
         self.w.set_member(e.id, true);

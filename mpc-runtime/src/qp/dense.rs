@@ -32,41 +32,39 @@ pub fn no_nan<T: Real>(a: &[T]) -> bool {
 }
 
 /// In-place lower Cholesky factor of the leading `n x n` block of a row-major matrix with row
-/// stride `ld` (only the lower triangle is read and written). Returns false when the matrix is
-/// not numerically positive definite.
+/// stride `ld` (only the lower triangle is read and written). The diagonal holds the
+/// *reciprocals* `1 / L_ii` on return (solves then multiply instead of divide). Returns false
+/// when the matrix is not numerically positive definite.
 pub fn cholesky<T: Real>(a: &mut [T], n: usize, ld: usize) -> bool {
     for i in 0..n {
         for j in 0..=i {
-            let mut s = a[i * ld + j];
-            for k in 0..j {
-                s -= a[i * ld + k] * a[j * ld + k];
-            }
+            let s = a[i * ld + j] - dot(&a[i * ld..i * ld + j], &a[j * ld..j * ld + j]);
             if i == j {
                 if s <= T::ZERO || !s.is_finite() {
                     return false;
                 }
-                a[i * ld + i] = s.sqrt();
+                a[i * ld + i] = T::ONE / s.sqrt();
             } else {
-                a[i * ld + j] = s / a[j * ld + j];
+                a[i * ld + j] = s * a[j * ld + j];
             }
         }
     }
     true
 }
 
-/// Solves `L x = b` in place (`L` lower triangular, row-major, stride `ld`).
+/// Solves `L x = b` in place (`L` from [`cholesky`]: reciprocal diagonal; row-major, stride `ld`).
 pub fn forward_solve<T: Real>(l: &[T], n: usize, ld: usize, x: &mut [T]) {
     for i in 0..n {
         let row = &l[i * ld..i * ld + i];
         let s = x[i] - dot(row, &x[..i]);
-        x[i] = s / l[i * ld + i];
+        x[i] = s * l[i * ld + i];
     }
 }
 
-/// Solves `L' x = b` in place (`L` lower triangular, row-major, stride `ld`).
+/// Solves `L' x = b` in place (`L` from [`cholesky`]: reciprocal diagonal).
 pub fn backward_solve_transposed<T: Real>(l: &[T], n: usize, ld: usize, x: &mut [T]) {
     for i in (0..n).rev() {
-        let xi = x[i] / l[i * ld + i];
+        let xi = x[i] * l[i * ld + i];
         x[i] = xi;
         for k in 0..i {
             x[k] -= l[i * ld + k] * xi;

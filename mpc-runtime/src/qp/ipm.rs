@@ -974,7 +974,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                     for c in 0..r {
                         s -= lf[r * m + c] * yf[c * NX + i];
                     }
-                    yf[r * NX + i] = s / lf[r * m + r];
+                    yf[r * NX + i] = s * lf[r * m + r];
                 }
             }
             if b > 0 {
@@ -1071,7 +1071,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                 for c in 0..r {
                     s -= lf[r * m + c] * w[c];
                 }
-                w[r] = s / lf[r * m + r];
+                w[r] = s * lf[r * m + r];
             }
             if b > 0 {
                 let mut pvb = self.gx[b];
@@ -1100,7 +1100,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                 du[r] = -(dot(&yf[r * NX..r * NX + NX], &dx) + w[r]);
             }
             for r in (0..m).rev() {
-                let v = du[r] / lf[r * m + r];
+                let v = du[r] * lf[r * m + r];
                 du[r] = v;
                 for c in 0..r {
                     du[c] -= lf[r * m + c] * v;
