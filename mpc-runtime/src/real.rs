@@ -71,8 +71,8 @@ pub trait Real:
 }
 
 macro_rules! impl_real {
-    ($t:ty, $sin:ident, $cos:ident, $sincos:ident, $atan:ident, $atan2:ident, $tanh:ident,
-     $sqrt:ident, $exp:ident, $fabs:ident, $floor:ident) => {
+    ($t:ty, $sin:path, $cos:path, $sincos:path, $atan:path, $atan2:path, $tanh:path,
+     $sqrt:path, $exp:path, $fabs:path, $floor:path) => {
         impl Real for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
@@ -88,39 +88,39 @@ macro_rules! impl_real {
             }
             #[inline(always)]
             fn sin(self) -> Self {
-                libm::$sin(self)
+                $sin(self)
             }
             #[inline(always)]
             fn cos(self) -> Self {
-                libm::$cos(self)
+                $cos(self)
             }
             #[inline(always)]
             fn sin_cos(self) -> (Self, Self) {
-                libm::$sincos(self)
+                $sincos(self)
             }
             #[inline(always)]
             fn atan(self) -> Self {
-                libm::$atan(self)
+                $atan(self)
             }
             #[inline(always)]
             fn atan2(self, x: Self) -> Self {
-                libm::$atan2(self, x)
+                $atan2(self, x)
             }
             #[inline(always)]
             fn tanh(self) -> Self {
-                libm::$tanh(self)
+                $tanh(self)
             }
             #[inline(always)]
             fn sqrt(self) -> Self {
-                libm::$sqrt(self)
+                $sqrt(self)
             }
             #[inline(always)]
             fn exp(self) -> Self {
-                libm::$exp(self)
+                $exp(self)
             }
             #[inline(always)]
             fn abs(self) -> Self {
-                libm::$fabs(self)
+                $fabs(self)
             }
             #[inline(always)]
             fn powi(self, n: i32) -> Self {
@@ -138,7 +138,7 @@ macro_rules! impl_real {
             }
             #[inline(always)]
             fn floor(self) -> Self {
-                libm::$floor(self)
+                $floor(self)
             }
             #[inline(always)]
             fn is_finite(self) -> bool {
@@ -156,5 +156,172 @@ macro_rules! impl_real {
     };
 }
 
-impl_real!(f64, sin, cos, sincos, atan, atan2, tanh, sqrt, exp, fabs, floor);
-impl_real!(f32, sinf, cosf, sincosf, atanf, atan2f, tanhf, sqrtf, expf, fabsf, floorf);
+impl_real!(
+    f64,
+    libm::sin,
+    libm::cos,
+    libm::sincos,
+    libm::atan,
+    libm::atan2,
+    libm::tanh,
+    libm::sqrt,
+    libm::exp,
+    libm::fabs,
+    libm::floor
+);
+impl_real!(
+    f32,
+    f32_math::sin,
+    f32_math::cos,
+    f32_math::sin_cos,
+    libm::atanf,
+    libm::atan2f,
+    libm::tanhf,
+    f32_math::sqrt,
+    libm::expf,
+    libm::fabsf,
+    libm::floorf
+);
+
+/// `f32` sine, cosine and square root computed in `f32` only.
+///
+/// `libm`'s `sinf`/`cosf`/`sincosf` evaluate their kernels in `f64`, which a Cortex-M4F (single
+/// precision FPU) emulates in software: about 2 000 instructions per call instead of about 40
+/// here, and the RK4 sensitivity of the double pendulum makes 8 such calls. `libm::sqrtf` is a
+/// bitwise software loop; with the hard-float ABI the FPU's `vsqrt.f32` is used instead.
+mod f32_math {
+    /// `2 / pi`.
+    const FRAC_2_PI: f32 = core::f32::consts::FRAC_2_PI;
+    /// `pi / 2 = PIO2_1 + PIO2_2 + PIO2_3` (Cody-Waite): `PIO2_1` has 8 significant bits and
+    /// `PIO2_2` 10, so `k * PIO2_1` and `k * PIO2_2` are exact for `|k| < 2^14`.
+    const PIO2_1: f32 = 1.570_312_5;
+    const PIO2_2: f32 = 4.837_513e-4;
+    const PIO2_3: f32 = 7.549_79e-8;
+    /// Beyond this magnitude (`|k| > 5216`) the reduction is left to `libm`.
+    const REDUCTION_LIMIT: f32 = 8192.0;
+    /// Taylor coefficients `(-1)^n / (2n + 1)!`, n = 1..4: truncation below `2e-9` on
+    /// `|r| <= pi / 4`.
+    const S: [f32; 4] = [-1.0 / 6.0, 1.0 / 120.0, -1.0 / 5_040.0, 1.0 / 362_880.0];
+    /// Taylor coefficients `(-1)^n / (2n)!`, n = 1..5: truncation below `2e-10`.
+    const C: [f32; 5] = [
+        -1.0 / 2.0,
+        1.0 / 24.0,
+        -1.0 / 720.0,
+        1.0 / 40_320.0,
+        -1.0 / 3_628_800.0,
+    ];
+
+    /// Sine and cosine of `r`, `|r| <= pi / 4` (plus rounding).
+    #[inline(always)]
+    fn kernel(r: f32) -> (f32, f32) {
+        let z = r * r;
+        let s = r + r * z * (S[0] + z * (S[1] + z * (S[2] + z * S[3])));
+        let c = 1.0 + z * (C[0] + z * (C[1] + z * (C[2] + z * (C[3] + z * C[4]))));
+        (s, c)
+    }
+
+    /// `(sin x, cos x)`.
+    #[inline]
+    pub fn sin_cos(x: f32) -> (f32, f32) {
+        // NaN and infinities take this path too.
+        if x.is_nan() || libm::fabsf(x) > REDUCTION_LIMIT {
+            return libm::sincosf(x);
+        }
+        let half = if x < 0.0 { -0.5 } else { 0.5 };
+        let k = (x * FRAC_2_PI + half) as i32;
+        let kf = k as f32;
+        let r = ((x - kf * PIO2_1) - kf * PIO2_2) - kf * PIO2_3;
+        let (s, c) = kernel(r);
+        match k & 3 {
+            0 => (s, c),
+            1 => (c, -s),
+            2 => (-s, -c),
+            _ => (-c, s),
+        }
+    }
+
+    /// `sin x`.
+    #[inline]
+    pub fn sin(x: f32) -> f32 {
+        sin_cos(x).0
+    }
+
+    /// `cos x`.
+    #[inline]
+    pub fn cos(x: f32) -> f32 {
+        sin_cos(x).1
+    }
+
+    /// `sqrt x` (the FPU's `vsqrt.f32` with the hard-float ABI, `libm` otherwise).
+    #[inline(always)]
+    pub fn sqrt(x: f32) -> f32 {
+        #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+        {
+            vsqrt(x)
+        }
+        #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+        {
+            libm::sqrtf(x)
+        }
+    }
+
+    /// `vsqrt.f32` on the argument register: with the hard-float ABI the argument and the result
+    /// are in `s0`. (Inline `asm!` cannot name single-precision registers on a target without
+    /// double-precision VFP, hence a naked function: a call and a return more.)
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    #[unsafe(naked)]
+    extern "C" fn vsqrt(x: f32) -> f32 {
+        // The directive names the FPU of every eabihf Cortex-M (single precision, VFPv4-D16);
+        // the integrated assembler does not take it from the target features here.
+        core::arch::naked_asm!(".fpu fpv4-sp-d16", "vsqrt.f32 s0, s0", "bx lr")
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+
+        /// Largest error over a dense grid (and the reduction's edge cases) against `f64`,
+        /// in units of `f32::EPSILON` (absolute, since |sin|, |cos| <= 1).
+        #[test]
+        fn sin_cos_match_f64_to_a_few_ulp() {
+            const POINTS: i32 = 400_000;
+            const RANGE: f32 = 100.0;
+            const TOLERANCE_EPS: f64 = 1.0;
+            let mut worst = 0.0f64;
+            let mut check = |x: f32| {
+                let (s, c) = sin_cos(x);
+                let xd = x as f64;
+                let e = (s as f64 - xd.sin()).abs().max((c as f64 - xd.cos()).abs());
+                worst = worst.max(e / f32::EPSILON as f64);
+            };
+            for i in -POINTS..=POINTS {
+                check(RANGE * i as f32 / POINTS as f32);
+            }
+            for k in -64..=64 {
+                let centre = k as f32 * core::f32::consts::FRAC_PI_4;
+                for d in -4..=4 {
+                    check(centre + d as f32 * 1e-7);
+                }
+            }
+            check(REDUCTION_LIMIT);
+            check(-REDUCTION_LIMIT);
+            // The split constants are exactly the f32 values they were computed as.
+            assert_eq!(PIO2_2.to_bits(), 0x39fd_a000);
+            assert_eq!(PIO2_3.to_bits(), 0x33a2_2169);
+            assert!(worst <= TOLERANCE_EPS, "worst error {worst} eps");
+        }
+
+        #[test]
+        fn sin_cos_outside_the_fast_range_and_special_values() {
+            let (s, c) = sin_cos(1e6);
+            assert!((s as f64 - 1e6f64.sin()).abs() < 1e-6);
+            assert!((c as f64 - 1e6f64.cos()).abs() < 1e-6);
+            assert!(sin_cos(f32::NAN).0.is_nan());
+            assert!(sin_cos(f32::INFINITY).1.is_nan());
+            assert_eq!(sin(0.0), 0.0);
+            assert_eq!(cos(0.0), 1.0);
+            assert_eq!(sqrt(4.0), 2.0);
+            assert!(sqrt(-1.0).is_nan());
+        }
+    }
+}
