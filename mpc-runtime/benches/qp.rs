@@ -134,6 +134,7 @@ fn main() {
                 &mut ipm,
                 &qp,
             );
+            println!("  polish refinement steps: {}", ipm.polish_iterations());
         }
     }
     #[cfg(feature = "clarabel")]

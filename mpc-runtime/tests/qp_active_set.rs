@@ -234,3 +234,35 @@ fn prepare_feedback_with_other_x0_equals_solve() {
         }
     }
 }
+
+/// Input agreement required of the `f32` build (what a Cortex-M4F runs).
+const F32_AGREE: f64 = 1e-3;
+
+#[test]
+fn f32_matches_f64() {
+    let mut rng = Rng::new(31);
+    let s64 = settings();
+    let s32 = QpSettings::<f32> {
+        tolerance: 1e-5,
+        max_iterations: 500,
+        ..QpSettings::default()
+    };
+    let mut a64 = CondensingActiveSet::<f64, 4, 1, 20, 100>::new(s64);
+    let mut a32 = CondensingActiveSet::<f32, 4, 1, 20, 100>::new(s32);
+    for case in 0..20 {
+        let kind = [Kind::Box, Kind::State, Kind::Soft][case % 3];
+        let qp: OcpQp<f64, 4, 1, 20> = random_qp(&mut rng, kind, 1.0);
+        let (mut x, mut y) = (OcpQpSolution::new(), OcpQpSolution::new());
+        assert_eq!(a64.solve(&qp, &mut x), QpStatus::Solved);
+        assert_eq!(
+            a32.solve(&to_f32(&qp), &mut y),
+            QpStatus::Solved,
+            "case {case}"
+        );
+        let d = input_diff_f32(&y, &x);
+        assert!(
+            d < F32_AGREE,
+            "case {case} {kind:?}: f32 inputs differ by {d}"
+        );
+    }
+}

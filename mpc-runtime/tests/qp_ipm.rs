@@ -208,3 +208,34 @@ fn prepare_feedback_with_other_x0_equals_solve() {
         }
     }
 }
+
+/// Input agreement required of the `f32` interior point. Most problems agree to ~1e-6; on a few
+/// heavily constrained ones the polish (whose penalty `f32` rounding keeps small) does not
+/// finish and the interior point stops at its tolerance, a few 1e-3 away. (The `f32` active
+/// set, the embedded fast path, is held to 1e-3 in `qp_active_set.rs`.)
+const F32_AGREE: f64 = 1e-2;
+
+#[test]
+fn f32_matches_f64() {
+    let mut rng = Rng::new(32);
+    let s32 = QpSettings::<f32> {
+        tolerance: 1e-4,
+        max_iterations: 100,
+        mode: IpmMode::Robust,
+    };
+    let mut worst: f64 = 0.0;
+    for case in 0..20 {
+        let kind = [Kind::Box, Kind::State, Kind::Soft][case % 3];
+        let block = [1, 4, 20][case % 3];
+        let qp: OcpQp<f64, 4, 1, 20> = random_qp(&mut rng, kind, 1.0);
+        let mut i64s = RiccatiIpm::<f64, 4, 1, 20>::new(settings(IpmMode::Robust), block);
+        let mut i32s = RiccatiIpm::<f32, 4, 1, 20>::new(s32, block);
+        let (mut x, mut y) = (OcpQpSolution::new(), OcpQpSolution::new());
+        assert_eq!(i64s.solve(&qp, &mut x), QpStatus::Solved);
+        let st = i32s.solve(&to_f32(&qp), &mut y);
+        assert_eq!(st, QpStatus::Solved, "case {case} {kind:?} block {block}");
+        let d = input_diff_f32(&y, &x);
+        worst = worst.max(d);
+    }
+    assert!(worst < F32_AGREE, "f32 inputs differ by up to {worst}");
+}

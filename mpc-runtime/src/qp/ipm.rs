@@ -50,13 +50,17 @@ const INITIAL_SLACK: f64 = 1.0;
 const POLISH_MU: f64 = 1e-6;
 /// Augmented-Lagrangian refinements of a polish.
 const POLISH_ITERATIONS: usize = 12;
-/// Augmented-Lagrangian penalty of the polish (capped at `1/sqrt(eps)`): large enough for fast
-/// multiplier convergence, small enough that `penalty * eps` stays far below the tolerance.
+/// Augmented-Lagrangian penalty of the polish: large enough for fast multiplier convergence.
 const POLISH_PENALTY: f64 = 1e4;
+/// The penalty is also capped at this fraction of `tolerance / eps`, so that the rounding of the
+/// multiplier updates stays below the tolerance.
+const POLISH_ROUNDING: f64 = 0.1;
 /// The polish stops when the active constraints hold to this fraction of the tolerance.
 const POLISH_FEASIBILITY: f64 = 1e-2;
 /// Multipliers above this are tested as an infeasibility certificate during the iterations.
 const DUAL_DIVERGENCE: f64 = 1e8;
+/// Floor of the polish target, in machine epsilons (matters for `f32`).
+const POLISH_EPSILONS: f64 = 10.0;
 /// Tolerance of the Farkas certificate test (relative to the normalised duals).
 const CERTIFICATE_TOL: f64 = 1e-7;
 
@@ -187,6 +191,7 @@ pub struct RiccatiIpm<T, const NX: usize, const NU: usize, const N: usize> {
     /// Finish with an active-set polish (exact active-set solution and multipliers).
     pub polish: bool,
     prepared: bool,
+    polish_iterations: u32,
     nb: usize,
     /// First stage of each block (`start[nb] = N` is implied).
     start: [usize; N],
@@ -261,6 +266,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
             block_size,
             polish: true,
             prepared: false,
+            polish_iterations: 0,
             nb: 0,
             start: [0; N],
             node_block: [0; N],
@@ -304,6 +310,11 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
             st: [[[z; NX]; NU]; N],
             rt: [[[[z; NU]; N]; NU]; N],
         }
+    }
+
+    /// Refinement steps of the last active-set polish.
+    pub fn polish_iterations(&self) -> u32 {
+        self.polish_iterations
     }
 
     /// Number of blocks of the prepared problem.
@@ -1322,7 +1333,11 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
     fn polish(&mut self, qp: &OcpQp<T, NX, NU, N>, x0: &[T; NX]) -> bool {
         let z = T::ZERO;
         let tol = self.settings.tolerance;
-        let rho = T::lit(POLISH_PENALTY).min(T::ONE / T::EPSILON.sqrt());
+        // The multiplier update adds `rho * e`, whose rounding (`rho * eps * |v|`) must stay well
+        // below the tolerance.
+        let rho = T::lit(POLISH_PENALTY)
+            .min(T::lit(POLISH_ROUNDING) * tol / T::EPSILON)
+            .max(T::ONE);
         let (l, q) = (self.soft_l, self.soft_q);
         let (xb, xt, u, pi) = (self.xb, self.xt, self.u, self.pi);
         // Classify.
@@ -1353,8 +1368,10 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
         let ok_fact = self.factorise(qp, z);
         let mut ok = ok_fact;
         if ok {
-            let fine = tol * T::lit(POLISH_FEASIBILITY);
-            for _ in 0..POLISH_ITERATIONS {
+            // Refine to a fraction of the tolerance, but not below what the precision allows.
+            let fine = (tol * T::lit(POLISH_FEASIBILITY)).max(T::EPSILON * T::lit(POLISH_EPSILONS));
+            for it in 0..POLISH_ITERATIONS {
+                self.polish_iterations = it as u32;
                 let stat = self.residuals(qp, x0, true);
                 let mut worst = z;
                 self.for_each_row(|r| {

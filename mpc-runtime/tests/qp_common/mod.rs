@@ -495,3 +495,62 @@ pub fn check_against_oracle<const NX: usize, const NU: usize, const N: usize>(
         tol = ORACLE_TOL_REFINED;
     }
 }
+
+/// The same problem in `f32`.
+pub fn to_f32<const NX: usize, const NU: usize, const N: usize>(
+    qp: &OcpQp<f64, NX, NU, N>,
+) -> OcpQp<f32, NX, NU, N> {
+    let mut q = OcpQp::<f32, NX, NU, N>::new();
+    let cast = |d: &mut [f32], s: &[f64]| {
+        for (a, b) in d.iter_mut().zip(s) {
+            *a = *b as f32;
+        }
+    };
+    cast(
+        q.a.as_flattened_mut().as_flattened_mut(),
+        qp.a.as_flattened().as_flattened(),
+    );
+    cast(
+        q.b.as_flattened_mut().as_flattened_mut(),
+        qp.b.as_flattened().as_flattened(),
+    );
+    cast(q.c.as_flattened_mut(), qp.c.as_flattened());
+    cast(
+        q.q_mat.as_flattened_mut().as_flattened_mut(),
+        qp.q_mat.as_flattened().as_flattened(),
+    );
+    cast(
+        q.s_mat.as_flattened_mut().as_flattened_mut(),
+        qp.s_mat.as_flattened().as_flattened(),
+    );
+    cast(
+        q.r_mat.as_flattened_mut().as_flattened_mut(),
+        qp.r_mat.as_flattened().as_flattened(),
+    );
+    cast(q.q_vec.as_flattened_mut(), qp.q_vec.as_flattened());
+    cast(q.r_vec.as_flattened_mut(), qp.r_vec.as_flattened());
+    cast(q.q_mat_n.as_flattened_mut(), qp.q_mat_n.as_flattened());
+    cast(&mut q.q_vec_n, &qp.q_vec_n);
+    cast(q.lbu.as_flattened_mut(), qp.lbu.as_flattened());
+    cast(q.ubu.as_flattened_mut(), qp.ubu.as_flattened());
+    cast(q.lbx.as_flattened_mut(), qp.lbx.as_flattened());
+    cast(q.ubx.as_flattened_mut(), qp.ubx.as_flattened());
+    cast(&mut q.lbx_n, &qp.lbx_n);
+    cast(&mut q.ubx_n, &qp.ubx_n);
+    cast(&mut q.x0, &qp.x0);
+    q.soft = qp.soft;
+    q.soft_linear = qp.soft_linear as f32;
+    q.soft_quadratic = qp.soft_quadratic as f32;
+    q
+}
+
+/// Largest difference of the inputs of an `f32` and an `f64` solution.
+pub fn input_diff_f32<const NX: usize, const NU: usize, const N: usize>(
+    a: &OcpQpSolution<f32, NX, NU, N>,
+    b: &OcpQpSolution<f64, NX, NU, N>,
+) -> f64 {
+    a.u.as_flattened()
+        .iter()
+        .zip(b.u.as_flattened())
+        .fold(0.0, |m, (x, y)| m.max((*x as f64 - y).abs()))
+}
