@@ -37,7 +37,10 @@ impl<const BYTES: usize> Arena<BYTES> {
     ) -> R {
         const {
             assert!(size_of::<T>() <= BYTES, "object larger than the arena");
-            assert!(align_of::<T>() <= ALIGN, "object more aligned than the arena");
+            assert!(
+                align_of::<T>() <= ALIGN,
+                "object more aligned than the arena"
+            );
         }
         assert!(
             !self.in_use.swap(true, Ordering::Acquire),

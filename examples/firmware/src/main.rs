@@ -10,6 +10,7 @@
 mod arena;
 mod board;
 mod memory;
+mod profile;
 mod robot;
 mod stats;
 mod swing_up;
@@ -68,11 +69,12 @@ fn calibrate() -> (u32, u32) {
     (executed, counted)
 }
 
-/// Runs one robot; returns whether its swing-up succeeded and its budgets held.
+/// Runs one robot: builds its controller in static memory, runs the closed loop, reports.
+/// Returns whether the swing-up succeeded and the asserted budgets held.
 fn robot(name: &str, preset: ControllerOptions<f32, 1, { swing_up::N }>, model: Robot) -> bool {
     let options = swing_up::options(preset);
-    if let Err(e) = options.validate() {
-        out!("{}: invalid controller options: {}", name, e);
+    if let Err(mpc_runtime::controller::OptionError::Invalid(option)) = options.validate() {
+        out!("{}: invalid controller option {}", name, option);
         return false;
     }
     let plant_p = PendulumParams::<f32>::model_1_1().to_array();
@@ -85,9 +87,8 @@ fn robot(name: &str, preset: ControllerOptions<f32, 1, { swing_up::N }>, model: 
             memory::repaint_stack();
             SAMPLES.with(|samples| {
                 let result = swing_up::run(mpc, X0, plant, samples);
-                let stack = memory::stack_high_water();
-                out!("stack high-water mark while building the controller {} B", stack_build);
-                report(name, &result, samples, stack)
+                let stack_loop = memory::stack_high_water();
+                report(name, &result, samples, stack_loop, stack_build)
             })
         },
     )
@@ -101,17 +102,28 @@ fn build(
     model: Robot,
     slot: &mut MaybeUninit<Mpc<Robot>>,
 ) {
-    let qp = QpSolver::new(QpSettings {
-        tolerance: options.qp_solver_tolerance,
-        max_iterations: QP_MAX_ITERATIONS,
-        mode: options.hpipm_mode,
-    });
+    let qp = QpSolver::new(qp_settings(&options));
     // The options were validated by the caller.
     slot.write(Mpc::new(options, model, qp).unwrap_or_else(|_| unreachable!()));
 }
 
+/// The QP solver's settings from the controller options.
+fn qp_settings(options: &ControllerOptions<f32, 1, { swing_up::N }>) -> QpSettings<f32> {
+    QpSettings {
+        tolerance: options.qp_solver_tolerance,
+        max_iterations: QP_MAX_ITERATIONS,
+        mode: options.hpipm_mode,
+    }
+}
+
 /// Prints the figures of one run and checks its success test and budgets.
-fn report(name: &str, result: &swing_up::RunResult, samples: &mut Samples, stack: usize) -> bool {
+fn report(
+    name: &str,
+    result: &swing_up::RunResult,
+    samples: &mut Samples,
+    stack: usize,
+    stack_build: usize,
+) -> bool {
     let unit = board::COUNT_UNIT;
     let first = samples.total[0];
     let fb = stats::summarize(&mut samples.feedback);
@@ -119,22 +131,46 @@ fn report(name: &str, result: &swing_up::RunResult, samples: &mut Samples, stack
     let total = stats::summarize(&mut samples.total);
     let x = result.x;
     let success = swing_up::is_success(&x);
-    out!("== {}: 5 s closed loop, SQP-RTI, N = {}, 500 Hz ==", name, swing_up::N);
+    out!(
+        "== {}: 5 s closed loop, SQP-RTI, N = {}, 500 Hz ==",
+        name,
+        swing_up::N
+    );
     out!(
         "final state q1 {} q2 {} dq1 {} dq2 {}; max |tau| {} N m; held steps {}, unsuccessful solves {}",
         x[0], x[1], x[2], x[3], result.max_torque, result.held, result.failed_solves
     );
-    out!("feedback  median {} max {} {} (steps >= 1: max {})", fb.median, fb.max, unit, fb.max_after_first);
-    out!("prepare   median {} max {} {} (steps >= 1: max {})", prep.median, prep.max, unit, prep.max_after_first);
+    out!(
+        "feedback  median {} max {} {} (steps >= 1: max {})",
+        fb.median,
+        fb.max,
+        unit,
+        fb.max_after_first
+    );
+    out!(
+        "prepare   median {} max {} {} (steps >= 1: max {})",
+        prep.median,
+        prep.max,
+        unit,
+        prep.max_after_first
+    );
     out!(
         "step      median {} max {} {} (steps >= 1: max {}); first step (warm-start SQP) {}",
-        total.median, total.max, unit, total.max_after_first, first
+        total.median,
+        total.max,
+        unit,
+        total.max_after_first,
+        first
     );
-    out!("stack high-water mark of the control loop {} B", stack);
+    out!(
+        "stack high-water mark: control loop {} B, building the controller {} B",
+        stack,
+        stack_build
+    );
     let checks = [
         ("swing-up success (realaigym.md 4)", success),
         ("step median <= 400 000", total.median <= BUDGET_STEP_MEDIAN),
-        ("stack <= 32 KiB", stack <= BUDGET_STACK),
+        ("stack <= 32 KiB", stack.max(stack_build) <= BUDGET_STACK),
     ];
     let mut ok = true;
     for (what, pass) in checks {
@@ -143,9 +179,15 @@ fn report(name: &str, result: &swing_up::RunResult, samples: &mut Samples, stack
     }
     out!(
         "aims: step median {} <= {}: {}; feedback median {} <= {}: {}; stack {} <= {}: {}",
-        total.median, AIM_STEP, verdict(total.median <= AIM_STEP),
-        fb.median, AIM_FEEDBACK, verdict(fb.median <= AIM_FEEDBACK),
-        stack, AIM_STACK, verdict(stack <= AIM_STACK)
+        total.median,
+        AIM_STEP,
+        verdict(total.median <= AIM_STEP),
+        fb.median,
+        AIM_FEEDBACK,
+        verdict(fb.median <= AIM_FEEDBACK),
+        stack,
+        AIM_STACK,
+        verdict(stack <= AIM_STACK)
     );
     ok
 }
@@ -169,24 +211,51 @@ fn main() -> ! {
         board::COUNT_UNIT
     );
     let p = PendulumParams::<f32>::model_1_1().to_array();
-    let ok_p = robot(
+    let pendubot = robot(
         "pendubot",
         ControllerOptions::pendubot(),
         Robot::Pendubot(generated::pendubot::Model::new(p)),
     );
-    let ok_a = robot(
+    let acrobot = robot(
         "acrobot",
-        ControllerOptions::acrobot(),
+        swing_up::acrobot_options(),
         Robot::Acrobot(generated::acrobot::Model::new(p)),
     );
+    let options = swing_up::options(ControllerOptions::pendubot());
+    CONTROLLER.with(
+        |slot| profile::build(qp_settings(&options), slot),
+        |parts| {
+            let model = Robot::Pendubot(generated::pendubot::Model::new(p));
+            profile::run(parts, &model, &options);
+        },
+    );
     let sizes = memory::image_sizes();
+    let static_ram = sizes.data + sizes.bss;
+    out!("== image ==");
     out!(
-        "text {} B, data {} B, bss {} B, stack region {} B",
+        "text {} B (code and read-only data in flash), data {} B, bss {} B, heap none, stack region {} B",
         sizes.text,
         sizes.data,
         sizes.bss,
         sizes.stack_region
     );
-    out!("stack high-water mark {} B", memory::stack_high_water());
-    board::exit(ok_p && ok_a)
+    out!(
+        "static RAM {} B: controller {} B, timing samples {} B (measurement only), other {} B",
+        static_ram,
+        size_of::<Mpc<Robot>>(),
+        size_of::<Samples>(),
+        static_ram.saturating_sub(size_of::<Mpc<Robot>>() + size_of::<Samples>())
+    );
+    out!(
+        "aims: code {} <= {}: {}; static RAM without the samples {} <= {}: {}",
+        sizes.text,
+        AIM_CODE,
+        verdict(sizes.text <= AIM_CODE),
+        static_ram - size_of::<Samples>(),
+        AIM_STATIC_RAM,
+        verdict(static_ram - size_of::<Samples>() <= AIM_STATIC_RAM)
+    );
+    let ok = pendubot && acrobot;
+    out!("result: {}", if ok { "all checks pass" } else { "FAILED" });
+    board::exit(ok)
 }

@@ -61,15 +61,12 @@ impl Samples {
     }
 }
 
-/// The time budget of a solve counts on the board's clock: on QEMU, at one instruction per
-/// cycle of a 168 MHz core, so that the budget cuts where it would on the board.
+/// The controller's clock for its time budget: the board's counter, in microseconds of the
+/// board (see `board::COUNTS_PER_US`), extended to 64 bits.
 pub struct BoardClock {
     last: Cell<u32>,
     high: Cell<u64>,
 }
-
-/// Core clock the time budget refers to, MHz.
-const CORE_MHZ: u64 = 168;
 
 impl BoardClock {
     /// A clock starting now.
@@ -88,7 +85,7 @@ impl Clock for BoardClock {
         self.last.set(now);
         let total = self.high.get() + u64::from(board::to_count(delta));
         self.high.set(total);
-        total / CORE_MHZ
+        total / board::COUNTS_PER_US
     }
 }
 
@@ -138,7 +135,16 @@ pub fn run<M: OcpModel<f32, NX, NU>>(
         max_torque = max_torque.max(tau[0].abs()).max(tau[1].abs());
         x = plant(&x, &tau);
         if step % TRACE_EVERY == 0 {
-            crate::out!("t {} s: x ({}, {}, {}, {}), tau ({}, {})", t, x[0], x[1], x[2], x[3], tau[0], tau[1]);
+            crate::out!(
+                "t {} s: x ({}, {}, {}, {}), tau ({}, {})",
+                t,
+                x[0],
+                x[1],
+                x[2],
+                x[3],
+                tau[0],
+                tau[1]
+            );
         }
     }
     RunResult {
@@ -172,6 +178,23 @@ pub fn is_success(x: &[f32; NX]) -> bool {
 /// mpc_cycle_dt * (1 - 1e-6)`, but in f32 at `t` near 5 s the difference of two step times is
 /// only good to about 5e-7 s, so an exact 0.002 would skip about a third of the solves.
 const CYCLE_MARGIN: f32 = 1.0 - 1e-3;
+
+/// Stage state weights of the acrobot: the preset's `diag(100, 100, 10, 10)` / 10. With the
+/// preset's weights the acrobot's RTI iterates settle at a local minimum near hanging down
+/// (`q2` about -0.11 rad, 0.1 N m), in f64 on the host as well as in f32 here; a stage cost ten
+/// times weaker against the same terminal cost swings it up within 5 s.
+pub const ACROBOT_STAGE_WEIGHTS: [f32; NX] = [10.0, 10.0, 1.0, 1.0];
+/// Input weight of the acrobot: the preset's 1e-6 makes the condensed Hessian too badly
+/// conditioned for an f32 Cholesky (many QP failures and fallbacks); 1e-4 has none.
+pub const ACROBOT_INPUT_WEIGHT: f32 = 1e-4;
+
+/// The acrobot preset with [`ACROBOT_STAGE_WEIGHTS`] and [`ACROBOT_INPUT_WEIGHT`].
+pub fn acrobot_options() -> ControllerOptions<f32, NU, N> {
+    let mut o = ControllerOptions::acrobot();
+    o.q = ACROBOT_STAGE_WEIGHTS;
+    o.r = [ACROBOT_INPUT_WEIGHT];
+    o
+}
 
 /// The seed's preset with one solve per plant step and hard velocity bounds (see [`NZ`]).
 pub fn options(mut preset: ControllerOptions<f32, NU, N>) -> ControllerOptions<f32, NU, N> {

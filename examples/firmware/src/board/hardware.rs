@@ -61,6 +61,9 @@ const DEBUG_PIN: u32 = 5;
 /// SYSCLK in Hz.
 pub const SYSCLK_HZ: u32 = 168_000_000;
 
+/// Counts per microsecond (the controller's time budget runs on the cycle counter).
+pub const COUNTS_PER_US: u64 = (SYSCLK_HZ / 1_000_000) as u64;
+
 /// What the counter counts, after [`to_count`].
 pub const COUNT_UNIT: &str = "cycles";
 
@@ -110,7 +113,11 @@ pub fn to_count(ticks: u32) -> u32 {
 /// Drives the debug pin: high while the controller computes.
 #[inline(always)]
 pub fn debug_pin(high: bool) {
-    let bit = if high { 1 << DEBUG_PIN } else { 1 << (DEBUG_PIN + 16) };
+    let bit = if high {
+        1 << DEBUG_PIN
+    } else {
+        1 << (DEBUG_PIN + 16)
+    };
     // SAFETY: BSRR writes are atomic set/reset of single pins.
     unsafe { write_volatile(GPIOA_BSRR, bit) };
 }

@@ -29,6 +29,11 @@ const NS_PER_TICK: u64 = 40;
 /// What the counter counts, after [`to_count`].
 pub const COUNT_UNIT: &str = "instructions";
 
+/// Counts per microsecond the controller's time budget assumes: QEMU's virtual time runs at
+/// 64 ns per instruction, far slower than a board, so the budget counts instructions as cycles
+/// of a 168 MHz core at one instruction per cycle and cuts where it would on the board.
+pub const COUNTS_PER_US: u64 = 168;
+
 /// Starts the free-running timer from its maximum.
 pub fn init() {
     // SAFETY: the CMSDK timer's registers at their documented addresses; nothing else uses them.

@@ -1,0 +1,79 @@
+//! A breakdown of one RTI step into its parts, each counted on its own: the model's RK4
+//! sensitivity, the linearisation (all `N` sensitivities and cost terms), the QP preparation
+//! (condensing and factorisation) and the QP feedback (the active-set solve).
+
+use core::hint::black_box;
+use core::mem::MaybeUninit;
+
+use mpc_runtime::controller::ControllerOptions;
+use mpc_runtime::nlp::{linearize, Trajectory};
+use mpc_runtime::qp::{OcpQp, OcpQpSolution, OcpQpSolver, QpSettings};
+use mpc_runtime::OcpModel;
+
+use crate::board;
+use crate::robot::Robot;
+use crate::swing_up::{QpSolver, N, NU, NX};
+
+/// A state of the swing-up (angles and speeds away from zero, where `sin`/`cos` are trivial).
+const SWING_STATE: [f32; NX] = [1.0, -0.5, 3.0, -2.0];
+/// A torque of the swing-up, N m.
+const SWING_TORQUE: f32 = 2.0;
+
+/// The working set of the breakdown.
+pub struct Parts {
+    qp: OcpQp<f32, NX, NU, N>,
+    solver: QpSolver,
+    solution: OcpQpSolution<f32, NX, NU, N>,
+}
+
+/// Builds the parts in `slot`.
+#[inline(never)]
+pub fn build(settings: QpSettings<f32>, slot: &mut MaybeUninit<Parts>) {
+    slot.write(Parts {
+        qp: OcpQp::new(),
+        solver: QpSolver::new(settings),
+        solution: OcpQpSolution::new(),
+    });
+}
+
+fn count(f: impl FnOnce()) -> u32 {
+    let t0 = board::ticks();
+    f();
+    board::to_count(board::ticks().wrapping_sub(t0))
+}
+
+/// Counts the parts at the roll-out from [`SWING_STATE`] under a constant torque, and prints
+/// them.
+#[inline(never)]
+pub fn run(parts: &mut Parts, model: &Robot, options: &ControllerOptions<f32, NU, N>) {
+    let def = options.ocp();
+    let mut w = Trajectory::constant(&SWING_STATE);
+    w.u = [[SWING_TORQUE]; N];
+    w.roll_out(model, &SWING_STATE, &def.interval);
+    let sens = count(|| {
+        black_box(model.discrete_sensitivity(black_box(&w.x[0]), &w.u[0], def.interval[0]));
+    });
+    let lin = count(|| {
+        black_box(linearize(model, &def, &w, 0.0, &mut parts.qp));
+    });
+    let mut prepared = false;
+    let prep = count(|| prepared = parts.solver.prepare(&parts.qp).is_ok());
+    let x0 = [0.0; NX];
+    let fb = count(|| {
+        black_box(parts.solver.feedback(&parts.qp, &x0, &mut parts.solution));
+    });
+    let unit = board::COUNT_UNIT;
+    crate::out!("== breakdown of one RTI step ({}) ==", unit);
+    crate::out!("RK4 with sensitivities, one interval: {}", sens);
+    crate::out!("linearisation, N = {} intervals and cost terms: {}", N, lin);
+    crate::out!(
+        "QP prepare (condense + factorise): {} (ok: {})",
+        prep,
+        prepared
+    );
+    crate::out!(
+        "QP feedback (cold active set, {} iterations): {}",
+        parts.solution.iterations,
+        fb
+    );
+}
