@@ -134,7 +134,11 @@ fn main() {
                 &mut ipm,
                 &qp,
             );
-            println!("  polish refinement steps: {}", ipm.polish_iterations());
+            println!(
+                "  polish: {} attempt(s), {} refinement steps in the last",
+                ipm.polish_attempts(),
+                ipm.polish_iterations()
+            );
         }
     }
     #[cfg(feature = "clarabel")]

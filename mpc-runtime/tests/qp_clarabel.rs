@@ -88,7 +88,15 @@ fn active_set_and_interior_point_agree() {
         let mut ipm = RiccatiIpm::<f64, 4, 2, 12>::new(settings, 1 + case % 12);
         let (mut a, mut b) = (OcpQpSolution::new(), OcpQpSolution::new());
         assert_eq!(active.solve(&qp, &mut a), QpStatus::Solved, "case {case}");
-        assert_eq!(ipm.solve(&qp, &mut b), QpStatus::Solved, "case {case}");
+        let st = ipm.solve(&qp, &mut b);
+        assert_eq!(
+            st,
+            QpStatus::Solved,
+            "case {case}: {} iterations, {} polish attempts, {} steps",
+            b.iterations,
+            ipm.polish_attempts(),
+            ipm.polish_iterations()
+        );
         let dp = primal_diff(&a, &b);
         let dd = dual_diff(&a, &b);
         assert!(dp < CROSS_TOL, "case {case} {kind:?}: primal {dp}");

@@ -59,6 +59,8 @@ const POLISH_ROUNDING: f64 = 0.1;
 const POLISH_FEASIBILITY: f64 = 1e-2;
 /// Multipliers above this are tested as an infeasibility certificate during the iterations.
 const DUAL_DIVERGENCE: f64 = 1e8;
+/// The polish gives up when two refinement steps do not shrink the residuals by this factor.
+const POLISH_CONTRACTION: f64 = 0.5;
 /// Floor of the polish target, in machine epsilons (matters for `f32`).
 const POLISH_EPSILONS: f64 = 10.0;
 /// Tolerance of the Farkas certificate test (relative to the normalised duals).
@@ -192,6 +194,7 @@ pub struct RiccatiIpm<T, const NX: usize, const NU: usize, const N: usize> {
     pub polish: bool,
     prepared: bool,
     polish_iterations: u32,
+    polish_attempts: u32,
     nb: usize,
     /// First stage of each block (`start[nb] = N` is implied).
     start: [usize; N],
@@ -267,6 +270,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
             polish: true,
             prepared: false,
             polish_iterations: 0,
+            polish_attempts: 0,
             nb: 0,
             start: [0; N],
             node_block: [0; N],
@@ -315,6 +319,11 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
     /// Refinement steps of the last active-set polish.
     pub fn polish_iterations(&self) -> u32 {
         self.polish_iterations
+    }
+
+    /// Active-set polishes tried in the last solve.
+    pub fn polish_attempts(&self) -> u32 {
+        self.polish_attempts
     }
 
     /// Number of blocks of the prepared problem.
@@ -1333,6 +1342,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
     fn polish(&mut self, qp: &OcpQp<T, NX, NU, N>, x0: &[T; NX]) -> bool {
         let z = T::ZERO;
         let tol = self.settings.tolerance;
+        self.polish_attempts += 1;
         // The multiplier update adds `rho * e`, whose rounding (`rho * eps * |v|`) must stay well
         // below the tolerance.
         let rho = T::lit(POLISH_PENALTY)
@@ -1370,6 +1380,8 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
         if ok {
             // Refine to a fraction of the tolerance, but not below what the precision allows.
             let fine = (tol * T::lit(POLISH_FEASIBILITY)).max(T::EPSILON * T::lit(POLISH_EPSILONS));
+            // Residual measures of the last two refinement steps.
+            let mut previous = [T::INFINITY; 2];
             for it in 0..POLISH_ITERATIONS {
                 self.polish_iterations = it as u32;
                 let stat = self.residuals(qp, x0, true);
@@ -1398,6 +1410,13 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                 if stat <= fine && worst <= fine {
                     break;
                 }
+                // Stalling refinement (at the rounding floor, or for a wrong active set): stop and
+                // let the KKT check decide.
+                let measure = stat.max(worst);
+                if measure > T::lit(POLISH_CONTRACTION) * previous[0] {
+                    break;
+                }
+                previous = [previous[1], measure];
                 self.solve_newton();
                 let nb = self.nb;
                 for b in 1..nb {
@@ -1485,6 +1504,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
         let robust = self.settings.mode == IpmMode::Robust;
         let tol = self.settings.tolerance;
         self.initialise(x0);
+        self.polish_attempts = 0;
         let mut last_alpha = T::ONE;
         let mut iters = 0u32;
         loop {
