@@ -14,5 +14,8 @@ pub mod real;
 mod serde_array;
 
 pub use problem::{OcpModel, Sensitivity, StateCost, StateQuadratic};
-pub use qp::{IpmMode, OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
+pub use qp::{
+    CondensingActiveSet, IpmMode, OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus,
+    RiccatiIpm,
+};
 pub use real::Real;

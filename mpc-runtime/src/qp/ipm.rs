@@ -577,7 +577,8 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
             }
         }
         self.soft_l = qp.soft_linear;
-        self.soft_q = qp.soft_quadratic;
+        // A negative curvature would make the QP unbounded in the slack; treat it as zero.
+        self.soft_q = qp.soft_quadratic.max(T::ZERO);
         self.prepared = true;
         Ok(())
     }
