@@ -21,23 +21,28 @@ const REPS: usize = 2000;
 /// Relative size of the x0 perturbation between RTI-like feedbacks.
 const X0_STEP: f64 = 0.01;
 
-fn median_us(mut t: Vec<f64>) -> (f64, f64) {
+/// Median, p99 and minimum in microseconds.
+fn stats_us(mut t: Vec<f64>) -> (f64, f64, f64) {
     t.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    (t[t.len() / 2] * 1e6, t[t.len() * 99 / 100] * 1e6)
+    (
+        t[t.len() / 2] * 1e6,
+        t[t.len() * 99 / 100] * 1e6,
+        t[0] * 1e6,
+    )
 }
 
-fn time<F: FnMut(usize)>(reps: usize, mut f: F) -> (f64, f64) {
+fn time<F: FnMut(usize)>(reps: usize, mut f: F) -> (f64, f64, f64) {
     let mut t = Vec::with_capacity(reps);
     for i in 0..reps {
         let s = Instant::now();
         f(i);
         t.push(s.elapsed().as_secs_f64());
     }
-    median_us(t)
+    stats_us(t)
 }
 
-fn report(name: &str, (med, p99): (f64, f64)) {
-    println!("{name:<44} median {med:8.2} us   p99 {p99:8.2} us");
+fn report(name: &str, (med, p99, min): (f64, f64, f64)) {
+    println!("{name:<48} median {med:8.2} us   p99 {p99:8.2} us   min {min:8.2} us");
 }
 
 /// Velocity-like states (the double pendulum's `dq1`, `dq2`) that carry state bounds.
