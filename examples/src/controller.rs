@@ -212,6 +212,8 @@ pub struct ControllerSpec {
     pub robot: Robot,
     /// NLP solver (MPC only).
     pub solver: SolverChoice,
+    /// The MPC option set that `config_toml` is laid over.
+    pub preset: crate::mpc_glue::Preset,
     /// Contents of the `--config` TOML file, `None` for the defaults.
     pub config_toml: Option<String>,
 }
@@ -222,7 +224,12 @@ pub trait ControllerFactory: Sync {
     /// Build a controller, or say (naming the option) why the spec is invalid.
     fn build(&self, spec: &ControllerSpec) -> Result<Box<dyn Controller>, String>;
     /// The default configuration of `kind` for `robot` as a TOML document (`--print-config`).
-    fn default_config(&self, kind: ControllerKind, robot: Robot) -> Result<String, String>;
+    fn default_config(
+        &self,
+        kind: ControllerKind,
+        robot: Robot,
+        preset: crate::mpc_glue::Preset,
+    ) -> Result<String, String>;
 }
 
 /// The factory the command-line tool uses: the PD and zero controllers here, the MPC through
@@ -245,17 +252,25 @@ impl ControllerFactory for StandardFactory {
                 let cfg = parse_pd(spec.config_toml.as_deref())?;
                 Ok(Box::new(PdStabiliser::new(crate::model::MODEL_1_1, cfg)?))
             }
-            ControllerKind::Mpc => {
-                crate::mpc_glue::build_mpc(spec.robot, spec.solver, spec.config_toml.as_deref())
-            }
+            ControllerKind::Mpc => crate::mpc_glue::build_mpc(
+                spec.robot,
+                spec.solver,
+                spec.preset,
+                spec.config_toml.as_deref(),
+            ),
         }
     }
 
-    fn default_config(&self, kind: ControllerKind, robot: Robot) -> Result<String, String> {
+    fn default_config(
+        &self,
+        kind: ControllerKind,
+        robot: Robot,
+        preset: crate::mpc_glue::Preset,
+    ) -> Result<String, String> {
         match kind {
             ControllerKind::Zero => Ok("# the zero controller has no options\n".into()),
             ControllerKind::Pd => toml::to_string(&PdConfig::default()).map_err(|e| e.to_string()),
-            ControllerKind::Mpc => crate::mpc_glue::default_mpc_config(robot),
+            ControllerKind::Mpc => crate::mpc_glue::default_mpc_config(robot, preset),
         }
     }
 }
@@ -290,6 +305,7 @@ mod tests {
             kind: ControllerKind::Pd,
             robot: Robot::Pendubot,
             solver: SolverChoice::SqpRti,
+            preset: Default::default(),
             config_toml: Some("kp = [1.0, 2.0]\nkd = [0.1, 0.2]\ntorque_limit = 5.0\n".into()),
         };
         assert!(f.build(&spec).is_ok());
@@ -299,7 +315,7 @@ mod tests {
         spec.config_toml = Some("kq = 1".into());
         assert!(f.build(&spec).is_err());
         let printed = f
-            .default_config(ControllerKind::Pd, Robot::Acrobot)
+            .default_config(ControllerKind::Pd, Robot::Acrobot, Default::default())
             .unwrap();
         spec.config_toml = Some(printed);
         assert!(f.build(&spec).is_ok());

@@ -8,6 +8,7 @@ use examples::controller::{
     ControllerFactory, ControllerKind, ControllerSpec, SolverChoice, StandardFactory,
 };
 use examples::model::{Robot, State};
+use examples::mpc_glue::Preset;
 use examples::plots;
 use examples::robustness::{self, Criterion, RobustnessOptions, RobustnessResult};
 use examples::serve;
@@ -73,6 +74,9 @@ struct Common {
     /// NLP solver of the MPC controller.
     #[arg(long, global = true, value_enum, default_value_t = SolverChoice::SqpRti)]
     solver: SolverChoice,
+    /// MPC option set the `--config` file is laid over: our tuning, or the seed's submission.
+    #[arg(long, global = true, value_enum, default_value_t = Preset::Tuned)]
+    preset: Preset,
     /// TOML file with the controller options (see --print-config).
     #[arg(long, global = true, value_name = "FILE")]
     config: Option<PathBuf>,
@@ -197,6 +201,7 @@ impl Ctx {
             kind: self.common.controller,
             robot,
             solver: self.common.solver,
+            preset: self.common.preset,
             config_toml: self.config_toml.clone(),
         }
     }
@@ -574,7 +579,7 @@ fn run(cli: Cli) -> Result<(), String> {
             .robot
             .robots()
             .iter()
-            .map(|r| factory.default_config(common.controller, *r))
+            .map(|r| factory.default_config(common.controller, *r, common.preset))
             .collect::<Result<_, _>>()?;
         if texts.windows(2).any(|w| w[0] != w[1]) {
             return Err(

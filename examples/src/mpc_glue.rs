@@ -147,12 +147,29 @@ where
     }
 }
 
-/// The preset of a robot (the seed's submission, `realaigym.md` §5).
-pub fn preset(robot: Robot) -> Options1 {
-    match robot {
-        Robot::Acrobot => Options1::acrobot(),
-        Robot::Pendubot => Options1::pendubot(),
+/// The option sets a run can start from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Preset {
+    /// Our tuning (the default): the submission at 500 Hz, a longer acrobot horizon.
+    #[default]
+    Tuned,
+    /// The seed's submission as published (`realaigym.md` §5).
+    Seed,
+}
+
+/// The options of `preset` for `robot`.
+pub fn preset_options(robot: Robot, preset: Preset) -> Options1 {
+    match (robot, preset) {
+        (Robot::Acrobot, Preset::Tuned) => Options1::tuned_acrobot(),
+        (Robot::Pendubot, Preset::Tuned) => Options1::tuned_pendubot(),
+        (Robot::Acrobot, Preset::Seed) => Options1::acrobot(),
+        (Robot::Pendubot, Preset::Seed) => Options1::pendubot(),
     }
+}
+
+/// The default options of a robot: the tuned preset.
+pub fn preset(robot: Robot) -> Options1 {
+    preset_options(robot, Preset::Tuned)
 }
 
 fn solver_type(solver: SolverChoice) -> SolverType {
@@ -164,8 +181,13 @@ fn solver_type(solver: SolverChoice) -> SolverType {
 }
 
 /// The options for `robot` with the `--config` TOML text laid over the preset.
-fn merged_table(robot: Robot, config_toml: Option<&str>) -> Result<toml::Table, String> {
-    let mut table = toml::Table::try_from(preset(robot)).map_err(|e| e.to_string())?;
+fn merged_table(
+    robot: Robot,
+    preset: Preset,
+    config_toml: Option<&str>,
+) -> Result<toml::Table, String> {
+    let mut table =
+        toml::Table::try_from(preset_options(robot, preset)).map_err(|e| e.to_string())?;
     if let Some(text) = config_toml {
         let user: toml::Table = text
             .parse()
@@ -184,9 +206,10 @@ fn merged_table(robot: Robot, config_toml: Option<&str>) -> Result<toml::Table, 
 pub fn build_mpc(
     robot: Robot,
     solver: SolverChoice,
+    preset: Preset,
     config_toml: Option<&str>,
 ) -> Result<Box<dyn Controller>, String> {
-    let mut table = merged_table(robot, config_toml)?;
+    let mut table = merged_table(robot, preset, config_toml)?;
     let two_inputs = table
         .get("friction_compensation")
         .and_then(|v| v.as_bool())
@@ -230,8 +253,8 @@ pub fn build_mpc(
 }
 
 /// The MPC preset for `robot` as a TOML document with every option.
-pub fn default_mpc_config(robot: Robot) -> Result<String, String> {
-    toml::to_string(&preset(robot)).map_err(|e| e.to_string())
+pub fn default_mpc_config(robot: Robot, preset: Preset) -> Result<String, String> {
+    toml::to_string(&preset_options(robot, preset)).map_err(|e| e.to_string())
 }
 
 #[cfg(test)]
@@ -240,30 +263,37 @@ mod tests {
 
     #[test]
     fn printed_config_round_trips_and_partial_configs_overlay_the_preset() {
-        let printed = default_mpc_config(Robot::Pendubot).unwrap();
-        let table = merged_table(Robot::Pendubot, Some(&printed)).unwrap();
+        let printed = default_mpc_config(Robot::Pendubot, Preset::Tuned).unwrap();
+        let table = merged_table(Robot::Pendubot, Preset::Tuned, Some(&printed)).unwrap();
         let back: Options1 = table.try_into().unwrap();
         assert_eq!(back, preset(Robot::Pendubot));
         let table = merged_table(
             Robot::Acrobot,
+            Preset::Tuned,
             Some("wrap_angle = true\nmpc_cycle_dt = 0.002"),
         )
         .unwrap();
         let o: Options1 = table.try_into().unwrap();
         assert!(o.wrap_angle);
         assert_eq!(o.mpc_cycle_dt, 0.002);
-        assert_eq!(o.r, Options1::acrobot().r);
+        assert_eq!(o.r, Options1::tuned_acrobot().r);
     }
 
     #[test]
     fn bad_configs_name_the_problem() {
-        let e = build_mpc(Robot::Pendubot, SolverChoice::SqpRti, Some("horizon = 3"))
-            .err()
-            .unwrap();
+        let e = build_mpc(
+            Robot::Pendubot,
+            SolverChoice::SqpRti,
+            Preset::Tuned,
+            Some("horizon = 3"),
+        )
+        .err()
+        .unwrap();
         assert!(e.contains("horizon"), "{e}");
         let e = build_mpc(
             Robot::Pendubot,
             SolverChoice::SqpRti,
+            Preset::Tuned,
             Some("prediction_horizon = -1.0"),
         )
         .err()
@@ -272,15 +302,17 @@ mod tests {
         let e = build_mpc(
             Robot::Pendubot,
             SolverChoice::SqpRti,
+            Preset::Tuned,
             Some("q = [1.0, 2.0]"),
         )
         .err()
         .unwrap();
         assert!(e.contains("q") || e.contains("array"), "{e}");
-        assert!(build_mpc(Robot::Acrobot, SolverChoice::Ddp, None).is_ok());
+        assert!(build_mpc(Robot::Acrobot, SolverChoice::Ddp, Preset::Seed, None).is_ok());
         assert!(build_mpc(
             Robot::Pendubot,
             SolverChoice::Sqp,
+            Preset::Tuned,
             Some("friction_compensation = true")
         )
         .is_ok());

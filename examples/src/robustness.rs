@@ -655,6 +655,7 @@ mod tests {
             kind,
             robot,
             solver: SolverChoice::SqpRti,
+            preset: Default::default(),
             config_toml: None,
         }
     }

@@ -46,7 +46,7 @@ fn bad_input_is_a_clear_error_not_a_panic() {
             &["compete", "--config", "/nonexistent/x.toml"],
             "cannot read config file",
         ),
-        (&["compete", "--controller", "mpc"], "not available"),
+        (&["compete", "--preset", "fastest"], "fastest"),
     ];
     for (args, msg) in cases {
         let o = run(args);
@@ -56,6 +56,11 @@ fn bad_input_is_a_clear_error_not_a_panic() {
     }
     let dir = std::env::temp_dir().join(format!("pmpc-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
+    let mpc_cfg = dir.join("bad_mpc.toml");
+    std::fs::write(&mpc_cfg, "prediction_horizon = -0.5\n").unwrap();
+    let o = run(&["compete", "--robot", "pendubot", "--config", mpc_cfg.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("prediction_horizon"), "{}", stderr(&o));
     let cfg = dir.join("bad.toml");
     std::fs::write(
         &cfg,

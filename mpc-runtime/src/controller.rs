@@ -130,6 +130,9 @@ pub struct ControllerOptions<T, const NU: usize, const N: usize> {
     pub pd_kd: T,
     /// Integral gain of the PID (`pd_KI`).
     pub pd_ki: T,
+    /// Levenberg-Marquardt regularisation added to the Hessian diagonals (acados'
+    /// `levenberg_marquardt`).
+    pub levenberg_marquardt: T,
     /// QP solver (`qp_solver`).
     pub qp_solver: QpSolverKind,
     /// QP tolerance (`qp_solver_tolerance`).
@@ -208,6 +211,14 @@ mod seed {
     pub const OUTER_CYCLE_DT: f64 = 0.001;
 }
 
+/// Our tuning, measured on the competition and recovery benchmarks.
+mod tuned {
+    /// One solve per RealAIGym simulator step of 2 ms (500 Hz).
+    pub const MPC_CYCLE_DT: f64 = 0.002;
+    /// Acrobot prediction horizon, s.
+    pub const ACROBOT_HORIZON: f64 = 0.9;
+}
+
 impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// The defaults of the seed's options table, for the given actuation.
     pub fn defaults(actuation: Actuation) -> Self {
@@ -232,6 +243,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
             pd_kp: T::ZERO,
             pd_kd: T::ZERO,
             pd_ki: T::ZERO,
+            levenberg_marquardt: T::ZERO,
             qp_solver: QpSolverKind::FullCondensingActiveSet,
             qp_solver_tolerance: lit(1e-8),
             hpipm_mode: IpmMode::Robust,
@@ -259,6 +271,23 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     pub fn pendubot() -> Self {
         let mut o = Self::submission(Actuation::Shoulder);
         o.r = [T::lit(seed::R_PENDUBOT); NU];
+        o
+    }
+
+    /// Our acrobot tuning: the submission with a solve every simulator step (500 Hz) and a
+    /// longer horizon, which the elbow needs to swing the arm up from rest (measured in the
+    /// issue notes: with 0.5 s it stalls hanging down).
+    pub fn tuned_acrobot() -> Self {
+        let mut o = Self::acrobot();
+        o.mpc_cycle_dt = T::lit(tuned::MPC_CYCLE_DT);
+        o.prediction_horizon = T::lit(tuned::ACROBOT_HORIZON);
+        o
+    }
+
+    /// Our pendubot tuning: the submission with a solve every simulator step (500 Hz).
+    pub fn tuned_pendubot() -> Self {
+        let mut o = Self::pendubot();
+        o.mpc_cycle_dt = T::lit(tuned::MPC_CYCLE_DT);
         o
     }
 
@@ -300,6 +329,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         check(nonneg(self.pd_kp), "pd_kp")?;
         check(nonneg(self.pd_kd), "pd_kd")?;
         check(nonneg(self.pd_ki), "pd_ki")?;
+        check(nonneg(self.levenberg_marquardt), "levenberg_marquardt")?;
         if let QpSolverKind::PartialCondensingIpm { block_size } = self.qp_solver {
             check(block_size >= 1 && block_size <= N, "qp_solver")?;
         }
@@ -454,6 +484,8 @@ pub struct Controller<T, M, S, const NU: usize, const N: usize> {
     /// The last good solution (for the fallback) and whether it exists.
     stored: Trajectory<T, NX, NU, N>,
     has_stored: bool,
+    /// Consecutive fallback steps taken from `stored` (it is used up after `N`).
+    fallback_steps: usize,
     /// Time of the last solve and of the last call, `None` before the first.
     last_solve: Option<T>,
     last_call: Option<T>,
@@ -502,6 +534,7 @@ where
         }
         let sqp_settings = SqpSettings {
             nlp_max_iter: options.nlp_max_iter,
+            levenberg_marquardt: options.levenberg_marquardt,
             max_solve_time_us: seconds_to_us(options.max_solve_time),
             ..SqpSettings::default()
         };
@@ -517,6 +550,7 @@ where
             ddp: DdpSolver::new(ddp_settings),
             stored: Trajectory::constant(&[T::ZERO; NX]),
             has_stored: false,
+            fallback_steps: 0,
             last_solve: None,
             last_call: None,
             prepared: false,
@@ -544,6 +578,11 @@ where
             SolverType::Ddp => &self.ddp.w,
             _ => &self.sqp.w,
         }
+    }
+
+    /// The SQP solver (its last QP, iterate and statistics), for diagnostics.
+    pub fn sqp(&self) -> &SqpSolver<T, S, NX, NU, N> {
+        &self.sqp
     }
 
     /// QP iterations of the last solve.
@@ -656,6 +695,9 @@ where
         self.align_branch(x);
         let status = match self.options.solver_type {
             SolverType::Sqp => {
+                if jumped && self.options.warm_start {
+                    self.warm_start(x, clock);
+                }
                 self.sqp.w.shift_time(elapsed, &self.ocp.interval);
                 self.sqp.solve(&self.model, &self.ocp, x, clock)
             }
@@ -665,7 +707,7 @@ where
             }
             SolverType::SqpRti => {
                 if jumped && self.options.warm_start {
-                    let warm = self.sqp.solve(&self.model, &self.ocp, x, clock);
+                    let warm = self.warm_start(x, clock);
                     if warm.is_usable() {
                         self.prepared =
                             self.sqp.prepare(&self.model, &self.ocp, T::ZERO) == NlpStatus::Success;
@@ -686,35 +728,89 @@ where
             }
         };
         let solution = *self.prediction();
-        let ok = status.is_usable()
-            && solution.is_finite()
-            && solution.u[0].iter().all(|u| u.is_finite());
+        let ok = status.is_usable() && solution.is_finite() && self.is_plausible(&solution);
         if ok {
             self.stored = solution;
             self.has_stored = true;
             self.u_hold = self.clip(&solution.u[0]);
             self.last_status = ControlStatus::Solved(status);
-        } else if self.options.fallback_on_solver_fail && self.has_stored {
+            self.fallback_steps = 0;
+        } else if self.options.fallback_on_solver_fail && self.has_stored && self.fallback_steps < N
+        {
             self.stored.shift_left_zero(&self.model, &self.ocp.interval);
+            self.fallback_steps += 1;
             self.u_hold = self.clip(&self.stored.u[0]);
-            self.restore_guess();
             self.last_status = ControlStatus::Fallback(status);
+            let inputs = self.stored;
+            self.restart_solvers(x, &inputs);
         } else {
             self.u_hold = [T::ZERO; NU];
             self.has_stored = false;
-            let mut guess = Trajectory::constant(x);
-            guess.roll_out(&self.model, x, &self.ocp.interval);
-            self.sqp.set_guess(&guess);
-            self.ddp.set_guess(&guess);
+            self.restart_solvers(x, &Trajectory::constant(x));
             self.last_status = ControlStatus::Failed(status);
         }
     }
 
-    /// After a fallback, the solvers continue from the stored solution.
-    fn restore_guess(&mut self) {
-        let stored = self.stored;
-        self.sqp.set_guess(&stored);
-        self.ddp.set_guess(&stored);
+    /// The warm start after a (re)start: full SQP solves from several input guesses (none, and
+    /// a constant push either way), keeping the cheapest plausible solution. One guess alone
+    /// can stall in the symmetric local minimum of a pendulum hanging at rest.
+    fn warm_start<C: Clock>(&mut self, x: &[T; NX], clock: &C) -> NlpStatus {
+        // Fractions of the input bound that the guesses push with.
+        const PUSHES: [f64; 3] = [0.0, 0.5, -0.5];
+        let mut best: Option<(T, Trajectory<T, NX, NU, N>, NlpStatus)> = None;
+        for push in PUSHES {
+            let mut guess = Trajectory::constant(x);
+            for u in guess.u.iter_mut() {
+                for (i, ui) in u.iter_mut().enumerate() {
+                    *ui = T::lit(push) * self.ocp.ubu[i];
+                }
+            }
+            guess.roll_out(&self.model, x, &self.ocp.interval);
+            if !guess.is_finite() {
+                continue;
+            }
+            self.sqp.set_guess(&guess);
+            let status = self.sqp.solve(&self.model, &self.ocp, x, clock);
+            let cost = self.sqp.stats.cost;
+            let usable =
+                status.is_usable() && self.sqp.w.is_finite() && self.is_plausible(&self.sqp.w);
+            if usable && best.as_ref().is_none_or(|(c, _, _)| cost < *c) {
+                best = Some((cost, self.sqp.w, status));
+            }
+        }
+        match best {
+            Some((_, w, status)) => {
+                self.sqp.set_guess(&w);
+                status
+            }
+            None => NlpStatus::MaxIterations,
+        }
+    }
+
+    /// A prediction whose speeds far exceed the bounds has diverged (the linearisation was too
+    /// far off): it is treated as a failed solve.
+    fn is_plausible(&self, w: &Trajectory<T, NX, NU, N>) -> bool {
+        // Soft bounds may be exceeded a little, a diverged iterate exceeds them many times over.
+        const DIVERGENCE_FACTOR: f64 = 2.0;
+        let limit = T::lit(DIVERGENCE_FACTOR)
+            * self
+                .options
+                .velocity_max
+                .max(self.options.velocity_max_final);
+        (0..=N).all(|k| w.node(k)[2].abs() <= limit && w.node(k)[3].abs() <= limit)
+    }
+
+    /// After a failure the solvers start again from the measurement, with the inputs of `guess`
+    /// rolled out (a consistent, finite iterate).
+    fn restart_solvers(&mut self, x: &[T; NX], guess: &Trajectory<T, NX, NU, N>) {
+        let mut guess = *guess;
+        guess.roll_out(&self.model, x, &self.ocp.interval);
+        if !guess.is_finite() {
+            guess = Trajectory::constant(x);
+        }
+        self.sqp.set_guess(&guess);
+        self.ddp.set_guess(&guess);
+        self.prepared = false;
     }
 
     /// Shifts the angles of the solvers' iterates by whole turns so that node 0 is within `pi`
