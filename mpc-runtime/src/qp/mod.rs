@@ -12,6 +12,11 @@
 //! An infinite bound is absent. State bounds marked soft get a slack `s >= 0` on each side with
 //! the penalty `soft_linear * s + 1/2 soft_quadratic * s^2`.
 //!
+//! Solvers: [`CondensingActiveSet`] (full condensing and a warm-started dual active set: the fast
+//! path for small `N * NU`), [`RiccatiIpm`] (partial condensing and a Riccati interior point, for
+//! long horizons or many inputs) and, with the `clarabel` feature on the host, `ClarabelOcpQp`
+//! (the test oracle).
+//!
 //! Multipliers follow one sign convention: `pi_k` belongs to the dynamics row
 //! `A_k x_k + B_k u_k + c_k - x_{k+1} = 0`, and a bound multiplier is signed,
 //! `lam = lam_upper - lam_lower`, so that stationarity reads `grad cost + ... + lam = 0`.
