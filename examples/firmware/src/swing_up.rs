@@ -184,8 +184,10 @@ const CYCLE_MARGIN: f32 = 1.0 - 1e-3;
 /// (`q2` about -0.11 rad, 0.1 N m), in f64 on the host as well as in f32 here; a stage cost ten
 /// times weaker against the same terminal cost swings it up within 5 s.
 pub const ACROBOT_STAGE_WEIGHTS: [f32; NX] = [10.0, 10.0, 1.0, 1.0];
-/// Input weight of the acrobot: the preset's 1e-6 makes the condensed Hessian too badly
-/// conditioned for an f32 Cholesky (many QP failures and fallbacks); 1e-4 has none.
+/// Input weight of the acrobot: with the preset's 1e-6 the condensed Hessian is badly
+/// conditioned for f32 (400-600 QP failures per run with an earlier QP solver; none now, but the
+/// f32 torques then leave the f64 ones by over 1 % of the limit on 3.3 % of the steps, against
+/// 1.8 % with 1e-4: `tests/tests/f32_vs_f64.rs`).
 pub const ACROBOT_INPUT_WEIGHT: f32 = 1e-4;
 
 /// The acrobot preset with [`ACROBOT_STAGE_WEIGHTS`] and [`ACROBOT_INPUT_WEIGHT`].
