@@ -457,6 +457,13 @@ impl<T: Real, const NU: usize, const N: usize, const NZ: usize> OcpQpSolver<T, N
             QpBackend::Ipm(s) => s.feedback(qp, x0, sol),
         }
     }
+
+    fn reset(&mut self) {
+        match self {
+            QpBackend::Dense(s) => s.reset_working_set(),
+            QpBackend::Ipm(s) => s.reset(),
+        }
+    }
 }
 
 /// What happened in the last call of [`Controller::control`].
@@ -597,7 +604,10 @@ where
 
     /// Forgets everything learnt from earlier calls: the next call starts afresh.
     pub fn reset(&mut self) {
+        self.sqp.qp_solver.reset();
         self.has_stored = false;
+        self.fallback_steps = 0;
+        self.solve_interval = self.options.mpc_cycle_dt;
         self.last_solve = None;
         self.last_call = None;
         self.prepared = false;
@@ -626,7 +636,12 @@ where
         }
         let due = match self.last_solve {
             None => true,
-            Some(last) => t - last >= self.options.mpc_cycle_dt * T::lit(1.0 - 1e-6),
+            // A tolerance for rounding: f32 resolves only ~1e-7 |t|.
+            Some(last) => {
+                let slack = (self.options.mpc_cycle_dt * T::lit(CYCLE_TOLERANCE))
+                    .max(T::lit(4.0) * T::EPSILON * t.abs());
+                t - last >= self.options.mpc_cycle_dt - slack
+            }
         };
         if due {
             let elapsed = self.last_solve.map_or(T::ZERO, |last| t - last);
@@ -870,6 +885,9 @@ where
         tau
     }
 }
+
+/// A solve is due this fraction of a cycle early (timestamps jitter and round).
+const CYCLE_TOLERANCE: f64 = 1e-3;
 
 /// `a` wrapped into `[-pi, pi)`.
 pub fn wrap_pi<T: Real>(a: T) -> T {

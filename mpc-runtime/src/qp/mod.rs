@@ -211,6 +211,8 @@ pub trait OcpQpSolver<T: Real, const NX: usize, const NU: usize, const N: usize>
         x0: &[T; NX],
         sol: &mut OcpQpSolution<T, NX, NU, N>,
     ) -> QpStatus;
+    /// Forgets warm-start information, so that the next solve behaves as a new solver's.
+    fn reset(&mut self) {}
     /// `prepare` then `feedback` with `qp.x0`.
     fn solve(
         &mut self,
