@@ -58,7 +58,13 @@ fn bad_input_is_a_clear_error_not_a_panic() {
     std::fs::create_dir_all(&dir).unwrap();
     let mpc_cfg = dir.join("bad_mpc.toml");
     std::fs::write(&mpc_cfg, "prediction_horizon = -0.5\n").unwrap();
-    let o = run(&["compete", "--robot", "pendubot", "--config", mpc_cfg.to_str().unwrap()]);
+    let o = run(&[
+        "compete",
+        "--robot",
+        "pendubot",
+        "--config",
+        mpc_cfg.to_str().unwrap(),
+    ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("prediction_horizon"), "{}", stderr(&o));
     let cfg = dir.join("bad.toml");
