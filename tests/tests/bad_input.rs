@@ -1,0 +1,77 @@
+//! Bad input gives a status, never a panic or a non-finite torque.
+
+use generated::PendulumParams;
+use mpc_runtime::controller::{
+    ControlStatus, Controller, ControllerOptions, OptionError, QpBackend, SolverType,
+};
+use mpc_runtime::nlp::{NlpStatus, NoClock};
+
+const N: usize = 20;
+type Pendubot = Controller<f64, generated::pendubot::Model<f64>, QpBackend<f64, 1, N, 60>, 1, N>;
+
+fn controller(solver: SolverType, p: [f64; 15]) -> Pendubot {
+    let mut o = ControllerOptions::<f64, 1, N>::tuned_pendubot();
+    o.solver_type = solver;
+    o.nlp_max_iter = 10;
+    Pendubot::with_options(o, generated::pendubot::Model { p }).unwrap()
+}
+
+#[test]
+fn non_finite_measurements_give_zero_torque_and_a_status() {
+    let p = PendulumParams::<f64>::model_1_1().to_array();
+    for solver in [SolverType::SqpRti, SolverType::Sqp, SolverType::Ddp] {
+        let mut c = controller(solver, p);
+        for x in [[f64::NAN, 0.0, 0.0, 0.0], [0.0, 0.0, f64::INFINITY, 0.0]] {
+            assert_eq!(c.control(&x, 0.0, &NoClock), [0.0, 0.0]);
+            assert_eq!(c.last_status(), ControlStatus::InvalidMeasurement);
+        }
+        assert_eq!(c.control(&[0.0; 4], f64::NAN, &NoClock), [0.0, 0.0]);
+        // It recovers on good data.
+        let u = c.control(&[0.1, 0.0, 0.0, 0.0], 0.0, &NoClock);
+        assert!(
+            matches!(c.last_status(), ControlStatus::Solved(_)),
+            "{:?}",
+            c.last_status()
+        );
+        assert!(u.iter().all(|v| v.is_finite()));
+    }
+}
+
+#[test]
+fn non_finite_parameters_give_a_failure_status_not_a_nan_torque() {
+    let mut p = PendulumParams::<f64>::model_1_1().to_array();
+    p[1] = f64::NAN;
+    for solver in [SolverType::SqpRti, SolverType::Sqp, SolverType::Ddp] {
+        let mut c = controller(solver, p);
+        let u = c.control(&[0.1, 0.0, 0.0, 0.0], 0.0, &NoClock);
+        assert_eq!(u, [0.0, 0.0], "{solver:?}");
+        match c.last_status() {
+            ControlStatus::Failed(s) => assert!(
+                matches!(
+                    s,
+                    NlpStatus::NanDetected | NlpStatus::InvalidInput | NlpStatus::QpFailure(_)
+                ),
+                "{solver:?}: {s:?}"
+            ),
+            s => panic!("{solver:?}: {s:?}"),
+        }
+    }
+}
+
+#[test]
+fn invalid_weights_and_bounds_are_rejected_at_construction_naming_the_option() {
+    let p = PendulumParams::<f64>::model_1_1().to_array();
+    let cases: [(&str, fn(&mut ControllerOptions<f64, 1, N>)); 5] = [
+        ("q", |o| o.q[0] = f64::NAN),
+        ("r", |o| o.r[0] = -1.0),
+        ("q_final", |o| o.q_final[2] = f64::INFINITY),
+        ("velocity_max", |o| o.velocity_max = -3.0),
+        ("outer_cycle_dt", |o| o.outer_cycle_dt = 0.0),
+    ];
+    for (name, break_it) in cases {
+        let mut o = ControllerOptions::<f64, 1, N>::tuned_pendubot();
+        break_it(&mut o);
+        let err = Pendubot::with_options(o, generated::pendubot::Model { p }).err();
+        assert_eq!(err, Some(OptionError::Invalid(name)));
+    }
+}
