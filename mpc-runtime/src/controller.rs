@@ -95,9 +95,12 @@ pub struct ControllerOptions<T, const NU: usize, const N: usize> {
     pub max_solve_time: T,
     /// NLP algorithm (`solver_type`).
     pub solver_type: SolverType,
-    /// Angles enter the cost through `(sin q, cos q)` and measured angles are taken modulo
-    /// `2 pi` (`wrap_angle`).
+    /// Angles enter the cost through `(sin q, cos q)`, invariant to `2 pi` shifts, and measured
+    /// angles are taken modulo `2 pi` (`wrap_angle`).
     pub wrap_angle: bool,
+    /// Measured angles are taken within `pi` of the target, with the linear cost too (implied
+    /// by `wrap_angle`): the cost then never asks for extra turns.
+    pub wrap_measurement: bool,
     /// Before the first control (and after every jump in time) run full SQP iterations from the
     /// measured state to get a good initial guess (`warm_start`).
     pub warm_start: bool,
@@ -217,6 +220,10 @@ mod tuned {
     pub const MPC_CYCLE_DT: f64 = 0.002;
     /// Acrobot prediction horizon, s.
     pub const ACROBOT_HORIZON: f64 = 0.9;
+    /// Stage weights: the seed's angle weights, velocity weights a tenth.
+    pub const Q: [f64; 4] = [100.0, 100.0, 1.0, 1.0];
+    /// Pendubot terminal weights.
+    pub const PENDUBOT_Q_FINAL: [f64; 4] = [1e5, 1e5, 1e3, 1e3];
 }
 
 impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
@@ -230,6 +237,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
             max_solve_time: T::ONE,
             solver_type: SolverType::SqpRti,
             wrap_angle: false,
+            wrap_measurement: false,
             warm_start: true,
             scaling: [T::ONE; N],
             nonuniform_grid: false,
@@ -274,20 +282,26 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         o
     }
 
-    /// Our acrobot tuning: the submission with a solve every simulator step (500 Hz) and a
-    /// longer horizon, which the elbow needs to swing the arm up from rest (measured in the
-    /// issue notes: with 0.5 s it stalls hanging down).
+    /// Our acrobot tuning: the submission with a solve every simulator step (500 Hz), a longer
+    /// horizon, which the elbow needs to swing the arm up from rest (with 0.5 s it stalls
+    /// hanging down), lighter velocity weights, and measured angles taken near the target.
     pub fn tuned_acrobot() -> Self {
         let mut o = Self::acrobot();
         o.mpc_cycle_dt = T::lit(tuned::MPC_CYCLE_DT);
         o.prediction_horizon = T::lit(tuned::ACROBOT_HORIZON);
+        o.wrap_measurement = true;
+        o.q = tuned::Q.map(T::lit);
         o
     }
 
-    /// Our pendubot tuning: the submission with a solve every simulator step (500 Hz).
+    /// Our pendubot tuning: the submission with a solve every simulator step (500 Hz), lighter
+    /// velocity weights, a heavier terminal cost and measured angles taken near the target.
     pub fn tuned_pendubot() -> Self {
         let mut o = Self::pendubot();
         o.mpc_cycle_dt = T::lit(tuned::MPC_CYCLE_DT);
+        o.wrap_measurement = true;
+        o.q = tuned::Q.map(T::lit);
+        o.q_final = tuned::PENDUBOT_Q_FINAL.map(T::lit);
         o
     }
 
@@ -500,6 +514,8 @@ pub struct Controller<T, M, S, const NU: usize, const N: usize> {
     prepared: bool,
     /// The interval between the last two solves: the lead time the preparation assumes.
     solve_interval: T,
+    /// The last measurement as the solver saw it (angles on their branch).
+    last_measured: [T; NX],
     /// The input currently held.
     u_hold: [T; NU],
     pid_integral: T,
@@ -562,6 +578,7 @@ where
             last_call: None,
             prepared: false,
             solve_interval: options.mpc_cycle_dt,
+            last_measured: [T::ZERO; NX],
             u_hold: [T::ZERO; NU],
             pid_integral: T::ZERO,
             last_status: ControlStatus::Held,
@@ -624,12 +641,13 @@ where
             self.prepared = false;
             return [T::ZERO; 2];
         }
-        let x = self.measured_state(x);
         let jumped = match self.last_call {
             None => true,
             // Time went backwards, or the controller was not called for a while (a reset).
             Some(last) => t < last || t - last > self.jump_threshold(),
         };
+        let x = self.measured_state(x, jumped);
+        self.last_measured = x;
         self.last_call = Some(t);
         if jumped {
             self.restart(&x);
@@ -680,15 +698,27 @@ where
         (self.options.mpc_cycle_dt * T::lit(MISSED_CYCLES)).max(T::lit(MISSED_CYCLES * 0.002))
     }
 
-    /// The measurement as the solver sees it: with `wrap_angle`, each angle is taken within
-    /// `pi` of its target.
-    fn measured_state(&self, x: &[T; NX]) -> [T; NX] {
+    /// The measurement as the solver sees it: with `wrap_angle` or `wrap_measurement`, each
+    /// angle is taken within `pi` of its target, so that the cost never asks for extra turns.
+    /// With hysteresis: an angle stays on the branch of the previous measurement while it is
+    /// within `1.5 pi` of the target, so that it does not flip sides at every crossing of the
+    /// bottom.
+    fn measured_state(&self, x: &[T; NX], jumped: bool) -> [T; NX] {
+        // How far past the half turn an angle may go before it is taken back.
+        const HYSTERESIS: f64 = 1.5 * core::f64::consts::PI;
         let mut x = *x;
-        if self.options.wrap_angle {
-            for i in 0..2 {
-                let target = self.options.x_target[i];
-                x[i] = target + wrap_pi(x[i] - target);
-            }
+        if !(self.options.wrap_angle || self.options.wrap_measurement) {
+            return x;
+        }
+        for i in 0..2 {
+            let target = self.options.x_target[i];
+            let nearest = target + wrap_pi(x[i] - target);
+            let continued = self.last_measured[i] + wrap_pi(x[i] - self.last_measured[i]);
+            x[i] = if !jumped && (continued - target).abs() <= T::lit(HYSTERESIS) {
+                continued
+            } else {
+                nearest
+            };
         }
         x
     }
