@@ -4,6 +4,7 @@
 use crate::controller::{wrap_2pi, wrap_pi, ControllerFactory, ControllerSpec};
 use crate::model::{Params, Robot, State, DT, TORQUE_LIMIT};
 use crate::sim::{Perturbation, Pulse, SimConfig, Simulator};
+use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -381,28 +382,28 @@ pub fn run_seed(seed: u64, criterion: Criterion, run: usize) -> u64 {
 
 /// Random perturbation of §4: per joint 3 Gaussian pulses, centres at least 1 s apart within the run.
 pub fn random_perturbation<R: Rng>(rng: &mut R, t_final: f64) -> Perturbation {
+    // As RealAIGym places them: all pulses of both joints in one increasing sequence, each at
+    // least PULSE_MIN_SEPARATION after the previous (the first after one separation), with an
+    // equal share of the spare time as random slack; then dealt to the joints at random.
+    let count = 2 * PULSES_PER_JOINT;
+    let slack = ((t_final - (count + 1) as f64 * PULSE_MIN_SEPARATION) / count as f64).max(0.0);
+    let mut centres = Vec::with_capacity(count);
+    let mut t = 0.0;
+    for _ in 0..count {
+        t += PULSE_MIN_SEPARATION + rng.gen::<f64>() * slack;
+        centres.push(t);
+    }
+    centres.shuffle(rng);
     let mut p = Perturbation::default();
-    for pulses in &mut p.pulses {
-        let mut centres: Vec<f64> = Vec::with_capacity(PULSES_PER_JOINT);
-        while centres.len() < PULSES_PER_JOINT {
-            let c = rng.gen_range(0.0..t_final);
-            if centres
-                .iter()
-                .all(|o| (o - c).abs() >= PULSE_MIN_SEPARATION)
-            {
-                centres.push(c);
-            }
-        }
-        for centre in centres {
-            let width = rng.gen_range(PULSE_WIDTH_RANGE[0]..PULSE_WIDTH_RANGE[1]);
-            let magnitude = rng.gen_range(PULSE_AMPLITUDE_RANGE[0]..PULSE_AMPLITUDE_RANGE[1]);
-            let sign = if rng.gen::<bool>() { 1.0 } else { -1.0 };
-            pulses.push(Pulse {
-                centre,
-                width,
-                amplitude: sign * magnitude,
-            });
-        }
+    for (i, centre) in centres.into_iter().enumerate() {
+        let width = rng.gen_range(PULSE_WIDTH_RANGE[0]..PULSE_WIDTH_RANGE[1]);
+        let magnitude = rng.gen_range(PULSE_AMPLITUDE_RANGE[0]..PULSE_AMPLITUDE_RANGE[1]);
+        let sign = if rng.gen::<bool>() { 1.0 } else { -1.0 };
+        p.pulses[i / PULSES_PER_JOINT].push(Pulse {
+            centre,
+            width,
+            amplitude: sign * magnitude,
+        });
     }
     p
 }
@@ -755,14 +756,22 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         for _ in 0..20 {
             let p = random_perturbation(&mut rng, RUN_TIME);
+            let all: Vec<&Pulse> = p.pulses.iter().flatten().collect();
             for pulses in &p.pulses {
                 assert_eq!(pulses.len(), 3);
-                for (i, a) in pulses.iter().enumerate() {
-                    assert!((0.05..0.1).contains(&a.width));
-                    assert!((0.5..5.0).contains(&a.amplitude.abs()));
-                    for b in &pulses[i + 1..] {
-                        assert!((a.centre - b.centre).abs() >= 1.0);
-                    }
+            }
+            for (i, a) in all.iter().enumerate() {
+                assert!((0.05..0.1).contains(&a.width));
+                assert!((0.5..5.0).contains(&a.amplitude.abs()));
+                // RealAIGym's placement: every pulse of either joint 1 s from the others and
+                // from both ends of the run.
+                assert!(
+                    a.centre >= 1.0 && a.centre <= RUN_TIME - 1.0,
+                    "{}",
+                    a.centre
+                );
+                for b in &all[i + 1..] {
+                    assert!((a.centre - b.centre).abs() >= 1.0);
                 }
             }
         }
