@@ -325,6 +325,53 @@ pub fn swingup(
     )
 }
 
+/// Largest joint-1 speed of a random recovery start (rad/s): what a reset hands back at most.
+pub const RECOVERY_SPEED_1: f64 = 15.0;
+/// Largest joint-2 speed of a random recovery start (rad/s).
+pub const RECOVERY_SPEED_2: f64 = 7.0;
+
+/// The random recovery starts of seed `seed`: any angles, speeds up to
+/// [`RECOVERY_SPEED_1`] / [`RECOVERY_SPEED_2`].
+pub fn recovery_starts(count: usize, seed: u64) -> Vec<State> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..count)
+        .map(|_| {
+            [
+                rng.gen_range(-PI..PI),
+                rng.gen_range(-PI..PI),
+                rng.gen_range(-RECOVERY_SPEED_1..RECOVERY_SPEED_1),
+                rng.gen_range(-RECOVERY_SPEED_2..RECOVERY_SPEED_2),
+            ]
+        })
+        .collect()
+}
+
+/// For each start, the time from which the end effector stays above the threshold until
+/// `t_final` (`None`: not held at the end). Competition plant, no resets.
+pub fn recoveries(
+    controller: &mut dyn Controller,
+    robot: Robot,
+    starts: &[State],
+    t_final: f64,
+) -> Vec<Option<f64>> {
+    starts
+        .iter()
+        .map(|x0| {
+            controller.reset();
+            run(
+                controller,
+                robot,
+                competition_sim_config(),
+                *x0,
+                t_final,
+                &Schedule::none(),
+                0,
+            )
+            .held_up_from()
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -482,51 +529,4 @@ mod tests {
         assert_eq!(lines.len(), 6);
         assert!(lines[1].starts_with("0,0.1,0,0,0,0,0"));
     }
-}
-
-/// Largest joint-1 speed of a random recovery start (rad/s): what a reset hands back at most.
-pub const RECOVERY_SPEED_1: f64 = 15.0;
-/// Largest joint-2 speed of a random recovery start (rad/s).
-pub const RECOVERY_SPEED_2: f64 = 7.0;
-
-/// The random recovery starts of seed `seed`: any angles, speeds up to
-/// [`RECOVERY_SPEED_1`] / [`RECOVERY_SPEED_2`].
-pub fn recovery_starts(count: usize, seed: u64) -> Vec<State> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..count)
-        .map(|_| {
-            [
-                rng.gen_range(-PI..PI),
-                rng.gen_range(-PI..PI),
-                rng.gen_range(-RECOVERY_SPEED_1..RECOVERY_SPEED_1),
-                rng.gen_range(-RECOVERY_SPEED_2..RECOVERY_SPEED_2),
-            ]
-        })
-        .collect()
-}
-
-/// For each start, the time from which the end effector stays above the threshold until
-/// `t_final` (`None`: not held at the end). Competition plant, no resets.
-pub fn recoveries(
-    controller: &mut dyn Controller,
-    robot: Robot,
-    starts: &[State],
-    t_final: f64,
-) -> Vec<Option<f64>> {
-    starts
-        .iter()
-        .map(|x0| {
-            controller.reset();
-            run(
-                controller,
-                robot,
-                competition_sim_config(),
-                *x0,
-                t_final,
-                &Schedule::none(),
-                0,
-            )
-            .held_up_from()
-        })
-        .collect()
 }

@@ -210,8 +210,8 @@ pub struct ControllerSpec {
     pub kind: ControllerKind,
     /// Which robot it drives.
     pub robot: Robot,
-    /// NLP solver (MPC only).
-    pub solver: SolverChoice,
+    /// NLP solver (MPC only); `None` keeps the preset's.
+    pub solver: Option<SolverChoice>,
     /// The MPC option set that `config_toml` is laid over.
     pub preset: crate::mpc_glue::Preset,
     /// Contents of the `--config` TOML file, `None` for the defaults.
@@ -304,7 +304,7 @@ mod tests {
         let mut spec = ControllerSpec {
             kind: ControllerKind::Pd,
             robot: Robot::Pendubot,
-            solver: SolverChoice::SqpRti,
+            solver: Some(SolverChoice::SqpRti),
             preset: Default::default(),
             config_toml: Some("kp = [1.0, 2.0]\nkd = [0.1, 0.2]\ntorque_limit = 5.0\n".into()),
         };

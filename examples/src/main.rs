@@ -71,9 +71,10 @@ struct Common {
     /// Controller: the MPC, or a test controller (pd is fully actuated and breaks the rules).
     #[arg(long, global = true, value_enum, default_value_t = DEFAULT_CONTROLLER)]
     controller: ControllerKind,
-    /// NLP solver of the MPC controller.
-    #[arg(long, global = true, value_enum, default_value_t = SolverChoice::SqpRti)]
-    solver: SolverChoice,
+    /// NLP solver of the MPC controller [default: the preset's: SQP for the acrobot, SQP-RTI
+    /// for the pendubot with the tuned preset; SQP-RTI with the seed's].
+    #[arg(long, global = true, value_enum)]
+    solver: Option<SolverChoice>,
     /// MPC option set the `--config` file is laid over: our tuning, or the seed's submission.
     #[arg(long, global = true, value_enum, default_value_t = Preset::Tuned)]
     preset: Preset,
@@ -398,7 +399,7 @@ fn cmd_bench(ctx: &Ctx, seed: u64) -> Result<Value, String> {
             std::fs::write(&p, text).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
         }
         out.push(json!({
-            "robot": robot.name(), "solver": ctx.common.solver.name(), "controller": settings,
+            "robot": robot.name(), "solver": ctx.common.solver.map_or("preset", |s| s.name()), "controller": settings,
             "seed": seed, "score": run.score, "timing_source": rep.source,
             "steps": rep.steps, "solves": rep.solves,
             "prep_us": stats_json(rep.prep_us), "feedback_us": stats_json(rep.feedback_us),

@@ -2,8 +2,8 @@
 //! implements the host [`Controller`] trait, and the TOML configuration of every option.
 //!
 //! A `--config` file sets any subset of [`ControllerOptions`]' fields; the others keep the
-//! robot's preset (`--print-config` prints the preset whole). `--solver` overrides
-//! `solver_type`. With `friction_compensation = true` the two-input model is used, its passive
+//! robot's preset (`--print-config` prints the preset whole). `--solver`, when given,
+//! overrides `solver_type`. With `friction_compensation = true` the two-input model is used, its passive
 //! joint bounded by `friction_compensation_on_inactive_joint`.
 
 use crate::controller::{Controller, SolveOutcome, SolverChoice, StepTiming};
@@ -205,7 +205,7 @@ fn merged_table(
 /// Build the MPC controller for `robot` with `solver`, from the `--config` TOML text or the preset.
 pub fn build_mpc(
     robot: Robot,
-    solver: SolverChoice,
+    solver: Option<SolverChoice>,
     preset: Preset,
     config_toml: Option<&str>,
 ) -> Result<Box<dyn Controller>, String> {
@@ -227,14 +227,18 @@ pub fn build_mpc(
             }
         }
         let mut options: Options2 = table.try_into().map_err(invalid)?;
-        options.solver_type = solver_type(solver);
+        if let Some(solver) = solver {
+            options.solver_type = solver_type(solver);
+        }
         let model = generated::two_input::Model { p: params };
         Ok(Box::new(MpcController::<_, 2, DENSE_VARIABLES_2>::new(
             options, model,
         )?))
     } else {
         let mut options: Options1 = table.try_into().map_err(invalid)?;
-        options.solver_type = solver_type(solver);
+        if let Some(solver) = solver {
+            options.solver_type = solver_type(solver);
+        }
         match robot {
             Robot::Acrobot => {
                 let model = generated::acrobot::Model { p: params };
@@ -283,7 +287,7 @@ mod tests {
     fn bad_configs_name_the_problem() {
         let e = build_mpc(
             Robot::Pendubot,
-            SolverChoice::SqpRti,
+            Some(SolverChoice::SqpRti),
             Preset::Tuned,
             Some("horizon = 3"),
         )
@@ -292,7 +296,7 @@ mod tests {
         assert!(e.contains("horizon"), "{e}");
         let e = build_mpc(
             Robot::Pendubot,
-            SolverChoice::SqpRti,
+            Some(SolverChoice::SqpRti),
             Preset::Tuned,
             Some("prediction_horizon = -1.0"),
         )
@@ -301,17 +305,17 @@ mod tests {
         assert!(e.contains("prediction_horizon"), "{e}");
         let e = build_mpc(
             Robot::Pendubot,
-            SolverChoice::SqpRti,
+            Some(SolverChoice::SqpRti),
             Preset::Tuned,
             Some("q = [1.0, 2.0]"),
         )
         .err()
         .unwrap();
         assert!(e.contains("q") || e.contains("array"), "{e}");
-        assert!(build_mpc(Robot::Acrobot, SolverChoice::Ddp, Preset::Seed, None).is_ok());
+        assert!(build_mpc(Robot::Acrobot, Some(SolverChoice::Ddp), Preset::Seed, None).is_ok());
         assert!(build_mpc(
             Robot::Pendubot,
-            SolverChoice::Sqp,
+            Some(SolverChoice::Sqp),
             Preset::Tuned,
             Some("friction_compensation = true")
         )

@@ -655,7 +655,7 @@ mod tests {
         ControllerSpec {
             kind,
             robot,
-            solver: SolverChoice::SqpRti,
+            solver: Some(SolverChoice::SqpRti),
             preset: Default::default(),
             config_toml: None,
         }

@@ -282,13 +282,15 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         o
     }
 
-    /// Our acrobot tuning: the submission with a solve every simulator step (500 Hz), a longer
-    /// horizon, which the elbow needs to swing the arm up from rest (with 0.5 s it stalls
+    /// Our acrobot tuning: full SQP (one RTI iteration per step recovers too slowly after a
+    /// reset: competition score 0.62 against 0.73) with a solve every simulator step (500 Hz), a
+    /// longer horizon, which the elbow needs to swing the arm up from rest (with 0.5 s it stalls
     /// hanging down), lighter velocity weights, and measured angles taken near the target.
     pub fn tuned_acrobot() -> Self {
         let mut o = Self::acrobot();
         o.mpc_cycle_dt = T::lit(tuned::MPC_CYCLE_DT);
         o.prediction_horizon = T::lit(tuned::ACROBOT_HORIZON);
+        o.solver_type = SolverType::Sqp;
         o.wrap_measurement = true;
         o.q = tuned::Q.map(T::lit);
         o
@@ -969,7 +971,8 @@ mod tests {
 
     #[test]
     fn invalid_options_are_named() {
-        let cases: [(&str, fn(&mut Options)); 8] = [
+        type Breaker = fn(&mut Options);
+        let cases: [(&str, Breaker); 8] = [
             ("prediction_horizon", |o| o.prediction_horizon = 0.0),
             ("prediction_horizon", |o| o.prediction_horizon = f64::NAN),
             ("mpc_cycle_dt", |o| o.mpc_cycle_dt = -1e-3),

@@ -4,6 +4,8 @@
 //! once and reused by every solve. Solvers return statuses and never panic.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
+// `!(a > b)` is meant: it is true for NaN, which must fail the check.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod controller;
 pub mod nlp;

@@ -61,7 +61,8 @@ fn non_finite_parameters_give_a_failure_status_not_a_nan_torque() {
 #[test]
 fn invalid_weights_and_bounds_are_rejected_at_construction_naming_the_option() {
     let p = PendulumParams::<f64>::model_1_1().to_array();
-    let cases: [(&str, fn(&mut ControllerOptions<f64, 1, N>)); 5] = [
+    type Breaker = fn(&mut ControllerOptions<f64, 1, N>);
+    let cases: [(&str, Breaker); 5] = [
         ("q", |o| o.q[0] = f64::NAN),
         ("r", |o| o.r[0] = -1.0),
         ("q_final", |o| o.q_final[2] = f64::INFINITY),

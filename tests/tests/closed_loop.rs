@@ -1,7 +1,7 @@
 //! The controller in closed loop with the RealAIGym-faithful simulator (competition plant).
 
 use examples::competition::{recoveries, recovery_starts, swingup};
-use examples::controller::{Controller, SolverChoice};
+use examples::controller::Controller;
 use examples::model::Robot;
 use examples::mpc_glue::{build_mpc, Preset};
 
@@ -15,7 +15,7 @@ const RECOVERY_DEADLINE: f64 = 5.0;
 const RECOVERY_RUN: f64 = 8.0;
 
 fn controller(robot: Robot) -> Box<dyn Controller> {
-    build_mpc(robot, SolverChoice::SqpRti, Preset::Tuned, None).unwrap()
+    build_mpc(robot, None, Preset::Tuned, None).unwrap()
 }
 
 fn swings_up_and_holds(robot: Robot) {

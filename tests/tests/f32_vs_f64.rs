@@ -68,8 +68,8 @@ struct Comparison {
 }
 
 fn compare<M32, M64>(
-    mut c32: Box<Mpc<f32, M32>>,
-    mut c64: Box<Mpc<f64, M64>>,
+    c32: &mut Mpc<f32, M32>,
+    c64: &mut Mpc<f64, M64>,
     active_joint: usize,
 ) -> Comparison
 where
@@ -163,12 +163,12 @@ fn pendubot_f32_torques_follow_f64() {
     let p64 = PendulumParams::<f64>::model_1_1().to_array();
     let o64 = ControllerOptions::<f64, 1, N>::pendubot();
     let limit = o64.torque_limit;
-    let c32 = build(
+    let mut c32 = build(
         ControllerOptions::<f32, 1, N>::pendubot(),
         generated::pendubot::Model::new(p32),
     );
-    let c64 = build(o64, generated::pendubot::Model::new(p64));
-    let c = compare(c32, c64, 0);
+    let mut c64 = build(o64, generated::pendubot::Model::new(p64));
+    let c = compare(&mut c32, &mut c64, 0);
     check("pendubot", &c, limit);
 }
 
@@ -183,8 +183,8 @@ fn acrobot_f32_torques_follow_f64() {
     o32.q = ACROBOT_STAGE_WEIGHTS.map(|v| v as f32);
     o32.r = [ACROBOT_INPUT_WEIGHT as f32];
     let limit = o64.torque_limit;
-    let c32 = build(o32, generated::acrobot::Model::new(p32));
-    let c64 = build(o64, generated::acrobot::Model::new(p64));
-    let c = compare(c32, c64, 1);
+    let mut c32 = build(o32, generated::acrobot::Model::new(p32));
+    let mut c64 = build(o64, generated::acrobot::Model::new(p64));
+    let c = compare(&mut c32, &mut c64, 1);
     check("acrobot", &c, limit);
 }

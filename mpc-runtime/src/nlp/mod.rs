@@ -150,7 +150,8 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpDefinition<T,
     /// and weights are valid.
     pub fn is_valid(&self) -> bool {
         let finite_nonneg = |v: T| v.is_finite() && v >= T::ZERO;
-        let ordered = |lo: T, hi: T| !(lo > hi) && lo == lo && hi == hi;
+        // False for NaN too.
+        let ordered = |lo: T, hi: T| lo <= hi;
         self.interval
             .iter()
             .all(|&dt| dt.is_finite() && dt > T::ZERO)
