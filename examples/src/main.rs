@@ -399,7 +399,7 @@ fn cmd_bench(ctx: &Ctx, seed: u64) -> Result<Value, String> {
             std::fs::write(&p, text).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
         }
         out.push(json!({
-            "robot": robot.name(), "solver": ctx.common.solver.map_or("preset", |s| s.name()), "controller": settings,
+            "robot": robot.name(), "solver": examples::mpc_glue::solver_used(robot, ctx.common.preset, ctx.common.solver).name(), "controller": settings,
             "seed": seed, "score": run.score, "timing_source": rep.source,
             "steps": rep.steps, "solves": rep.solves,
             "prep_us": stats_json(rep.prep_us), "feedback_us": stats_json(rep.feedback_us),

@@ -172,6 +172,15 @@ pub fn preset(robot: Robot) -> Options1 {
     preset_options(robot, Preset::Tuned)
 }
 
+/// The solver a run uses: `choice` if given, else the preset's.
+pub fn solver_used(robot: Robot, preset: Preset, choice: Option<SolverChoice>) -> SolverChoice {
+    choice.unwrap_or(match preset_options(robot, preset).solver_type {
+        SolverType::Sqp => SolverChoice::Sqp,
+        SolverType::SqpRti => SolverChoice::SqpRti,
+        SolverType::Ddp => SolverChoice::Ddp,
+    })
+}
+
 fn solver_type(solver: SolverChoice) -> SolverType {
     match solver {
         SolverChoice::Sqp => SolverType::Sqp,

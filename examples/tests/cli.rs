@@ -161,6 +161,8 @@ fn bench_json_has_the_timing_fields() {
         "acrobot",
         "--controller",
         "zero",
+        "--solver",
+        "sqp-rti",
         "--json",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
