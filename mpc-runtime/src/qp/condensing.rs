@@ -928,23 +928,6 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         self.prepare_impl(qp)
     }
 
-    /// `prepare` then `feedback` with `qp.x0`; a non-finite `qp.x0` is reported as
-    /// [`QpStatus::NonFiniteData`] before any other finding about the data.
-    fn solve(
-        &mut self,
-        qp: &OcpQp<T, NX, NU, N>,
-        sol: &mut OcpQpSolution<T, NX, NU, N>,
-    ) -> QpStatus {
-        if !qp.x0.iter().all(|x| x.is_finite()) {
-            sol.iterations = 0;
-            return QpStatus::NonFiniteData;
-        }
-        match self.prepare(qp) {
-            Ok(()) => self.feedback(qp, &qp.x0, sol),
-            Err(status) => status,
-        }
-    }
-
     fn feedback(
         &mut self,
         qp: &OcpQp<T, NX, NU, N>,
