@@ -174,11 +174,6 @@ pub fn is_success(x: &[f32; NX]) -> bool {
         .all(|(e, tol)| e.abs() < *tol)
 }
 
-/// `mpc_cycle_dt` as a fraction of [`DT`]: the controller solves when `t - t_last >=
-/// mpc_cycle_dt * (1 - 1e-6)`, but in f32 at `t` near 5 s the difference of two step times is
-/// only good to about 5e-7 s, so an exact 0.002 would skip about a third of the solves.
-const CYCLE_MARGIN: f32 = 1.0 - 1e-3;
-
 /// Stage state weights of the acrobot: the preset's `diag(100, 100, 10, 10)` / 10. With the
 /// preset's weights the acrobot's RTI iterates settle at a local minimum near hanging down
 /// (`q2` about -0.11 rad, 0.1 N m), in f64 on the host as well as in f32 here; a stage cost ten
@@ -200,7 +195,8 @@ pub fn acrobot_options() -> ControllerOptions<f32, NU, N> {
 
 /// The seed's preset with one solve per plant step and hard velocity bounds (see [`NZ`]).
 pub fn options(mut preset: ControllerOptions<f32, NU, N>) -> ControllerOptions<f32, NU, N> {
-    preset.mpc_cycle_dt = DT * CYCLE_MARGIN;
+    // The controller's due test allows for f32's rounding of the step times.
+    preset.mpc_cycle_dt = DT;
     preset.soft_velocity_bounds = false;
     preset
 }
