@@ -120,6 +120,9 @@ pub struct ControllerOptions<T, const NU: usize, const N: usize> {
     pub friction_compensation: bool,
     /// Bound of that torque in N m (`friction_compensation_on_inactive_joint`).
     pub friction_compensation_on_inactive_joint: T,
+    /// Weight in `[0, 1)` of the last solution's predicted velocities against the measured
+    /// ones (0: measurements as they come), a model-based filter against velocity noise.
+    pub velocity_filter: T,
     /// Time between solves in seconds; the torque is held in between (`mpc_cycle_dt`).
     pub mpc_cycle_dt: T,
     /// A PID on the active joint tracks the predicted state instead of applying the optimal
@@ -245,6 +248,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
             fallback_on_solver_fail: false,
             friction_compensation: false,
             friction_compensation_on_inactive_joint: lit(seed::FRICTION_COMPENSATION),
+            velocity_filter: T::ZERO,
             mpc_cycle_dt: lit(0.01),
             pd_tracking: false,
             outer_cycle_dt: lit(seed::OUTER_CYCLE_DT),
@@ -341,6 +345,10 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
             "friction_compensation",
         )?;
         check(nonneg(self.mpc_cycle_dt), "mpc_cycle_dt")?;
+        check(
+            nonneg(self.velocity_filter) && self.velocity_filter < T::ONE,
+            "velocity_filter",
+        )?;
         check(positive(self.outer_cycle_dt), "outer_cycle_dt")?;
         check(nonneg(self.pd_kp), "pd_kp")?;
         check(nonneg(self.pd_kd), "pd_kd")?;
@@ -518,6 +526,9 @@ pub struct Controller<T, M, S, const NU: usize, const N: usize> {
     solve_interval: T,
     /// The last measurement as the solver saw it (angles on their branch).
     last_measured: [T; NX],
+    /// Since when the state rests away from the target, and whether this call restarts for it.
+    stall_since: Option<T>,
+    unstick: bool,
     /// The input currently held.
     u_hold: [T; NU],
     pid_integral: T,
@@ -581,6 +592,8 @@ where
             prepared: false,
             solve_interval: options.mpc_cycle_dt,
             last_measured: [T::ZERO; NX],
+            stall_since: None,
+            unstick: false,
             u_hold: [T::ZERO; NU],
             pid_integral: T::ZERO,
             last_status: ControlStatus::Held,
@@ -627,6 +640,8 @@ where
         self.has_stored = false;
         self.fallback_steps = 0;
         self.solve_interval = self.options.mpc_cycle_dt;
+        self.stall_since = None;
+        self.unstick = false;
         self.last_solve = None;
         self.last_call = None;
         self.prepared = false;
@@ -648,9 +663,16 @@ where
             // Time went backwards, or the controller was not called for a while (a reset).
             Some(last) => t < last || t - last > self.jump_threshold(),
         };
-        let x = self.measured_state(x, jumped);
+        let mut x = self.measured_state(x, jumped);
+        if !jumped {
+            self.filter_velocities(&mut x, t);
+        }
         self.last_measured = x;
         self.last_call = Some(t);
+        // A pendulum resting away from the target sits in a local minimum of the short-horizon
+        // problem: start over from a push, as after a jump.
+        self.unstick = !jumped && self.stalled(&x, t);
+        let jumped = jumped || self.unstick;
         if jumped {
             self.restart(&x);
         }
@@ -723,6 +745,45 @@ where
             };
         }
         x
+    }
+
+    /// True once the state has rested away from the target for a while.
+    fn stalled(&mut self, x: &[T; NX], t: T) -> bool {
+        // Slower than this on both joints is at rest, rad/s.
+        const REST_SPEED: f64 = 0.5;
+        // Farther than this from the target on either angle is away, rad.
+        const AWAY: f64 = 0.5;
+        // Resting away this long is a stall, s.
+        const STALL_TIME: f64 = 0.5;
+        let resting = x[2].abs() < T::lit(REST_SPEED) && x[3].abs() < T::lit(REST_SPEED);
+        let away = (0..2).any(|i| wrap_pi(x[i] - self.options.x_target[i]).abs() > T::lit(AWAY));
+        if !(resting && away) {
+            self.stall_since = None;
+            return false;
+        }
+        let since = *self.stall_since.get_or_insert(t);
+        if t - since > T::lit(STALL_TIME) {
+            self.stall_since = None;
+            return true;
+        }
+        false
+    }
+
+    /// Blends the measured velocities with the ones the last solution predicted for time `t`
+    /// (`velocity_filter` is the prediction's weight): a model-based low-pass against noise.
+    fn filter_velocities(&self, x: &mut [T; NX], t: T) {
+        let beta = self.options.velocity_filter;
+        if beta == T::ZERO || !self.has_stored {
+            return;
+        }
+        let Some(last) = self.last_solve else {
+            return;
+        };
+        let mut predicted = self.stored;
+        predicted.shift_time(t - last, &self.ocp.interval);
+        for i in 2..NX {
+            x[i] = (T::ONE - beta) * x[i] + beta * predicted.x[0][i];
+        }
     }
 
     /// Starts over from `x`: a fresh guess and, with `warm_start`, a full SQP solve.
@@ -806,6 +867,10 @@ where
         const PUSHES: [f64; 3] = [0.0, 0.5, -0.5];
         let mut best: Option<(T, Trajectory<T, NX, NU, N>, NlpStatus)> = None;
         for push in PUSHES {
+            if self.unstick && push == 0.0 {
+                // Standing still is what got it stuck.
+                continue;
+            }
             let mut guess = Trajectory::constant(x);
             for u in guess.u.iter_mut() {
                 for (i, ui) in u.iter_mut().enumerate() {
