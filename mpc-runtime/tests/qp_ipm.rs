@@ -157,27 +157,7 @@ fn non_finite_data_is_reported() {
     let mut rng = Rng::new(7);
     let base: OcpQp<f64, 4, 1, 20> = random_qp(&mut rng, Kind::State, 1.0);
     let mut solver = RiccatiIpm::<f64, 4, 1, 20>::new(settings(IpmMode::Robust), 4);
-    let mut sol = OcpQpSolution::new();
-    let edits: [fn(&mut OcpQp<f64, 4, 1, 20>); 6] = [
-        |q| q.a[3][1][2] = f64::NAN,
-        |q| q.q_mat[5][0][0] = f64::INFINITY,
-        |q| q.r_vec[2][0] = f64::NAN,
-        |q| q.lbx[4][1] = f64::NAN,
-        |q| q.x0[0] = f64::INFINITY,
-        |q| q.soft_linear = f64::NAN,
-    ];
-    for edit in edits {
-        let mut qp = base.clone();
-        edit(&mut qp);
-        assert_eq!(solver.solve(&qp, &mut sol), QpStatus::NonFiniteData);
-    }
-    assert!(solver.prepare(&base).is_ok());
-    assert_eq!(
-        solver.feedback(&base, &[f64::NAN; 4], &mut sol),
-        QpStatus::NonFiniteData
-    );
-    assert_eq!(solver.solve(&base, &mut sol), QpStatus::Solved);
-    assert!(sol.u.as_flattened().iter().all(|u| u.is_finite()));
+    check_non_finite_rejected(&mut solver, &base);
 }
 
 #[test]

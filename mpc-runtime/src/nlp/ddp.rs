@@ -125,7 +125,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
         C: Clock,
     {
         self.stats = SolveStats::default();
-        if !x0.iter().all(|v| v.is_finite()) || !def.is_valid() {
+        if !def.accepts(x0) {
             return NlpStatus::InvalidInput;
         }
         let start = clock.micros();

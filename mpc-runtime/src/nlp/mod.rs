@@ -146,6 +146,11 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpDefinition<T,
         }
     }
 
+    /// True when the definition is valid and `x0` is finite: what every solve checks first.
+    pub fn accepts(&self, x0: &[T; NX]) -> bool {
+        x0.iter().all(|v| v.is_finite()) && self.is_valid()
+    }
+
     /// True when every number is finite where it must be (bounds may be infinite) and the grid
     /// and weights are valid.
     pub fn is_valid(&self) -> bool {

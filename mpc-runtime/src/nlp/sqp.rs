@@ -109,7 +109,7 @@ where
         C: Clock,
     {
         self.stats = SolveStats::default();
-        if !x0.iter().all(|v| v.is_finite()) || !def.is_valid() {
+        if !def.accepts(x0) {
             return NlpStatus::InvalidInput;
         }
         if !self.w.is_finite() {

@@ -2,7 +2,7 @@
 //! KKT checker and solution comparisons.
 #![allow(dead_code)]
 
-use mpc_runtime::{OcpQp, OcpQpSolution};
+use mpc_runtime::{OcpQp, OcpQpSolution, OcpQpSolver, QpStatus};
 
 /// xorshift64* generator (deterministic, seeded).
 pub struct Rng(u64);
@@ -553,4 +553,33 @@ pub fn input_diff_f32<const NX: usize, const NU: usize, const N: usize>(
         .iter()
         .zip(b.u.as_flattened())
         .fold(0.0, |m, (x, y)| m.max((*x as f64 - y).abs()))
+}
+
+/// Every non-finite datum (dynamics, cost, bounds, x0, penalties, and x0 at feedback) is
+/// reported as `NonFiniteData`, and the solver still solves clean data afterwards.
+pub fn check_non_finite_rejected<S: OcpQpSolver<f64, 4, 1, 20>>(
+    solver: &mut S,
+    base: &OcpQp<f64, 4, 1, 20>,
+) {
+    let mut sol = OcpQpSolution::new();
+    let edits: [fn(&mut OcpQp<f64, 4, 1, 20>); 6] = [
+        |q| q.a[3][1][2] = f64::NAN,
+        |q| q.q_mat[5][0][0] = f64::INFINITY,
+        |q| q.r_vec[2][0] = f64::NAN,
+        |q| q.lbx[4][1] = f64::NAN,
+        |q| q.x0[0] = f64::INFINITY,
+        |q| q.soft_linear = f64::NAN,
+    ];
+    for edit in edits {
+        let mut qp = base.clone();
+        edit(&mut qp);
+        assert_eq!(solver.solve(&qp, &mut sol), QpStatus::NonFiniteData);
+    }
+    assert!(solver.prepare(base).is_ok());
+    assert_eq!(
+        solver.feedback(base, &[f64::NAN; 4], &mut sol),
+        QpStatus::NonFiniteData
+    );
+    assert_eq!(solver.solve(base, &mut sol), QpStatus::Solved);
+    assert!(sol.u.as_flattened().iter().all(|u| u.is_finite()));
 }
