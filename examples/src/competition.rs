@@ -1,5 +1,5 @@
-//! The 3rd AI Olympics simulation protocol (`realaigym.md` §3): 60 s on model 1.1, 15 resets by a PID
-//! with gravity compensation toward random targets, score = uptime / 60.
+//! The 3rd AI Olympics simulation protocol (`docs/protocols.md` §2): 60 s on model 1.1, 15 resets
+//! by a PID with gravity compensation toward random targets, score = uptime / 60.
 
 use crate::controller::Controller;
 use crate::model::{Params, Robot, State, DT, MODEL_1_1, TORQUE_LIMIT};

@@ -1,4 +1,5 @@
-//! The double-pendulum plant of RealAIGym (`realaigym.md` §1), written independently of the generated code.
+//! The double-pendulum plant of RealAIGym (`docs/model.md` §1-§6), written independently of the
+//! generated code.
 //!
 //! State `x = (q1, q2, dq1, dq2)`, angles from the free-hanging position, `q2` relative to link 1.
 //! The plant accepts a torque on both joints; which joint a controller may drive is a property of the
@@ -64,7 +65,7 @@ impl std::fmt::Display for Robot {
     }
 }
 
-/// Physical parameters of the double pendulum (`realaigym.md` §1, table "design C.1").
+/// Physical parameters of the double pendulum (`docs/model.md` §6, the parameter table).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Params {
     /// Link masses (kg).
@@ -136,7 +137,8 @@ pub type Mat2 = [[f64; 2]; 2];
 pub type State = [f64; 4];
 
 impl Params {
-    /// Model 1.0 with `Ir = b = cf = 0`: the nominal plant of the robustness benchmark (§4).
+    /// Model 1.0 with `Ir = b = cf = 0`: the nominal plant of the robustness benchmark
+    /// (`docs/protocols.md` §4).
     pub fn robustness_nominal() -> Params {
         Params {
             b: [0.0; 2],

@@ -153,7 +153,7 @@ pub enum Preset {
     /// Our tuning (the default): the submission at 500 Hz, a longer acrobot horizon.
     #[default]
     Tuned,
-    /// The seed's submission as published (`realaigym.md` §5).
+    /// The seed's submission as published (`docs/seed-controller.md` §5).
     Seed,
 }
 

@@ -1,5 +1,6 @@
-//! RealAIGym's robustness benchmark (`realaigym.md` §4): six criteria, each a grid of levels with
-//! repetitions and a pass rule, on model 1.0 with `Ir = b = cf = 0`, 10 s runs from hanging down.
+//! RealAIGym's robustness benchmark (`docs/protocols.md` §4): six criteria, each a grid of levels
+//! with repetitions and a pass rule, on model 1.0 with `Ir = b = cf = 0`, 10 s runs from hanging
+//! down.
 
 use crate::controller::{wrap_2pi, wrap_pi, ControllerFactory, ControllerSpec};
 use crate::model::{Params, Robot, State, DT, TORQUE_LIMIT};

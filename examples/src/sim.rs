@@ -1,5 +1,5 @@
-//! The RealAIGym simulator step (`realaigym.md` §2): measurement (delay, velocity noise), controller
-//! call, responsiveness, torque noise, clip, perturbation, RK4.
+//! The RealAIGym simulator step (`docs/protocols.md` §1): measurement (delay, velocity noise),
+//! controller call, responsiveness, torque noise, clip, perturbation, RK4.
 
 use crate::controller::Controller;
 use crate::model::{Params, State, DT};
@@ -208,7 +208,8 @@ impl Simulator {
         }
     }
 
-    /// One full step of §2 with `controller`; `after_output` is called once the torque is decided.
+    /// One full step of `docs/protocols.md` §1 with `controller`; `after_output` is called once
+    /// the torque is decided.
     pub fn step<C: Controller + ?Sized>(&mut self, controller: &mut C) -> StepRecord {
         let (t, x) = (self.t, self.x);
         let x_meas = self.measure();

@@ -44,7 +44,7 @@ pub mod source {
 /// The number of model parameters.
 pub const NP: usize = 15;
 
-/// The physical parameters of the double pendulum (realaigym.md §1), in `p` order.
+/// The physical parameters of the double pendulum (`docs/model.md` §6), in `p` order.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PendulumParams<T> {
     /// Mass of link 1 (kg).

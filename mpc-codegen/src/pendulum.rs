@@ -42,7 +42,7 @@ use crate::integrator::rk4;
 pub const NX: usize = 4;
 /// Number of model parameters.
 pub const NP: usize = 15;
-/// Slope `k` of the smooth Coulomb friction `cf atan(k dq)` (realaigym.md §1).
+/// Slope `k` of the smooth Coulomb friction `cf atan(k dq)` (`docs/model.md` §3).
 pub const FRICTION_SLOPE: f64 = 100.0;
 /// Default number of RK4 substeps per shooting interval.
 pub const DEFAULT_RK4_SUBSTEPS: usize = 1;

@@ -187,7 +187,7 @@ impl core::fmt::Display for OptionError {
     }
 }
 
-/// Seed values used by the presets (`realaigym.md` §5, `seed-paper.tex` tables).
+/// Seed values used by the presets (`docs/seed-controller.md` §4 and §5).
 mod seed {
     /// Prediction horizon, s.
     pub const PREDICTION_HORIZON: f64 = 0.5;
@@ -272,14 +272,14 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         }
     }
 
-    /// The seed's submitted acrobot controller (`realaigym.md` §5).
+    /// The seed's submitted acrobot controller (`docs/seed-controller.md` §5).
     pub fn acrobot() -> Self {
         let mut o = Self::submission(Actuation::Elbow);
         o.r = [T::lit(seed::R_ACROBOT); NU];
         o
     }
 
-    /// The seed's submitted pendubot controller (`realaigym.md` §5).
+    /// The seed's submitted pendubot controller (`docs/seed-controller.md` §5).
     pub fn pendubot() -> Self {
         let mut o = Self::submission(Actuation::Shoulder);
         o.r = [T::lit(seed::R_PENDUBOT); NU];

@@ -1,4 +1,4 @@
-//! The generated model reproduces the test vectors of realaigym.md §1 (reference implementation,
+//! The generated model reproduces the test vectors of `docs/model.md` §7 (reference implementation,
 //! both joints driven, `B = I`, i.e. the `two_input` module).
 
 use generated::{acrobot, pendubot, two_input, PendulumParams};

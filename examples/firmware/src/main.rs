@@ -168,7 +168,7 @@ fn report(
         stack_build
     );
     let checks = [
-        ("swing-up success (realaigym.md 4)", success),
+        ("swing-up success (docs/protocols.md 4)", success),
         ("step median <= 400 000", total.median <= BUDGET_STEP_MEDIAN),
         ("stack <= 32 KiB", stack.max(stack_build) <= BUDGET_STACK),
     ];

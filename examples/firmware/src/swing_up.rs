@@ -37,7 +37,7 @@ pub type Mpc<M> = Controller<f32, M, QpSolver, NU, N>;
 /// Steps between trace lines (0.5 s).
 const TRACE_EVERY: usize = 250;
 
-/// Success box of the robustness benchmark (`realaigym.md` §4) around `(pi, 0, 0, 0)`.
+/// Success box of the robustness benchmark (`docs/protocols.md` §4) around `(pi, 0, 0, 0)`.
 const SUCCESS_TOLERANCE: [f32; NX] = [0.35, 0.35, 1.0, 1.0];
 
 /// Per-step instruction (QEMU) or cycle (board) counts of one run.
@@ -165,8 +165,8 @@ fn wrap_from(a: f32, lo: f32) -> f32 {
     }
 }
 
-/// The success test of `realaigym.md` §4: `q1` wrapped into `[0, 2 pi)`, `q2` into `[-pi, pi)`,
-/// within `(0.35, 0.35, 1, 1)` of `(pi, 0, 0, 0)`.
+/// The success test of `docs/protocols.md` §4: `q1` wrapped into `[0, 2 pi)`, `q2` into
+/// `[-pi, pi)`, within `(0.35, 0.35, 1, 1)` of `(pi, 0, 0, 0)`.
 pub fn is_success(x: &[f32; NX]) -> bool {
     let e = [wrap_from(x[0], 0.0) - PI, wrap_from(x[1], -PI), x[2], x[3]];
     e.iter()
