@@ -1,40 +1,220 @@
-//! The 3rd AI Olympics simulation protocol (`docs/protocols.md` §2): 60 s on model 1.1, 15 resets
-//! by a PID with gravity compensation toward random targets, score = uptime / 60.
+//! The two stages of the 3rd AI Olympics: the simulation stage (`docs/protocols.md` §2: model 1.1,
+//! 15 resets of 0.2 s by a stiff PID) and the real-system stage (the identified model 1.0 as the
+//! plant, 10 resets of at least 1 s by a gentle PID, limit checks that start extra resets, safety
+//! limits that end the run: §5). Score = uptime / 60 in both.
 
 use crate::controller::Controller;
-use crate::model::{Params, Robot, State, DT, MODEL_1_1, TORQUE_LIMIT};
+use crate::model::{Params, Robot, State, DT, MODEL_1_0, MODEL_1_1, TORQUE_LIMIT};
 use crate::sim::{SimConfig, Simulator, StepRecord};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
+use std::collections::VecDeque;
 use std::f64::consts::PI;
 
 /// Length of a competition run (s).
 pub const T_FINAL: f64 = 60.0;
-/// Number of resets (disturbances) in a run.
+/// Number of resets (disturbances) in a simulation-stage run.
 pub const N_RESETS: usize = 15;
-/// Reset `k` starts at about `k` times this (s).
+/// Reset `k` of the simulation stage starts at about `k` times this (s): `60 / (15 + 1)`.
 pub const RESET_PERIOD: f64 = 3.75;
-/// Half-width of the uniform jitter of each reset start (s).
+/// Half-width of the uniform jitter of each reset start (s), both stages.
 pub const RESET_JITTER: f64 = 1.0;
-/// Duration of one reset (s).
+/// Duration of one simulation-stage reset (s).
 pub const RESET_DURATION: f64 = 0.2;
-/// Proportional gain of the reset PID (N m / rad).
+/// Proportional gain of the simulation-stage reset PID (N m / rad).
 pub const RESET_KP: f64 = 10.0;
-/// Integral gain of the reset PID (N m / (rad s)).
+/// Integral gain of the simulation-stage reset PID (N m / (rad s)).
 pub const RESET_KI: f64 = 0.1;
-/// Derivative gain of the reset PID (N m s / rad).
+/// Derivative gain of the simulation-stage reset PID (N m s / rad).
 pub const RESET_KD: f64 = 1.0;
-/// Clip of the reset PID output before gravity compensation (N m).
+/// Clip of the reset PID output (N m), both stages.
 pub const RESET_PID_CLIP: f64 = 6.0;
 /// The end effector counts as up above this fraction of `l1 + l2`.
 pub const UPTIME_FRACTION: f64 = 0.9;
 /// A swing-up is counted when the end effector rises above the threshold and stays there this long (s).
 pub const SWINGUP_HOLD: f64 = 1.0;
 
+/// Number of resets in a real-system-stage run.
+pub const HARDWARE_N_RESETS: usize = 10;
+/// Shortest real-system-stage reset (s).
+pub const HARDWARE_RESET_DURATION: f64 = 1.0;
+/// Proportional gain of the real-system-stage reset PID (N m / rad).
+pub const HARDWARE_RESET_KP: f64 = 2.0;
+/// Integral gain of the real-system-stage reset PID (N m / (rad s)).
+pub const HARDWARE_RESET_KI: f64 = 0.0;
+/// Derivative gain of the real-system-stage reset PID (N m s / rad).
+pub const HARDWARE_RESET_KD: f64 = 0.3;
+/// Limit of the position term of the real-system-stage reset PID, per joint (N m).
+pub const HARDWARE_RESET_POSITION_LIMIT: f64 = 3.0;
+/// The real-system stage's limit checks: beyond these a reset starts at once.
+pub const HARDWARE_LIMITS: Limits = Limits {
+    angle: 3.5 * PI,
+    velocity: 20.0,
+};
+/// A reset of the real-system stage ends only once this many calls in a row saw no violation.
+pub const HARDWARE_CLEAN_CALLS: usize = 10;
+/// The robot's safety limits: beyond these the run ends.
+pub const HARDWARE_SAFETY: Limits = Limits {
+    angle: 4.0 * PI,
+    velocity: 25.0,
+};
+
 /// Number of whole simulator steps in `duration`.
 pub fn steps_in(duration: f64) -> usize {
     (duration / DT).round() as usize
+}
+
+/// Which competition stage.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    /// The simulation stage: model 1.1, 15 resets of 0.2 s, no limits.
+    #[default]
+    Sim,
+    /// The real-system stage (`docs/protocols.md` §5): model 1.0 plant, 10 resets of 1 s or more, limit checks, safety stops.
+    Hardware,
+}
+
+impl Stage {
+    /// The stage's rules.
+    pub fn rules(self) -> StageRules {
+        match self {
+            Stage::Sim => StageRules {
+                stage: self,
+                plant: MODEL_1_1,
+                resets: N_RESETS,
+                reset_steps: steps_in(RESET_DURATION),
+                pid: PidGains {
+                    kp: RESET_KP,
+                    ki: RESET_KI,
+                    kd: RESET_KD,
+                    position_limit: f64::INFINITY,
+                },
+                limits: None,
+                clean_calls: 0,
+                safety: None,
+            },
+            Stage::Hardware => StageRules {
+                stage: self,
+                plant: MODEL_1_0,
+                resets: HARDWARE_N_RESETS,
+                reset_steps: steps_in(HARDWARE_RESET_DURATION),
+                pid: PidGains {
+                    kp: HARDWARE_RESET_KP,
+                    ki: HARDWARE_RESET_KI,
+                    kd: HARDWARE_RESET_KD,
+                    position_limit: HARDWARE_RESET_POSITION_LIMIT,
+                },
+                limits: Some(HARDWARE_LIMITS),
+                clean_calls: HARDWARE_CLEAN_CALLS,
+                safety: Some(HARDWARE_SAFETY),
+            },
+        }
+    }
+
+    /// Lower-case name, as on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Sim => "sim",
+            Stage::Hardware => "hardware",
+        }
+    }
+}
+
+/// Bounds on the raw (unwrapped) joint angles and the joint speeds.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Limits {
+    /// Largest `|q1|`, `|q2|` (rad).
+    pub angle: f64,
+    /// Largest `|dq1|`, `|dq2|` (rad/s).
+    pub velocity: f64,
+}
+
+impl Limits {
+    /// Whether `x` is outside the limits (a non-finite state is).
+    pub fn violated(&self, x: &State) -> bool {
+        !(x[0].abs() <= self.angle
+            && x[1].abs() <= self.angle
+            && x[2].abs() <= self.velocity
+            && x[3].abs() <= self.velocity)
+    }
+}
+
+/// Gains of a reset PID.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PidGains {
+    /// Proportional gain (N m / rad).
+    pub kp: f64,
+    /// Integral gain (N m / (rad s)).
+    pub ki: f64,
+    /// Derivative gain (N m s / rad).
+    pub kd: f64,
+    /// Limit of the proportional term per joint (N m); infinite when unlimited.
+    pub position_limit: f64,
+}
+
+/// What a stage consists of.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct StageRules {
+    /// The stage.
+    pub stage: Stage,
+    /// The plant's parameters.
+    pub plant: Params,
+    /// Number of scheduled resets; reset `k` starts at about `k T / (resets + 1)`.
+    pub resets: usize,
+    /// Shortest reset, in simulator steps.
+    pub reset_steps: usize,
+    /// The reset PID.
+    pub pid: PidGains,
+    /// Limit checks on the measurement that start an extra reset.
+    pub limits: Option<Limits>,
+    /// A reset ends only after this many calls in a row without a violation.
+    pub clean_calls: usize,
+    /// Safety limits that end the run.
+    pub safety: Option<Limits>,
+}
+
+impl StageRules {
+    /// The stage's plant: torque accepted on both joints up to 6 N m (the resets need it), ideal
+    /// sensors.
+    pub fn sim_config(&self) -> SimConfig {
+        SimConfig::new(self.plant, [TORQUE_LIMIT; 2])
+    }
+
+    /// The schedule of `seed`: reset `k` at `k T / (resets + 1) +- U(1) s`, toward a target
+    /// uniform in `[-pi, pi)^2`, start snapped to the step grid.
+    pub fn schedule(&self, seed: u64) -> Schedule {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let period = T_FINAL / (self.resets + 1) as f64;
+        let resets = (1..=self.resets)
+            .map(|k| {
+                let start = period * k as f64 + rng.gen_range(-RESET_JITTER..RESET_JITTER);
+                let target = random_target(&mut rng);
+                ResetEvent {
+                    start_step: steps_in(start),
+                    steps: self.reset_steps,
+                    target,
+                    cause: ResetCause::Scheduled,
+                }
+            })
+            .collect();
+        Schedule { resets }
+    }
+}
+
+fn random_target(rng: &mut ChaCha8Rng) -> [f64; 2] {
+    [rng.gen_range(-PI..PI), rng.gen_range(-PI..PI)]
+}
+
+/// Why a reset happened.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ResetCause {
+    /// One of the stage's scheduled resets.
+    Scheduled,
+    /// A limit check failed (real-system stage).
+    Violation,
 }
 
 /// One reset of the protocol.
@@ -42,10 +222,12 @@ pub fn steps_in(duration: f64) -> usize {
 pub struct ResetEvent {
     /// Index of the first step of the reset (start time = `start_step * dt`).
     pub start_step: usize,
-    /// Number of steps the reset lasts.
+    /// Number of steps the reset lasts (in a schedule: at least).
     pub steps: usize,
     /// Target `(q1, q2)` of the reset PID (rad).
     pub target: [f64; 2],
+    /// Why it happened.
+    pub cause: ResetCause,
 }
 
 impl ResetEvent {
@@ -76,22 +258,10 @@ impl Schedule {
         Schedule::default()
     }
 
-    /// The competition's schedule for `seed`: reset `k` = 1..15 at `3.75 k +- U(1) s`, 0.2 s long,
-    /// toward a target uniform in `[-pi, pi)^2`, start snapped to the step grid.
+    /// The simulation stage's schedule for `seed`: reset `k` = 1..15 at `3.75 k +- U(1) s`,
+    /// 0.2 s long.
     pub fn random(seed: u64) -> Self {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let resets = (1..=N_RESETS)
-            .map(|k| {
-                let start = RESET_PERIOD * k as f64 + rng.gen_range(-RESET_JITTER..RESET_JITTER);
-                let target = [rng.gen_range(-PI..PI), rng.gen_range(-PI..PI)];
-                ResetEvent {
-                    start_step: steps_in(start),
-                    steps: steps_in(RESET_DURATION),
-                    target,
-                }
-            })
-            .collect();
-        Schedule { resets }
+        Stage::Sim.rules().schedule(seed)
     }
 
     /// The reset that step `k` belongs to, if any.
@@ -100,33 +270,145 @@ impl Schedule {
     }
 }
 
-/// The reset routine: PID on both joints toward a target, clipped, plus gravity compensation.
+/// The reset routine: PID on both joints toward a target, plus gravity compensation, clipped.
 #[derive(Clone, Debug)]
 pub struct ResetPid {
     params: Params,
+    gains: PidGains,
     target: [f64; 2],
     integral: [f64; 2],
 }
 
 impl ResetPid {
-    /// A PID toward `target` with its integrator at zero.
+    /// The simulation stage's PID toward `target` with its integrator at zero.
     pub fn new(params: Params, target: [f64; 2]) -> Self {
+        Self::with_gains(params, Stage::Sim.rules().pid, target)
+    }
+
+    /// A PID with `gains` toward `target` with its integrator at zero.
+    pub fn with_gains(params: Params, gains: PidGains, target: [f64; 2]) -> Self {
         ResetPid {
             params,
+            gains,
             target,
             integral: [0.0; 2],
         }
     }
 
-    /// Torque for state `x`; advances the integrator by one step.
+    /// Torque for state `x` (angles not wrapped); advances the integrator by one step.
+    ///
+    /// Simulation stage (unlimited position term): the PID output is clipped, then gravity is
+    /// compensated (the plant clips the sum). Real-system stage: the position term is limited,
+    /// gravity compensated, and the sum clipped.
     pub fn torque(&mut self, x: &State) -> [f64; 2] {
         let g = self.params.gravity(x[0], x[1]);
+        let k = self.gains;
         [0, 1].map(|j| {
             let e = self.target[j] - x[j];
             self.integral[j] += e * DT;
-            let pid = RESET_KP * e + RESET_KI * self.integral[j] - RESET_KD * x[2 + j];
-            pid.clamp(-RESET_PID_CLIP, RESET_PID_CLIP) - g[j]
+            let p = (k.kp * e).clamp(-k.position_limit, k.position_limit);
+            let pid = p + k.ki * self.integral[j] - k.kd * x[2 + j];
+            if k.position_limit.is_finite() {
+                (pid - g[j]).clamp(-RESET_PID_CLIP, RESET_PID_CLIP)
+            } else {
+                pid.clamp(-RESET_PID_CLIP, RESET_PID_CLIP) - g[j]
+            }
         })
+    }
+}
+
+/// The stage's referee: decides at each step whether a reset drives the plant, starts the
+/// scheduled and the violation resets, ends them, and records what happened.
+#[derive(Clone, Debug)]
+pub struct Referee {
+    rules: StageRules,
+    upcoming: VecDeque<ResetEvent>,
+    active: Option<(ResetEvent, ResetPid, usize)>,
+    last_start: usize,
+    extra_targets: ChaCha8Rng,
+    /// The resets that happened, with their actual lengths.
+    pub done: Vec<ResetEvent>,
+    /// Calls whose measurement broke the limit checks.
+    pub violating_calls: usize,
+}
+
+impl Referee {
+    /// A referee for `rules` with the scheduled resets of `schedule`; the targets of violation
+    /// resets are drawn from a stream of `seed`.
+    pub fn new(rules: StageRules, schedule: &Schedule, seed: u64) -> Self {
+        let mut extra_targets = ChaCha8Rng::seed_from_u64(seed);
+        extra_targets.set_stream(1);
+        Referee {
+            rules,
+            upcoming: schedule.resets.iter().copied().collect(),
+            active: None,
+            last_start: 0,
+            extra_targets,
+            done: vec![],
+            violating_calls: 0,
+        }
+    }
+
+    /// The resets still to come (their start steps move after a violation reset).
+    pub fn upcoming(&self) -> impl Iterator<Item = &ResetEvent> {
+        self.upcoming.iter()
+    }
+
+    /// Whether a reset drives the plant now.
+    pub fn in_reset(&self) -> bool {
+        self.active.is_some()
+    }
+
+    /// Step `k` with the measurement `x_meas` and the plant state `x`: the reset torque if a
+    /// reset drives this step, `None` if the controller does.
+    pub fn referee(&mut self, k: usize, x_meas: &State, x: &State) -> Option<[f64; 2]> {
+        let violated = self.rules.limits.is_some_and(|l| l.violated(x_meas));
+        self.violating_calls += violated as usize;
+        if let Some((event, _, clean)) = self.active.as_mut() {
+            *clean = if violated { 0 } else { *clean + 1 };
+            if k - event.start_step >= event.steps.max(1) && *clean >= self.rules.clean_calls {
+                let mut ended = *event;
+                ended.steps = k - event.start_step;
+                self.done.push(ended);
+                self.active = None;
+            }
+        }
+        if self.active.is_none() {
+            let event = if violated {
+                // An extra reset now; the later ones move by the time since the previous one.
+                let shift = k - self.last_start;
+                for r in self.upcoming.iter_mut() {
+                    r.start_step += shift;
+                }
+                Some(ResetEvent {
+                    start_step: k,
+                    steps: self.rules.reset_steps,
+                    target: random_target(&mut self.extra_targets),
+                    cause: ResetCause::Violation,
+                })
+            } else if self.upcoming.front().is_some_and(|r| r.start_step <= k) {
+                self.upcoming
+                    .pop_front()
+                    .map(|r| ResetEvent { start_step: k, ..r })
+            } else {
+                None
+            };
+            if let Some(e) = event {
+                let pid = ResetPid::with_gains(self.rules.plant, self.rules.pid, e.target);
+                self.last_start = k;
+                self.active = Some((e, pid, usize::from(!violated)));
+            }
+        }
+        self.active.as_mut().map(|(_, pid, _)| pid.torque(x))
+    }
+
+    /// The resets that happened by step `k` (an unfinished one cut at `k`).
+    pub fn finish(mut self, k: usize) -> Vec<ResetEvent> {
+        if let Some((mut e, _, _)) = self.active.take() {
+            e.steps = k - e.start_step;
+            self.done.push(e);
+        }
+        self.done
     }
 }
 
@@ -175,12 +457,23 @@ impl Trajectory {
     }
 }
 
+/// Where and why a run was ended by the safety limits.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct SafetyStop {
+    /// Time of the stop (s).
+    pub t: f64,
+    /// The measured state beyond the limits.
+    pub x: State,
+}
+
 /// Result of a run.
 #[derive(Clone, Debug)]
 pub struct RunResult {
     /// Robot driven.
     pub robot: Robot,
-    /// Length of the run (s).
+    /// The stage's rules.
+    pub stage: Stage,
+    /// Length of the run (s) (the nominal length, even when a safety stop ended it early).
     pub t_final: f64,
     /// Time with the end effector above the threshold (s).
     pub uptime_s: f64,
@@ -192,7 +485,15 @@ pub struct RunResult {
     pub controller_calls: usize,
     /// Largest torque the controller commanded on the passive joint (must be 0 under the rules) (N m).
     pub max_passive_torque: f64,
-    /// The resets applied.
+    /// Resets started by a limit violation.
+    pub violation_resets: usize,
+    /// Calls whose measurement broke the limit checks.
+    pub violating_calls: usize,
+    /// The safety stop that ended the run, if any.
+    pub safety_stop: Option<SafetyStop>,
+    /// Largest `|q|` and `|dq|` measured while the controller drove.
+    pub max_controlled: [f64; 2],
+    /// The resets that happened.
     pub schedule: Schedule,
     /// The recorded trajectory.
     pub trajectory: Trajectory,
@@ -234,17 +535,44 @@ pub fn count_swingups(heights: &[f64], threshold: f64, hold_steps: usize) -> usi
     count
 }
 
-/// The competition plant: model 1.1, torque accepted on both joints up to 6 N m, ideal sensors.
+/// The simulation-stage plant: model 1.1, torque accepted on both joints up to 6 N m, ideal
+/// sensors.
 pub fn competition_sim_config() -> SimConfig {
-    SimConfig::new(MODEL_1_1, [TORQUE_LIMIT; 2])
+    Stage::Sim.rules().sim_config()
 }
 
-/// Run `controller` on `cfg` from `x0` for `t_final` seconds with the resets of `schedule`.
-///
-/// During a reset the controller is not called; its next call simply comes later.
+/// Run `controller` on `cfg` from `x0` for `t_final` seconds with the simulation stage's rules
+/// and the resets of `schedule`.
 pub fn run(
     controller: &mut dyn Controller,
     robot: Robot,
+    cfg: SimConfig,
+    x0: State,
+    t_final: f64,
+    schedule: &Schedule,
+    noise_seed: u64,
+) -> RunResult {
+    run_stage(
+        controller,
+        robot,
+        &Stage::Sim.rules(),
+        cfg,
+        x0,
+        t_final,
+        schedule,
+        noise_seed,
+    )
+}
+
+/// Run `controller` on `cfg` from `x0` for `t_final` seconds under `rules`, with the scheduled
+/// resets of `schedule`.
+///
+/// During a reset the controller is not called; its next call simply comes later.
+#[allow(clippy::too_many_arguments)]
+pub fn run_stage(
+    controller: &mut dyn Controller,
+    robot: Robot,
+    rules: &StageRules,
     cfg: SimConfig,
     x0: State,
     t_final: f64,
@@ -256,68 +584,112 @@ pub fn run(
     let mut sim = Simulator::new(cfg, x0, noise_seed);
     let n = steps_in(t_final);
     let mut traj = Trajectory::default();
-    let mut pid: Option<(usize, ResetPid)> = None;
+    let mut referee = Referee::new(*rules, schedule, noise_seed);
     let mut calls = 0;
     let mut max_passive: f64 = 0.0;
+    let mut max_controlled = [0.0f64; 2];
+    let mut safety_stop = None;
+    let mut k_end = n;
     for k in 0..n {
-        let rec = match schedule.active(k) {
-            Some(reset) => {
-                if pid.as_ref().map(|(s, _)| *s) != Some(reset.start_step) {
-                    pid = Some((reset.start_step, ResetPid::new(params, reset.target)));
-                }
-                let x = sim.state();
-                let u = pid.as_mut().map_or([0.0; 2], |(_, p)| p.torque(&x));
-                sim.step_with(u)
-            }
+        let x_meas = sim.measure();
+        if rules.safety.is_some_and(|s| s.violated(&x_meas)) {
+            safety_stop = Some(SafetyStop {
+                t: sim.time(),
+                x: x_meas,
+            });
+            k_end = k;
+            break;
+        }
+        let rec = match referee.referee(k, &x_meas, &sim.state()) {
+            Some(u) => sim.step_measured(x_meas, u),
             None => {
                 calls += 1;
-                let r = sim.step(controller);
+                let r = sim.step_controlled(x_meas, controller);
                 max_passive = max_passive.max(r.u_cmd[robot.passive_joint()].abs());
+                max_controlled[0] = max_controlled[0].max(x_meas[0].abs()).max(x_meas[1].abs());
+                max_controlled[1] = max_controlled[1].max(x_meas[2].abs()).max(x_meas[3].abs());
                 r
             }
         };
         traj.push(&rec, &params);
     }
+    let violating_calls = referee.violating_calls;
+    let resets = referee.finish(k_end);
     let up = uptime(&traj.ee_height, threshold, DT);
     RunResult {
         robot,
+        stage: rules.stage,
         t_final,
         uptime_s: up,
         score: up / t_final,
         swingups: count_swingups(&traj.ee_height, threshold, steps_in(SWINGUP_HOLD)),
         controller_calls: calls,
         max_passive_torque: max_passive,
-        schedule: schedule.clone(),
+        violation_resets: resets
+            .iter()
+            .filter(|r| r.cause == ResetCause::Violation)
+            .count(),
+        violating_calls,
+        safety_stop,
+        max_controlled,
+        schedule: Schedule { resets },
         trajectory: traj,
     }
 }
 
-/// The competition for `seed`: 60 s from hanging down at rest with the seed's reset schedule.
+/// The competition for `seed` on the simulation stage.
 pub fn compete(controller: &mut dyn Controller, robot: Robot, seed: u64) -> RunResult {
+    compete_stage(controller, robot, Stage::Sim, seed)
+}
+
+/// The competition for `seed` on `stage`: 60 s from hanging down at rest with the seed's reset
+/// schedule.
+pub fn compete_stage(
+    controller: &mut dyn Controller,
+    robot: Robot,
+    stage: Stage,
+    seed: u64,
+) -> RunResult {
     controller.reset();
-    run(
+    let rules = stage.rules();
+    run_stage(
         controller,
         robot,
-        competition_sim_config(),
+        &rules,
+        rules.sim_config(),
         [0.0; 4],
         T_FINAL,
-        &Schedule::random(seed),
+        &rules.schedule(seed),
         seed,
     )
 }
 
-/// One swing-up run without resets on the competition plant.
+/// One swing-up run on the simulation stage's plant.
 pub fn swingup(
     controller: &mut dyn Controller,
     robot: Robot,
     x0: State,
     t_final: f64,
 ) -> RunResult {
+    swingup_stage(controller, robot, Stage::Sim, x0, t_final)
+}
+
+/// One swing-up run without scheduled resets on `stage`'s plant, under its limit checks and
+/// safety limits.
+pub fn swingup_stage(
+    controller: &mut dyn Controller,
+    robot: Robot,
+    stage: Stage,
+    x0: State,
+    t_final: f64,
+) -> RunResult {
     controller.reset();
-    run(
+    let rules = stage.rules();
+    run_stage(
         controller,
         robot,
-        competition_sim_config(),
+        &rules,
+        rules.sim_config(),
         x0,
         t_final,
         &Schedule::none(),
@@ -483,6 +855,150 @@ mod tests {
         assert_eq!(res.swingups, 1);
         assert!(res.max_passive_torque < 1e-9);
         assert_eq!(res.held_up_from(), Some(0.0));
+    }
+
+    fn hardware_referee(starts: &[usize]) -> Referee {
+        let rules = Stage::Hardware.rules();
+        let resets = starts
+            .iter()
+            .map(|&start_step| ResetEvent {
+                start_step,
+                steps: rules.reset_steps,
+                target: [0.0, 0.0],
+                cause: ResetCause::Scheduled,
+            })
+            .collect();
+        Referee::new(rules, &Schedule { resets }, 0)
+    }
+
+    const CALM: State = [PI, 0.0, 0.0, 0.0];
+    const TOO_FAST: State = [PI, 0.0, 20.5, 0.0];
+    const WOUND_UP: State = [3.6 * PI, 0.0, 0.0, 0.0];
+
+    #[test]
+    fn hardware_schedule_has_ten_resets_of_a_second_at_60k_over_11() {
+        let rules = Stage::Hardware.rules();
+        assert_eq!(rules.plant, MODEL_1_0);
+        let s = rules.schedule(3);
+        assert_eq!(s.resets.len(), 10);
+        for (i, r) in s.resets.iter().enumerate() {
+            let nominal = 60.0 * (i + 1) as f64 / 11.0;
+            assert!(
+                (r.start() - nominal).abs() <= 1.0 + DT / 2.0,
+                "{}",
+                r.start()
+            );
+            assert_eq!(r.steps, 500);
+        }
+        // The simulation stage's schedule is unchanged by the generalisation: 3.75 k.
+        assert_eq!(Stage::Sim.rules().schedule(3), Schedule::random(3));
+    }
+
+    #[test]
+    fn a_violation_inserts_a_reset_and_moves_the_later_ones() {
+        let mut r = hardware_referee(&[1000, 3000]);
+        for k in 0..400 {
+            assert_eq!(r.referee(k, &CALM, &CALM), None, "step {k}");
+        }
+        // A speed over 20 rad/s at step 400: a reset at once, the later ones 400 steps later.
+        assert!(r.referee(400, &TOO_FAST, &TOO_FAST).is_some());
+        assert!(r.in_reset());
+        let later: Vec<usize> = r.upcoming().map(|e| e.start_step).collect();
+        assert_eq!(later, vec![1400, 3400]);
+        // It lasts the 1 s minimum once the violations stop (500 steps), then the controller.
+        for k in 401..900 {
+            assert!(r.referee(k, &CALM, &CALM).is_some(), "step {k}");
+        }
+        assert_eq!(r.referee(900, &CALM, &CALM), None);
+        assert_eq!(r.done.len(), 1);
+        assert_eq!(r.done[0].cause, ResetCause::Violation);
+        assert_eq!((r.done[0].start_step, r.done[0].steps), (400, 500));
+        // A wound-up angle (beyond 3.5 pi) at step 1000 moves the rest again, by 1000 - 400.
+        assert!(r.referee(1000, &WOUND_UP, &WOUND_UP).is_some());
+        let later: Vec<usize> = r.upcoming().map(|e| e.start_step).collect();
+        assert_eq!(later, vec![2000, 4000]);
+        assert_eq!(r.violating_calls, 2);
+    }
+
+    #[test]
+    fn a_reset_lasts_until_the_violations_stop() {
+        let mut r = hardware_referee(&[100]);
+        for k in 0..100 {
+            assert_eq!(r.referee(k, &CALM, &CALM), None);
+        }
+        // The scheduled reset starts on time; the state then turns too fast for the rest of its
+        // 1 s minimum and beyond.
+        assert!(r.referee(100, &CALM, &CALM).is_some());
+        for k in 101..700 {
+            assert!(r.referee(k, &TOO_FAST, &TOO_FAST).is_some(), "step {k}");
+        }
+        // Now calm: the reset needs 10 calls in a row without a violation, then it ends.
+        for k in 700..709 {
+            assert!(r.referee(k, &CALM, &CALM).is_some(), "step {k}");
+        }
+        assert_eq!(r.referee(709, &CALM, &CALM), None);
+        assert_eq!(r.done.len(), 1);
+        assert_eq!(r.done[0].cause, ResetCause::Scheduled);
+        assert_eq!((r.done[0].start_step, r.done[0].steps), (100, 609));
+        // Violations inside a reset start no other reset.
+        assert_eq!(r.upcoming().count(), 0);
+    }
+
+    #[test]
+    fn hardware_reset_pid_limits_its_position_term_and_clips() {
+        let rules = Stage::Hardware.rules();
+        let x = [0.0, 0.0, 1.0, -2.0];
+        let mut pid = ResetPid::with_gains(MODEL_1_0, rules.pid, [3.0, -3.0]);
+        // Hanging at rest: G = 0; kp e = +-6 is limited to +-3; D = -0.3 dq.
+        let u = pid.torque(&x);
+        assert!((u[0] - (3.0 - 0.3)).abs() < 1e-12, "{u:?}");
+        assert!((u[1] - (-3.0 + 0.6)).abs() < 1e-12, "{u:?}");
+        // Gravity compensation is added before the 6 N m clip.
+        let x = [PI / 2.0, 0.0, -20.0, 0.0];
+        let mut pid = ResetPid::with_gains(MODEL_1_0, rules.pid, [3.0, 0.0]);
+        let g = MODEL_1_0.gravity(x[0], x[1]);
+        let u = pid.torque(&x);
+        assert_eq!(u[0], 6.0);
+        assert!((u[1] - (-g[1]).clamp(-6.0, 6.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_safety_limits_end_the_run() {
+        let mut c = ZeroController;
+        let r = swingup_stage(
+            &mut c,
+            Robot::Pendubot,
+            Stage::Hardware,
+            [4.1 * PI, 0.0, 0.0, 0.0],
+            2.0,
+        );
+        let stop = r.safety_stop.expect("a safety stop");
+        assert_eq!(stop.t, 0.0);
+        assert_eq!(r.trajectory.t.len(), 0);
+        assert_eq!(r.score, 0.0);
+        // Within the safety limits but beyond the limit checks: a violation reset instead, and the
+        // PID winds the angle back without a safety stop.
+        let r = swingup_stage(
+            &mut c,
+            Robot::Pendubot,
+            Stage::Hardware,
+            [3.7 * PI, 0.0, 0.0, 0.0],
+            4.0,
+        );
+        assert_eq!(r.safety_stop, None);
+        assert_eq!(r.violation_resets, 1);
+        assert_eq!(r.schedule.resets[0].start_step, 0);
+        assert!(r.trajectory.x.last().unwrap()[0].abs() < 3.5 * PI);
+        assert!(r.controller_calls > 0);
+        // The simulation stage has no limits.
+        let r = swingup_stage(
+            &mut c,
+            Robot::Pendubot,
+            Stage::Sim,
+            [4.1 * PI, 0.0, 0.0, 0.0],
+            0.1,
+        );
+        assert_eq!((r.safety_stop, r.violation_resets), (None, 0));
     }
 
     #[test]

@@ -3,7 +3,7 @@
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use examples::bench::{Stats, TimedController, TimingReport};
-use examples::competition::{self, RunResult};
+use examples::competition::{self, RunResult, Stage};
 use examples::controller::{
     ControllerFactory, ControllerKind, ControllerSpec, SolverChoice, StandardFactory,
 };
@@ -102,9 +102,18 @@ enum Command {
         /// Length of the run (s).
         #[arg(long, default_value_t = DEFAULT_SWINGUP_T, value_parser = parse_duration, allow_hyphen_values = true)]
         t_final: f64,
+        /// Whose plant and limits: the simulation stage's (model 1.1) or the real system's
+        /// (model 1.0, limit checks that start a reset, safety limits that end the run).
+        #[arg(long, value_enum, default_value_t = Stage::Sim)]
+        stage: Stage,
     },
-    /// The AI Olympics competition protocol: 60 s, 15 resets, score = uptime / 60.
+    /// The AI Olympics competition protocol: 60 s, 15 resets (sim) or 10 resets and limit checks
+    /// (hardware), score = uptime / 60.
     Compete {
+        /// The competition stage: simulation (model 1.1, 15 resets of 0.2 s) or real system
+        /// (model 1.0, 10 resets of 1 s, limit checks, safety stops).
+        #[arg(long, value_enum, default_value_t = Stage::Sim)]
+        stage: Stage,
         /// Seed of the reset schedule.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -117,6 +126,9 @@ enum Command {
         /// Seed of the reset schedule.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// The competition stage the run follows.
+        #[arg(long, value_enum, default_value_t = Stage::Sim)]
+        stage: Stage,
     },
     /// Serve the controller on stdin/stdout: `t q1 q2 dq1 dq2` -> `u1 u2`; `reset`; EOF ends.
     Serve,
@@ -238,36 +250,54 @@ fn save_run(dir: &Path, stem: &str, run: &RunResult, title: &str) -> Result<(), 
     plots::plot_run(&dir.join(format!("{stem}.png")), run, title)
 }
 
-fn cmd_swingup(ctx: &Ctx, x0: Option<State>, t_final: f64) -> Result<Value, String> {
+fn cmd_swingup(ctx: &Ctx, x0: Option<State>, t_final: f64, stage: Stage) -> Result<Value, String> {
     let x0 = x0.unwrap_or([0.0; 4]);
     let dir = ctx.out_dir()?;
     let mut out = vec![];
     for robot in ctx.common.robot.robots() {
         let mut c = ctx.factory.build(&ctx.spec(robot))?;
-        let run = competition::swingup(c.as_mut(), robot, x0, t_final);
+        let run = competition::swingup_stage(c.as_mut(), robot, stage, x0, t_final);
         let held = run.held_up_from();
         let last = run.trajectory.x.last().copied().unwrap_or(x0);
         println!(
-            "{robot}: swing-up from {x0:?} for {t_final} s with {}{}: uptime {:.3} s, {}",
+            "{robot}: swing-up from {x0:?} for {t_final} s on the {} stage's plant with {}{}: uptime {:.3} s, {}{}",
+            stage.name(),
             c.settings(),
             controller_note(ctx.common.controller),
             run.uptime_s,
             match held {
                 Some(t) => format!("held above 0.45 m from t = {t:.3} s"),
                 None => "not held up at the end".into(),
-            }
+            },
+            limits_note(&run)
         );
         if let Some(d) = dir {
             let title = format!("{robot} swing-up - controller: {}", c.settings());
             save_run(d, &format!("{robot}_swingup"), &run, &title)?;
         }
         out.push(json!({
-            "robot": robot.name(), "t_final": t_final, "uptime_s": run.uptime_s,
+            "robot": robot.name(), "stage": stage, "t_final": t_final, "uptime_s": run.uptime_s,
             "held_from_s": held, "final_state": last,
             "max_passive_torque": run.max_passive_torque,
+            "violation_resets": run.violation_resets, "safety_stop": run.safety_stop,
         }));
     }
     Ok(single_or_both(out))
+}
+
+/// What the real-system stage's referee saw, for the one-line reports.
+fn limits_note(run: &RunResult) -> String {
+    if run.stage == Stage::Sim {
+        return String::new();
+    }
+    let mut s = format!(
+        ", {} limit-violation reset(s), max |q| {:.2} rad, max |dq| {:.1} rad/s while controlled",
+        run.violation_resets, run.max_controlled[0], run.max_controlled[1]
+    );
+    if let Some(stop) = run.safety_stop {
+        s.push_str(&format!(", SAFETY STOP at t = {:.3} s", stop.t));
+    }
+    s
 }
 
 fn single_or_both(mut v: Vec<Value>) -> Value {
@@ -278,7 +308,7 @@ fn single_or_both(mut v: Vec<Value>) -> Value {
     }
 }
 
-fn cmd_compete(ctx: &Ctx, seeds: &[u64]) -> Result<Value, String> {
+fn cmd_compete(ctx: &Ctx, seeds: &[u64], stage: Stage) -> Result<Value, String> {
     let dir = ctx.out_dir()?;
     let mut out = vec![];
     for robot in ctx.common.robot.robots() {
@@ -288,7 +318,7 @@ fn cmd_compete(ctx: &Ctx, seeds: &[u64]) -> Result<Value, String> {
             .par_iter()
             .map(|seed| {
                 let mut c = ctx.factory.build(&spec)?;
-                Ok(competition::compete(c.as_mut(), robot, *seed))
+                Ok(competition::compete_stage(c.as_mut(), robot, stage, *seed))
             })
             .collect::<Result<_, String>>()?;
         let n = runs.len() as f64;
@@ -296,33 +326,44 @@ fn cmd_compete(ctx: &Ctx, seeds: &[u64]) -> Result<Value, String> {
         let uptime = runs.iter().map(|r| r.uptime_s).sum::<f64>() / n;
         for (seed, r) in seeds.iter().zip(&runs) {
             println!(
-                "{robot} seed {seed}: score {:.4} (uptime {:.3} s, {} swing-ups)",
-                r.score, r.uptime_s, r.swingups
+                "{robot} seed {seed}: score {:.4} (uptime {:.3} s, {} swing-ups{})",
+                r.score,
+                r.uptime_s,
+                r.swingups,
+                limits_note(r)
             );
         }
         println!(
-            "{robot}: mean score {score:.4} over {} seed(s), mean uptime {uptime:.3} s - {settings}{}",
+            "{robot}: mean score {score:.4} over {} seed(s) on the {} stage, mean uptime {uptime:.3} s - {settings}{}",
             seeds.len(),
+            stage.name(),
             controller_note(ctx.common.controller)
         );
         if let Some(d) = dir {
             for (seed, r) in seeds.iter().zip(&runs) {
                 let title = format!(
-                    "{robot}, competition seed {seed}: score {:.3} ({:.1} s up, {} swing-ups) - {settings}",
-                    r.score, r.uptime_s, r.swingups
+                    "{robot}, {} stage, seed {seed}: score {:.3} ({:.1} s up, {} swing-ups) - {settings}",
+                    stage.name(),
+                    r.score,
+                    r.uptime_s,
+                    r.swingups
                 );
                 save_run(d, &format!("{robot}_compete_seed{seed}"), r, &title)?;
             }
             let r = &runs[0];
             let title = format!(
-                "{robot} under the competition's resets (shaded), seed {}: score {:.3} - {settings}",
-                seeds[0], r.score
+                "{robot} under the {} stage's resets (shaded), seed {}: score {:.3} - {settings}",
+                stage.name(),
+                seeds[0],
+                r.score
             );
             plots::plot_disturbed(&d.join(format!("{robot}_disturbed.png")), r, &title)?;
         }
         out.push(json!({
-            "robot": robot.name(), "controller": settings, "seeds": seeds, "score": score,
-            "uptime_s": uptime,
+            "robot": robot.name(), "stage": stage, "controller": settings, "seeds": seeds,
+            "score": score, "uptime_s": uptime,
+            "limit_violations": runs.iter().map(|r| r.violation_resets).collect::<Vec<_>>(),
+            "safety_stops": runs.iter().map(|r| r.safety_stop).collect::<Vec<_>>(),
             "scores": runs.iter().map(|r| r.score).collect::<Vec<_>>(),
             "uptimes_s": runs.iter().map(|r| r.uptime_s).collect::<Vec<_>>(),
             "swingups": runs.iter().map(|r| r.swingups).collect::<Vec<_>>(),
@@ -351,17 +392,18 @@ fn fmt_stats(s: Option<Stats>) -> String {
     })
 }
 
-fn cmd_bench(ctx: &Ctx, seed: u64) -> Result<Value, String> {
+fn cmd_bench(ctx: &Ctx, seed: u64, stage: Stage) -> Result<Value, String> {
     let dir = ctx.out_dir()?;
     let mut out = vec![];
     for robot in ctx.common.robot.robots() {
         let mut inner = ctx.factory.build(&ctx.spec(robot))?;
         let settings = inner.settings();
         let mut timed = TimedController::new(inner.as_mut());
-        let run = competition::compete(&mut timed, robot, seed);
+        let run = competition::compete_stage(&mut timed, robot, stage, seed);
         let rep = TimingReport::from_samples(&timed.samples);
         println!(
-            "{robot} bench (seed {seed}, {settings}): score {:.4}, {} steps, {} solves, timing from the {}",
+            "{robot} bench ({} stage, seed {seed}, {settings}): score {:.4}, {} steps, {} solves, timing from the {}",
+            stage.name(),
             run.score,
             rep.steps,
             rep.solves,
@@ -400,7 +442,7 @@ fn cmd_bench(ctx: &Ctx, seed: u64) -> Result<Value, String> {
         }
         out.push(json!({
             "robot": robot.name(), "solver": examples::mpc_glue::solver_used(robot, ctx.common.preset, ctx.common.solver).name(), "controller": settings,
-            "seed": seed, "score": run.score, "timing_source": rep.source,
+            "seed": seed, "stage": stage, "score": run.score, "timing_source": rep.source,
             "steps": rep.steps, "solves": rep.solves,
             "prep_us": stats_json(rep.prep_us), "feedback_us": stats_json(rep.feedback_us),
             "solve_us": stats_json(rep.solve_us), "qp_iter_median": rep.qp_iter_median,
@@ -569,6 +611,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 common.out = Some(PathBuf::from(DEFAULT_OUT));
             }
             Command::Compete {
+                stage: Stage::Sim,
                 seed: 0,
                 seeds: None,
             }
@@ -608,12 +651,12 @@ fn run(cli: Cli) -> Result<(), String> {
         ctx.factory.build(&ctx.spec(robot))?;
     }
     let json = match command {
-        Command::Swingup { x0, t_final } => cmd_swingup(&ctx, x0, t_final)?,
-        Command::Compete { seed, seeds } => {
+        Command::Swingup { x0, t_final, stage } => cmd_swingup(&ctx, x0, t_final, stage)?,
+        Command::Compete { stage, seed, seeds } => {
             let seeds = seeds.map_or(vec![seed], |s| s.0);
-            cmd_compete(&ctx, &seeds)?
+            cmd_compete(&ctx, &seeds, stage)?
         }
-        Command::Bench { seed } => cmd_bench(&ctx, seed)?,
+        Command::Bench { seed, stage } => cmd_bench(&ctx, seed, stage)?,
         Command::Serve => cmd_serve(&ctx)?,
         Command::Robustness {
             criteria,

@@ -3,7 +3,7 @@
 //! Text is rendered with a TrueType font read at run time (DejaVu Sans, Debian package
 //! `fonts-dejavu-core`); `PENDULUM_MPC_FONT` names another TTF file.
 
-use crate::competition::RunResult;
+use crate::competition::{ResetCause, RunResult};
 use crate::model::Robot;
 use crate::robustness::{Criterion, ModelParam, PassRule, RobustnessResult};
 use plotters::prelude::*;
@@ -24,6 +24,10 @@ pub const HEIGHT_THRESHOLD: f64 = 0.45;
 const FONT: &str = "sans-serif";
 const TITLE_SIZE: u32 = 20;
 const RESET_SHADE: RGBColor = RGBColor(255, 215, 160);
+/// Shade of the resets that a limit violation started (real-system stage).
+const VIOLATION_SHADE: RGBColor = RGBColor(250, 170, 170);
+/// Colour of the real-system stage's limit lines.
+const LIMIT_COLOUR: RGBColor = RGBColor(200, 30, 30);
 const C1: RGBColor = RGBColor(31, 119, 180);
 const C2: RGBColor = RGBColor(214, 39, 40);
 const C3: RGBColor = RGBColor(44, 160, 44);
@@ -107,12 +111,33 @@ struct Series<'s> {
     values: Vec<f64>,
 }
 
+/// Which of the real-system stage's limits a panel marks.
+#[derive(Clone, Copy)]
+enum LimitLines {
+    None,
+    Angle,
+    Velocity,
+}
+
+impl LimitLines {
+    fn value(self, run: &RunResult) -> Option<f64> {
+        let limits = run.stage.rules().limits?;
+        match self {
+            LimitLines::None => None,
+            LimitLines::Angle => Some(limits.angle),
+            LimitLines::Velocity => Some(limits.velocity),
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
 fn panel(
     area: &Area,
     run: &RunResult,
     y_desc: &str,
     series: &[Series],
     hline: Option<f64>,
+    limit_lines: LimitLines,
     x_desc: bool,
 ) -> Result<(), String> {
     let t = &run.trajectory.t;
@@ -121,6 +146,11 @@ fn panel(
     if let Some(h) = hline {
         lo = lo.min(h - 0.05);
         hi = hi.max(h + 0.05);
+    }
+    let limit = limit_lines.value(run);
+    if let Some(l) = limit {
+        lo = lo.min(-1.05 * l);
+        hi = hi.max(1.05 * l);
     }
     let mut chart = ChartBuilder::on(area)
         .margin(8)
@@ -140,13 +170,28 @@ fn panel(
     }
     mesh.draw().map_err(err)?;
     chart
-        .draw_series(
-            run.schedule
-                .resets
-                .iter()
-                .map(|r| Rectangle::new([(r.start(), lo), (r.end(), hi)], RESET_SHADE.filled())),
-        )
+        .draw_series(run.schedule.resets.iter().map(|r| {
+            let shade = match r.cause {
+                ResetCause::Scheduled => RESET_SHADE,
+                ResetCause::Violation => VIOLATION_SHADE,
+            };
+            Rectangle::new([(r.start(), lo), (r.end(), hi)], shade.filled())
+        }))
         .map_err(err)?;
+    if let Some(l) = limit {
+        for (i, v) in [l, -l].into_iter().enumerate() {
+            let line = chart
+                .draw_series(LineSeries::new(
+                    [(0.0, v), (t_end, v)],
+                    ShapeStyle::from(&LIMIT_COLOUR).stroke_width(1),
+                ))
+                .map_err(err)?;
+            if i == 0 {
+                line.label(format!("limit +-{}", fmt_tick(&l)))
+                    .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], LIMIT_COLOUR));
+            }
+        }
+    }
     if let Some(h) = hline {
         chart
             .draw_series(LineSeries::new(
@@ -213,6 +258,7 @@ pub fn plot_run(path: &Path, run: &RunResult, title: &str) -> Result<(), String>
             },
         ],
         None,
+        LimitLines::Angle,
         false,
     )?;
     panel(
@@ -232,6 +278,7 @@ pub fn plot_run(path: &Path, run: &RunResult, title: &str) -> Result<(), String>
             },
         ],
         None,
+        LimitLines::Velocity,
         false,
     )?;
     panel(
@@ -251,6 +298,7 @@ pub fn plot_run(path: &Path, run: &RunResult, title: &str) -> Result<(), String>
             },
         ],
         None,
+        LimitLines::None,
         false,
     )?;
     panel(
@@ -263,6 +311,7 @@ pub fn plot_run(path: &Path, run: &RunResult, title: &str) -> Result<(), String>
             values: tr.ee_height.clone(),
         }],
         Some(HEIGHT_THRESHOLD),
+        LimitLines::None,
         true,
     )?;
     root.present().map_err(err)
@@ -295,6 +344,7 @@ pub fn plot_disturbed(path: &Path, run: &RunResult, title: &str) -> Result<(), S
             },
         ],
         None,
+        LimitLines::Angle,
         false,
     )?;
     let label = format!("tau{} (active joint, applied)", a + 1);
@@ -308,6 +358,7 @@ pub fn plot_disturbed(path: &Path, run: &RunResult, title: &str) -> Result<(), S
             values: col(run, |k| tr.u_applied[k][a]),
         }],
         None,
+        LimitLines::None,
         false,
     )?;
     panel(
@@ -320,6 +371,7 @@ pub fn plot_disturbed(path: &Path, run: &RunResult, title: &str) -> Result<(), S
             values: tr.ee_height.clone(),
         }],
         Some(HEIGHT_THRESHOLD),
+        LimitLines::None,
         true,
     )?;
     root.present().map_err(err)

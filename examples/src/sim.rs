@@ -195,8 +195,13 @@ impl Simulator {
 
     /// One full step with the torque `u` commanded by something other than a controller (a reset).
     pub fn step_with(&mut self, u: [f64; 2]) -> StepRecord {
-        let (t, x) = (self.t, self.x);
         let x_meas = self.measure();
+        self.step_measured(x_meas, u)
+    }
+
+    /// Steps 3 and 4 with the torque `u`, after the measurement `x_meas` was taken.
+    pub fn step_measured(&mut self, x_meas: State, u: [f64; 2]) -> StepRecord {
+        let (t, x) = (self.t, self.x);
         let u_applied = self.applied_torque(u);
         self.integrate(u_applied);
         StepRecord {
@@ -211,8 +216,17 @@ impl Simulator {
     /// One full step of `docs/protocols.md` §1 with `controller`; `after_output` is called once
     /// the torque is decided.
     pub fn step<C: Controller + ?Sized>(&mut self, controller: &mut C) -> StepRecord {
-        let (t, x) = (self.t, self.x);
         let x_meas = self.measure();
+        self.step_controlled(x_meas, controller)
+    }
+
+    /// Steps 2 to 4 with `controller`, after the measurement `x_meas` was taken.
+    pub fn step_controlled<C: Controller + ?Sized>(
+        &mut self,
+        x_meas: State,
+        controller: &mut C,
+    ) -> StepRecord {
+        let (t, x) = (self.t, self.x);
         let u = controller.control(&x_meas, t);
         let u_applied = self.applied_torque(u);
         controller.after_output();
