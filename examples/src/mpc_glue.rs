@@ -155,7 +155,43 @@ pub enum Preset {
     Tuned,
     /// The seed's submission as published (`docs/seed-controller.md` §5).
     Seed,
+    /// What we would run on the real robot: its identified model, its limits kept with margin.
+    Hardware,
 }
+
+/// The model the controller predicts with (its parameters; the key `prediction_model` of a
+/// config file).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PredictionModel {
+    /// Model 1.1, the simulation stage's plant (no friction, no motor inertia).
+    #[serde(rename = "model_1_1")]
+    Model11,
+    /// Model 1.0, the identified robot (damping, Coulomb friction, motor inertia).
+    #[serde(rename = "model_1_0")]
+    Model10,
+}
+
+impl PredictionModel {
+    /// The model's parameter vector.
+    pub fn params(self) -> [f64; generated::NP] {
+        match self {
+            PredictionModel::Model11 => PendulumParams::<f64>::model_1_1().to_array(),
+            PredictionModel::Model10 => PendulumParams::<f64>::model_1_0().to_array(),
+        }
+    }
+
+    /// The model a preset predicts with.
+    pub fn of(preset: Preset) -> Self {
+        match preset {
+            Preset::Hardware => PredictionModel::Model10,
+            Preset::Tuned | Preset::Seed => PredictionModel::Model11,
+        }
+    }
+}
+
+/// The config-file key of the prediction model.
+const PREDICTION_MODEL_KEY: &str = "prediction_model";
 
 /// The options of `preset` for `robot`.
 pub fn preset_options(robot: Robot, preset: Preset) -> Options1 {
@@ -164,6 +200,8 @@ pub fn preset_options(robot: Robot, preset: Preset) -> Options1 {
         (Robot::Pendubot, Preset::Tuned) => Options1::tuned_pendubot(),
         (Robot::Acrobot, Preset::Seed) => Options1::acrobot(),
         (Robot::Pendubot, Preset::Seed) => Options1::pendubot(),
+        (Robot::Acrobot, Preset::Hardware) => Options1::hardware_acrobot(),
+        (Robot::Pendubot, Preset::Hardware) => Options1::hardware_pendubot(),
     }
 }
 
@@ -197,6 +235,10 @@ fn merged_table(
 ) -> Result<toml::Table, String> {
     let mut table =
         toml::Table::try_from(preset_options(robot, preset)).map_err(|e| e.to_string())?;
+    table.insert(
+        PREDICTION_MODEL_KEY.into(),
+        toml::Value::try_from(PredictionModel::of(preset)).map_err(|e| e.to_string())?,
+    );
     if let Some(text) = config_toml {
         let user: toml::Table = text
             .parse()
@@ -219,11 +261,17 @@ pub fn build_mpc(
     config_toml: Option<&str>,
 ) -> Result<Box<dyn Controller>, String> {
     let mut table = merged_table(robot, preset, config_toml)?;
+    let prediction_model: PredictionModel = table
+        .remove(PREDICTION_MODEL_KEY)
+        .map(|v| v.try_into())
+        .transpose()
+        .map_err(|e| format!("invalid MPC config: option `{PREDICTION_MODEL_KEY}`: {e}"))?
+        .unwrap_or(PredictionModel::of(preset));
     let two_inputs = table
         .get("friction_compensation")
         .and_then(|v| v.as_bool())
         .unwrap_or(false);
-    let params = PendulumParams::<f64>::model_1_1().to_array();
+    let params = prediction_model.params();
     let invalid = |e: toml::de::Error| format!("invalid MPC config: {e}");
     if two_inputs {
         // One weight per input: a single `r` applies to both.
@@ -248,15 +296,28 @@ pub fn build_mpc(
         if let Some(solver) = solver {
             options.solver_type = solver_type(solver);
         }
-        match robot {
-            Robot::Acrobot => {
+        let robot_model = prediction_model == PredictionModel::Model10;
+        match (robot, robot_model) {
+            (Robot::Acrobot, false) => {
                 let model = generated::acrobot::Model { p: params };
                 Ok(Box::new(MpcController::<_, 1, DENSE_VARIABLES_1>::new(
                     options, model,
                 )?))
             }
-            Robot::Pendubot => {
+            (Robot::Pendubot, false) => {
                 let model = generated::pendubot::Model { p: params };
+                Ok(Box::new(MpcController::<_, 1, DENSE_VARIABLES_1>::new(
+                    options, model,
+                )?))
+            }
+            (Robot::Acrobot, true) => {
+                let model = generated::acrobot_robot::Model { p: params };
+                Ok(Box::new(MpcController::<_, 1, DENSE_VARIABLES_1>::new(
+                    options, model,
+                )?))
+            }
+            (Robot::Pendubot, true) => {
+                let model = generated::pendubot_robot::Model { p: params };
                 Ok(Box::new(MpcController::<_, 1, DENSE_VARIABLES_1>::new(
                     options, model,
                 )?))
@@ -267,7 +328,7 @@ pub fn build_mpc(
 
 /// The MPC preset for `robot` as a TOML document with every option.
 pub fn default_mpc_config(robot: Robot, preset: Preset) -> Result<String, String> {
-    toml::to_string(&preset_options(robot, preset)).map_err(|e| e.to_string())
+    toml::to_string(&merged_table(robot, preset, None)?).map_err(|e| e.to_string())
 }
 
 #[cfg(test)]
@@ -277,15 +338,20 @@ mod tests {
     #[test]
     fn printed_config_round_trips_and_partial_configs_overlay_the_preset() {
         let printed = default_mpc_config(Robot::Pendubot, Preset::Tuned).unwrap();
-        let table = merged_table(Robot::Pendubot, Preset::Tuned, Some(&printed)).unwrap();
+        let mut table = merged_table(Robot::Pendubot, Preset::Tuned, Some(&printed)).unwrap();
+        assert_eq!(
+            table.remove(PREDICTION_MODEL_KEY).unwrap().as_str(),
+            Some("model_1_1")
+        );
         let back: Options1 = table.try_into().unwrap();
         assert_eq!(back, preset(Robot::Pendubot));
-        let table = merged_table(
+        let mut table = merged_table(
             Robot::Acrobot,
             Preset::Tuned,
             Some("wrap_angle = true\nmpc_cycle_dt = 0.002"),
         )
         .unwrap();
+        table.remove(PREDICTION_MODEL_KEY);
         let o: Options1 = table.try_into().unwrap();
         assert!(o.wrap_angle);
         assert_eq!(o.mpc_cycle_dt, 0.002);

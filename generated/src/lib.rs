@@ -24,6 +24,17 @@ pub mod pendubot {
     include!(concat!(env!("OUT_DIR"), "/pendubot.rs"));
 }
 
+/// The acrobot for predicting the real robot (model 1.0): the Coulomb friction's slope smoothed
+/// so that one RK4 step per shooting interval stays stable near rest.
+pub mod acrobot_robot {
+    include!(concat!(env!("OUT_DIR"), "/acrobot_robot.rs"));
+}
+
+/// The pendubot for predicting the real robot (see [`acrobot_robot`]).
+pub mod pendubot_robot {
+    include!(concat!(env!("OUT_DIR"), "/pendubot_robot.rs"));
+}
+
 /// Both joints driven (`B = I`): friction compensation on the passive joint, and the test vectors.
 pub mod two_input {
     include!(concat!(env!("OUT_DIR"), "/two_input.rs"));
@@ -35,6 +46,10 @@ pub mod source {
     pub const ACROBOT: &str = include_str!(concat!(env!("OUT_DIR"), "/acrobot.rs"));
     /// `pendubot.rs`.
     pub const PENDUBOT: &str = include_str!(concat!(env!("OUT_DIR"), "/pendubot.rs"));
+    /// `acrobot_robot.rs`.
+    pub const ACROBOT_ROBOT: &str = include_str!(concat!(env!("OUT_DIR"), "/acrobot_robot.rs"));
+    /// `pendubot_robot.rs`.
+    pub const PENDUBOT_ROBOT: &str = include_str!(concat!(env!("OUT_DIR"), "/pendubot_robot.rs"));
     /// `two_input.rs`.
     pub const TWO_INPUT: &str = include_str!(concat!(env!("OUT_DIR"), "/two_input.rs"));
     /// `op_count.rs`.

@@ -101,6 +101,12 @@ pub struct ControllerOptions<T, const NU: usize, const N: usize> {
     /// Measured angles are taken within `pi` of the target, with the linear cost too (implied
     /// by `wrap_angle`): the cost then never asks for extra turns.
     pub wrap_measurement: bool,
+    /// Window `|q_i| <= angle_limit` (rad) that the raw, unwrapped joint angles must keep to (the
+    /// real robot's limit checks). When finite, measurements are taken raw and each solve aims
+    /// at the upright target (`x_target` plus whole turns) nearest the measured angle among
+    /// those at least half a turn inside the window, so the controller never winds up.
+    /// Infinite: no window.
+    pub angle_limit: T,
     /// Before the first control (and after every jump in time) run full SQP iterations from the
     /// measured state to get a good initial guess (`warm_start`).
     pub warm_start: bool,
@@ -229,6 +235,15 @@ mod tuned {
     pub const PENDUBOT_Q_FINAL: [f64; 4] = [1e5, 1e5, 1e3, 1e3];
 }
 
+/// The real robot's limits as the hardware presets keep to them (`docs/protocols.md` §5).
+mod hardware {
+    /// The raw-angle limit check of the real-system stage, rad.
+    pub const ANGLE_LIMIT: f64 = 3.5 * core::f64::consts::PI;
+    /// Soft bound on both joint speeds: the seed's hardware bound, 4 rad/s below the stage's
+    /// 20 rad/s check.
+    pub const VELOCITY_MAX: f64 = 16.0;
+}
+
 impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// The defaults of the seed's options table, for the given actuation.
     pub fn defaults(actuation: Actuation) -> Self {
@@ -241,6 +256,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
             solver_type: SolverType::SqpRti,
             wrap_angle: false,
             wrap_measurement: false,
+            angle_limit: T::INFINITY,
             warm_start: true,
             scaling: [T::ONE; N],
             nonuniform_grid: false,
@@ -311,6 +327,27 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         o
     }
 
+    /// What we would run on the real robot (`docs/protocols.md` §5), for the acrobot: the tuned
+    /// acrobot with the robot's limits kept with margin (raw angles inside the `3.5 pi` window,
+    /// soft speed bounds below the 20 rad/s check). The host predicts with model 1.0.
+    pub fn hardware_acrobot() -> Self {
+        Self::hardware(Self::tuned_acrobot())
+    }
+
+    /// What we would run on the real robot, for the pendubot (see
+    /// [`hardware_acrobot`](Self::hardware_acrobot)).
+    pub fn hardware_pendubot() -> Self {
+        Self::hardware(Self::tuned_pendubot())
+    }
+
+    fn hardware(mut o: Self) -> Self {
+        o.angle_limit = T::lit(hardware::ANGLE_LIMIT);
+        o.velocity_max = T::lit(hardware::VELOCITY_MAX);
+        o.velocity_max_final = T::lit(hardware::VELOCITY_MAX);
+        o.soft_velocity_bounds = true;
+        o
+    }
+
     fn submission(actuation: Actuation) -> Self {
         let mut o = Self::defaults(actuation);
         o.nlp_max_iter = seed::NLP_MAX_ITER;
@@ -333,6 +370,10 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
             }
         };
         check(positive(self.prediction_horizon), "prediction_horizon")?;
+        check(
+            self.angle_limit > T::lit(core::f64::consts::PI),
+            "angle_limit",
+        )?;
         check(self.nlp_max_iter > 0, "nlp_max_iter")?;
         check(positive(self.max_solve_time), "max_solve_time")?;
         check(self.scaling.iter().all(|&s| nonneg(s)), "scaling")?;
@@ -648,6 +689,7 @@ where
         self.u_hold = [T::ZERO; NU];
         self.pid_integral = T::ZERO;
         self.last_status = ControlStatus::Held;
+        self.ocp.x_ref = self.options.x_target;
     }
 
     /// The torque for both joints at time `t` for the measured state `x`. Always finite and
@@ -673,6 +715,9 @@ where
         // problem: start over from a push, as after a jump.
         self.unstick = !jumped && self.stalled(&x, t);
         let jumped = jumped || self.unstick;
+        if self.options.angle_limit.is_finite() {
+            self.aim(&x, jumped);
+        }
         if jumped {
             self.restart(&x);
         }
@@ -731,7 +776,9 @@ where
         // How far past the half turn an angle may go before it is taken back.
         const HYSTERESIS: f64 = 1.5 * core::f64::consts::PI;
         let mut x = *x;
-        if !(self.options.wrap_angle || self.options.wrap_measurement) {
+        if self.options.angle_limit.is_finite()
+            || !(self.options.wrap_angle || self.options.wrap_measurement)
+        {
             return x;
         }
         for i in 0..2 {
@@ -745,6 +792,51 @@ where
             };
         }
         x
+    }
+
+    /// With an angle window: the upright target for this measurement, at the whole turn nearest
+    /// each measured angle among the targets at least half a turn inside the window. The
+    /// current target is kept while the angle is within `HYSTERESIS` of it, so that it does not
+    /// flip at every crossing of the bottom.
+    fn aim(&mut self, x: &[T; NX], jumped: bool) {
+        // How far past the half turn an angle may go before the target moves a turn.
+        const HYSTERESIS: f64 = 1.5 * core::f64::consts::PI;
+        let two_pi = T::lit(core::f64::consts::TAU);
+        let room = self.options.angle_limit - T::lit(core::f64::consts::PI);
+        let mut changed = false;
+        for i in 0..2 {
+            let base = self.options.x_target[i];
+            let current = self.ocp.x_ref[i];
+            let keep =
+                !jumped && current.abs() <= room && (x[i] - current).abs() <= T::lit(HYSTERESIS);
+            if keep {
+                continue;
+            }
+            let mut turns = ((x[i] - base) / two_pi + T::lit(0.5)).floor();
+            // Step back toward the middle until the target has its half turn of room.
+            while (base + turns * two_pi).abs() > room && turns != T::ZERO {
+                turns = if turns > T::ZERO {
+                    turns - T::ONE
+                } else {
+                    turns + T::ONE
+                };
+            }
+            let target = base + turns * two_pi;
+            if target != current {
+                self.ocp.x_ref[i] = target;
+                changed = true;
+            }
+        }
+        if changed {
+            // The prepared QP aimed elsewhere.
+            self.prepared = false;
+        }
+    }
+
+    /// The upright target the solves aim at now (`x_target`, or with an angle window the one
+    /// nearest the raw angles).
+    pub fn target(&self) -> &[T; NX] {
+        &self.ocp.x_ref
     }
 
     /// True once the state has rested away from the target for a while.
