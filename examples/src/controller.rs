@@ -60,6 +60,12 @@ pub trait Controller: Send {
     fn last_timing(&self) -> Option<StepTiming> {
         None
     }
+
+    /// A warning for the user when the settings bend the competition's rules (the tool prints it
+    /// on stderr), `None` when they keep them.
+    fn rule_warning(&self) -> Option<String> {
+        None
+    }
 }
 
 /// Wrap an angle into `[-pi, pi)`.

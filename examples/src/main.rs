@@ -605,7 +605,9 @@ fn run(cli: Cli) -> Result<(), String> {
     };
     // Build once up front so that a bad config or an unavailable controller fails before any work.
     for robot in ctx.common.robot.robots() {
-        ctx.factory.build(&ctx.spec(robot))?;
+        if let Some(warning) = ctx.factory.build(&ctx.spec(robot))?.rule_warning() {
+            eprintln!("warning: {robot}: {warning}");
+        }
     }
     let json = match command {
         Command::Swingup { x0, t_final } => cmd_swingup(&ctx, x0, t_final)?,

@@ -145,6 +145,16 @@ where
     fn last_timing(&self) -> Option<StepTiming> {
         self.timing
     }
+
+    fn rule_warning(&self) -> Option<String> {
+        self.options.friction_compensation.then(|| {
+            format!(
+                "friction compensation is on: up to {} N m on the passive joint, which bends the \
+                 competition's rule of exactly 0 (allowed only as a declared exception)",
+                self.options.friction_compensation_on_inactive_joint
+            )
+        })
+    }
 }
 
 /// The option sets a run can start from.
@@ -189,6 +199,9 @@ fn solver_type(solver: SolverChoice) -> SolverType {
     }
 }
 
+/// The option naming the actuated joint, which follows from `--robot`.
+const ACTUATION_KEY: &str = "actuation";
+
 /// The options for `robot` with the `--config` TOML text laid over the preset.
 fn merged_table(
     robot: Robot,
@@ -202,8 +215,16 @@ fn merged_table(
             .parse()
             .map_err(|e| format!("invalid MPC config: {e}"))?;
         for (key, value) in user {
-            if !table.contains_key(&key) {
+            let Some(preset_value) = table.get(&key) else {
                 return Err(format!("invalid MPC config: unknown option `{key}`"));
+            };
+            // The actuated joint follows from the robot: a file may only repeat it.
+            if key == ACTUATION_KEY && &value != preset_value {
+                return Err(format!(
+                    "invalid MPC config: `{ACTUATION_KEY} = {value}` does not match --robot \
+                     {robot}, whose actuated joint is {preset_value}; the actuated joint follows \
+                     from the robot: drop `{ACTUATION_KEY}` from the file"
+                ));
             }
             table.insert(key, value);
         }
@@ -329,5 +350,59 @@ mod tests {
             Some("friction_compensation = true")
         )
         .is_ok());
+    }
+    fn build_err(robot: Robot, config: &str) -> String {
+        build_mpc(robot, None, Preset::Tuned, Some(config))
+            .err()
+            .unwrap_or_else(|| panic!("{config} was accepted"))
+    }
+
+    #[test]
+    fn actuation_follows_from_the_robot() {
+        let e = build_err(Robot::Pendubot, "actuation = \"elbow\"");
+        assert!(e.contains("`actuation = \"elbow\"`"), "{e}");
+        assert!(e.contains("--robot pendubot"), "{e}");
+        let e = build_err(Robot::Acrobot, "actuation = \"shoulder\"");
+        assert!(e.contains("actuation") && e.contains("acrobot"), "{e}");
+        // The two-input model takes the actuated joint from the same option.
+        let e = build_err(
+            Robot::Pendubot,
+            "friction_compensation = true\nactuation = \"elbow\"",
+        );
+        assert!(e.contains("actuation"), "{e}");
+        // Repeating the robot's own joint (as --print-config does) is fine.
+        for (robot, joint) in [(Robot::Pendubot, "shoulder"), (Robot::Acrobot, "elbow")] {
+            let config = format!("actuation = \"{joint}\"");
+            assert!(build_mpc(robot, None, Preset::Tuned, Some(&config)).is_ok());
+        }
+    }
+
+    #[test]
+    fn torques_are_bounded_by_the_motor_and_the_rules() {
+        let e = build_err(Robot::Pendubot, "torque_limit = 100.0");
+        assert!(e.contains("torque_limit") && e.contains("motor"), "{e}");
+        let e = build_err(
+            Robot::Pendubot,
+            "friction_compensation = true\nfriction_compensation_on_inactive_joint = 1e300",
+        );
+        assert!(
+            e.contains("friction_compensation_on_inactive_joint") && e.contains("0.5"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn friction_compensation_comes_with_a_warning() {
+        let plain = build_mpc(Robot::Pendubot, None, Preset::Tuned, None).unwrap();
+        assert_eq!(plain.rule_warning(), None);
+        let bent = build_mpc(
+            Robot::Pendubot,
+            None,
+            Preset::Tuned,
+            Some("friction_compensation = true\nfriction_compensation_on_inactive_joint = 0.25"),
+        )
+        .unwrap();
+        let w = bent.rule_warning().unwrap();
+        assert!(w.contains("0.25 N m") && w.contains("passive joint"), "{w}");
     }
 }

@@ -172,17 +172,174 @@ pub struct ControllerOptions<T, const NU: usize, const N: usize> {
     pub x_target: [T; NX],
 }
 
+/// The allowed range of a numeric option: from `min` to `max`, each end included or not.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Range {
+    /// Lower end.
+    pub min: f64,
+    /// Upper end.
+    pub max: f64,
+    /// Whether `min` itself is allowed.
+    pub min_included: bool,
+    /// Whether `max` itself is allowed.
+    pub max_included: bool,
+    /// Where the bound comes from, for the error message (empty: nothing to say).
+    pub why: &'static str,
+}
+
+impl Range {
+    /// `[min, max]`.
+    pub const fn closed(min: f64, max: f64) -> Self {
+        Range {
+            min,
+            max,
+            min_included: true,
+            max_included: true,
+            why: "",
+        }
+    }
+
+    /// `(min, max]`.
+    pub const fn above(min: f64, max: f64) -> Self {
+        Range {
+            min_included: false,
+            ..Range::closed(min, max)
+        }
+    }
+
+    /// `[min, max)`.
+    pub const fn below(min: f64, max: f64) -> Self {
+        Range {
+            max_included: false,
+            ..Range::closed(min, max)
+        }
+    }
+
+    /// The same range, with the source of its bound for the error message.
+    pub const fn because(self, why: &'static str) -> Self {
+        Range { why, ..self }
+    }
+
+    /// Whether `v` is in the range (never for NaN).
+    pub fn contains(&self, v: f64) -> bool {
+        let above_min = if self.min_included {
+            v >= self.min
+        } else {
+            v > self.min
+        };
+        let below_max = if self.max_included {
+            v <= self.max
+        } else {
+            v < self.max
+        };
+        above_min && below_max
+    }
+}
+
+impl core::fmt::Display for Range {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let open = if self.min_included { '[' } else { '(' };
+        let close = if self.max_included { ']' } else { ')' };
+        write!(f, "{open}{}, {}{close}", self.min, self.max)?;
+        if !self.why.is_empty() {
+            write!(f, " ({})", self.why)?;
+        }
+        Ok(())
+    }
+}
+
+/// The allowed ranges of the numeric options, with where each number comes from.
+pub mod limits {
+    use super::Range;
+
+    /// The motor's torque limit of RealAIGym's double pendulum, N m (`realaigym.md` §1, "torque
+    /// limit on the active joint"; the same number as `generated::TORQUE_LIMIT`).
+    pub const MOTOR_TORQUE_LIMIT: f64 = 6.0;
+    /// The torque the rules allow on the passive joint "for friction compensation", N m
+    /// (`realaigym.md` §6, the real-system stage: a declared bend of the rules).
+    pub const PASSIVE_FRICTION_ALLOWANCE: f64 = 0.5;
+    /// Largest weight, penalty or regularisation: beyond it the cost's condition number (against
+    /// the smallest input weights of `1e-6`) exceeds what f64 resolves.
+    pub const MAX_WEIGHT: f64 = 1e12;
+    /// Largest velocity bound and target coordinate (rad, rad/s): over three times the
+    /// hardware's 30 rad/s; a bound beyond it bounds nothing.
+    pub const MAX_STATE: f64 = 100.0;
+    /// Longest prediction horizon, s: many times the pendulum's swing-up time.
+    pub const MAX_PREDICTION_HORIZON: f64 = 10.0;
+    /// Shortest prediction horizon, s: the `N` intervals of a shorter one are shorter than a
+    /// hundredth of the 2 ms simulator step, and predict nothing.
+    pub const MIN_PREDICTION_HORIZON: f64 = 1e-3;
+    /// Longest time between solves (and PID steps), s: 500 simulator steps of 2 ms.
+    pub const MAX_CYCLE_DT: f64 = 1.0;
+    /// Longest time budget of one solve, s: no real-time controller waits longer.
+    pub const MAX_SOLVE_TIME: f64 = 10.0;
+    /// Most NLP iterations of one solve (the seed's default is 500).
+    pub const MAX_NLP_ITER: f64 = 100_000.0;
+    /// Largest PID gain (N m / rad and the like): the torque is clipped far below its effect.
+    pub const MAX_GAIN: f64 = 1e6;
+    /// Loosest QP tolerance: a tolerance of 1 accepts any iterate.
+    pub const MAX_QP_TOLERANCE: f64 = 1.0;
+
+    /// `prediction_horizon`, s.
+    pub const PREDICTION_HORIZON: Range =
+        Range::closed(MIN_PREDICTION_HORIZON, MAX_PREDICTION_HORIZON);
+    /// `nlp_max_iter`.
+    pub const NLP_MAX_ITER: Range = Range::closed(1.0, MAX_NLP_ITER);
+    /// `max_solve_time`, s: any positive budget is a budget.
+    pub const MAX_SOLVE_TIME_RANGE: Range = Range::above(0.0, MAX_SOLVE_TIME);
+    /// Weights, penalties and regularisation.
+    pub const WEIGHT: Range = Range::closed(0.0, MAX_WEIGHT);
+    /// `friction_compensation_on_inactive_joint`, N m.
+    pub const FRICTION_COMPENSATION: Range = Range::closed(0.0, PASSIVE_FRICTION_ALLOWANCE)
+        .because("0.5 N m: what the rules allow on the passive joint for friction compensation");
+    /// `torque_limit`, N m.
+    pub const TORQUE_LIMIT: Range =
+        Range::above(0.0, MOTOR_TORQUE_LIMIT).because("6 N m: the motor's torque limit");
+    /// `mpc_cycle_dt`, s (0: a solve at every call).
+    pub const MPC_CYCLE_DT: Range = Range::closed(0.0, MAX_CYCLE_DT);
+    /// `outer_cycle_dt`, s.
+    pub const OUTER_CYCLE_DT: Range = Range::above(0.0, MAX_CYCLE_DT);
+    /// `velocity_filter`: a weight below 1 (1 would ignore the measurements).
+    pub const VELOCITY_FILTER: Range = Range::below(0.0, 1.0);
+    /// `pd_kp`, `pd_kd`, `pd_ki`.
+    pub const GAIN: Range = Range::closed(0.0, MAX_GAIN);
+    /// `qp_solver_tolerance`.
+    pub const QP_SOLVER_TOLERANCE: Range = Range::above(0.0, MAX_QP_TOLERANCE);
+    /// `velocity_max`, `velocity_max_final`, rad/s.
+    pub const VELOCITY_MAX: Range = Range::above(0.0, MAX_STATE);
+    /// Each coordinate of `x_target` (rad, rad/s).
+    pub const X_TARGET: Range = Range::closed(-MAX_STATE, MAX_STATE);
+}
+
 /// An option that failed validation, named as in [`ControllerOptions`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum OptionError {
-    /// The named option is not finite or outside its valid range.
+    /// The named option is not valid with the others (for example friction compensation on a
+    /// one-input model).
     Invalid(&'static str),
+    /// The named option's value (or one element of it) is outside its allowed range.
+    OutOfRange {
+        /// The option.
+        option: &'static str,
+        /// The offending value.
+        value: f64,
+        /// The allowed range.
+        range: Range,
+    },
 }
 
 impl core::fmt::Display for OptionError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             OptionError::Invalid(name) => write!(f, "invalid controller option `{name}`"),
+            OptionError::OutOfRange {
+                option,
+                value,
+                range,
+            } => write!(
+                f,
+                "controller option `{option}` = {value} is outside its allowed range {range}"
+            ),
         }
     }
 }
@@ -193,8 +350,8 @@ mod seed {
     pub const PREDICTION_HORIZON: f64 = 0.5;
     /// Hardware velocity limit, rad/s.
     pub const VELOCITY_MAX: f64 = 30.0;
-    /// Torque limit, N m.
-    pub const TORQUE_LIMIT: f64 = 6.0;
+    /// Torque limit, N m: the motor's.
+    pub const TORQUE_LIMIT: f64 = super::limits::MOTOR_TORQUE_LIMIT;
     /// Stage weights `diag(100, 100, 10, 10)`.
     pub const Q: [f64; 4] = [100.0, 100.0, 10.0, 10.0];
     /// Terminal weights `diag(1e4, 1e4, 100, 100)`.
@@ -211,8 +368,8 @@ mod seed {
     pub const MPC_CYCLE_DT: f64 = 0.0025;
     /// `qp_solver_tolerance` of the submission.
     pub const QP_TOLERANCE: f64 = 1e-3;
-    /// Default passive-joint friction compensation, N m.
-    pub const FRICTION_COMPENSATION: f64 = 0.5;
+    /// Default passive-joint friction compensation, N m: what the rules allow.
+    pub const FRICTION_COMPENSATION: f64 = super::limits::PASSIVE_FRICTION_ALLOWANCE;
     /// Default `outer_cycle_dt`, s.
     pub const OUTER_CYCLE_DT: f64 = 0.001;
 }
@@ -321,55 +478,78 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         o
     }
 
-    /// Checks every option; the error names the first invalid one.
+    /// Checks every option; the error names the first invalid one, its value and the allowed
+    /// range ([`limits`]).
     pub fn validate(&self) -> Result<(), OptionError> {
-        let positive = |v: T| v.is_finite() && v > T::ZERO;
-        let nonneg = |v: T| v.is_finite() && v >= T::ZERO;
-        let check = |ok: bool, name: &'static str| {
-            if ok {
-                Ok(())
-            } else {
-                Err(OptionError::Invalid(name))
-            }
+        use limits::*;
+        let check_all = |option: &'static str, values: &[T], range: Range| match values
+            .iter()
+            .find(|v| !range.contains(v.to_f64()))
+        {
+            None => Ok(()),
+            Some(v) => Err(OptionError::OutOfRange {
+                option,
+                value: v.to_f64(),
+                range,
+            }),
         };
-        check(positive(self.prediction_horizon), "prediction_horizon")?;
-        check(self.nlp_max_iter > 0, "nlp_max_iter")?;
-        check(positive(self.max_solve_time), "max_solve_time")?;
-        check(self.scaling.iter().all(|&s| nonneg(s)), "scaling")?;
+        let check =
+            |option: &'static str, value: T, range: Range| check_all(option, &[value], range);
         check(
-            nonneg(self.friction_compensation_on_inactive_joint),
+            "prediction_horizon",
+            self.prediction_horizon,
+            PREDICTION_HORIZON,
+        )?;
+        check(
+            "nlp_max_iter",
+            T::lit(f64::from(self.nlp_max_iter)),
+            NLP_MAX_ITER,
+        )?;
+        check("max_solve_time", self.max_solve_time, MAX_SOLVE_TIME_RANGE)?;
+        check_all("scaling", &self.scaling, WEIGHT)?;
+        check(
             "friction_compensation_on_inactive_joint",
+            self.friction_compensation_on_inactive_joint,
+            FRICTION_COMPENSATION,
         )?;
-        check(
-            !self.friction_compensation || NU == 2,
-            "friction_compensation",
-        )?;
-        check(nonneg(self.mpc_cycle_dt), "mpc_cycle_dt")?;
-        check(
-            nonneg(self.velocity_filter) && self.velocity_filter < T::ONE,
-            "velocity_filter",
-        )?;
-        check(positive(self.outer_cycle_dt), "outer_cycle_dt")?;
-        check(nonneg(self.pd_kp), "pd_kp")?;
-        check(nonneg(self.pd_kd), "pd_kd")?;
-        check(nonneg(self.pd_ki), "pd_ki")?;
-        check(nonneg(self.levenberg_marquardt), "levenberg_marquardt")?;
-        if let QpSolverKind::PartialCondensingIpm { block_size } = self.qp_solver {
-            check(block_size >= 1 && block_size <= N, "qp_solver")?;
+        if self.friction_compensation && NU != 2 {
+            return Err(OptionError::Invalid("friction_compensation"));
         }
-        check(positive(self.qp_solver_tolerance), "qp_solver_tolerance")?;
-        check(positive(self.velocity_max), "velocity_max")?;
-        check(positive(self.velocity_max_final), "velocity_max_final")?;
-        check(nonneg(self.soft_penalty_linear), "soft_penalty_linear")?;
+        check("mpc_cycle_dt", self.mpc_cycle_dt, MPC_CYCLE_DT)?;
+        check("velocity_filter", self.velocity_filter, VELOCITY_FILTER)?;
+        check("outer_cycle_dt", self.outer_cycle_dt, OUTER_CYCLE_DT)?;
+        check("pd_kp", self.pd_kp, GAIN)?;
+        check("pd_kd", self.pd_kd, GAIN)?;
+        check("pd_ki", self.pd_ki, GAIN)?;
+        check("levenberg_marquardt", self.levenberg_marquardt, WEIGHT)?;
+        if let QpSolverKind::PartialCondensingIpm { block_size } = self.qp_solver {
+            if !(1..=N).contains(&block_size) {
+                return Err(OptionError::OutOfRange {
+                    option: "qp_solver",
+                    value: block_size as f64,
+                    range: Range::closed(1.0, N as f64)
+                        .because("a block spans 1 to N shooting intervals"),
+                });
+            }
+        }
         check(
-            nonneg(self.soft_penalty_quadratic),
-            "soft_penalty_quadratic",
+            "qp_solver_tolerance",
+            self.qp_solver_tolerance,
+            QP_SOLVER_TOLERANCE,
         )?;
-        check(positive(self.torque_limit), "torque_limit")?;
-        check(self.q.iter().all(|&v| nonneg(v)), "q")?;
-        check(self.r.iter().all(|&v| nonneg(v)), "r")?;
-        check(self.q_final.iter().all(|&v| nonneg(v)), "q_final")?;
-        check(self.x_target.iter().all(|v| v.is_finite()), "x_target")?;
+        check("velocity_max", self.velocity_max, VELOCITY_MAX)?;
+        check("velocity_max_final", self.velocity_max_final, VELOCITY_MAX)?;
+        check("soft_penalty_linear", self.soft_penalty_linear, WEIGHT)?;
+        check(
+            "soft_penalty_quadratic",
+            self.soft_penalty_quadratic,
+            WEIGHT,
+        )?;
+        check("torque_limit", self.torque_limit, TORQUE_LIMIT)?;
+        check_all("q", &self.q, WEIGHT)?;
+        check_all("r", &self.r, WEIGHT)?;
+        check_all("q_final", &self.q_final, WEIGHT)?;
+        check_all("x_target", &self.x_target, X_TARGET)?;
         Ok(())
     }
 
@@ -1001,12 +1181,14 @@ pub fn wrap_pi<T: Real>(a: T) -> T {
     }
 }
 
+/// A time budget in whole microseconds, rounded up: any positive budget is at least 1 us (0 is
+/// the solvers' "unlimited", which a validated `max_solve_time` never asks for).
 fn seconds_to_us<T: Real>(s: T) -> u64 {
-    let us = s.to_f64() * 1e6;
+    let us = libm::ceil(s.to_f64() * 1e6);
     if us.is_finite() && us > 0.0 {
         us as u64
     } else {
-        0
+        1
     }
 }
 
@@ -1034,24 +1216,175 @@ mod tests {
         assert!(ocp.lbx[0].is_infinite());
     }
 
+    /// The error of `o.validate()`, as (option, value), or a panic naming what it was.
+    fn out_of_range<const NU: usize>(o: &ControllerOptions<f64, NU, 20>) -> (&'static str, f64) {
+        match o.validate() {
+            Err(OptionError::OutOfRange { option, value, .. }) => (option, value),
+            other => panic!("expected an out-of-range error, got {other:?}"),
+        }
+    }
+
     #[test]
-    fn invalid_options_are_named() {
+    fn out_of_range_options_name_the_option_and_the_value() {
         type Breaker = fn(&mut Options);
-        let cases: [(&str, Breaker); 8] = [
-            ("prediction_horizon", |o| o.prediction_horizon = 0.0),
-            ("prediction_horizon", |o| o.prediction_horizon = f64::NAN),
-            ("mpc_cycle_dt", |o| o.mpc_cycle_dt = -1e-3),
-            ("q", |o| o.q[1] = -1.0),
-            ("r", |o| o.r[0] = f64::INFINITY),
-            ("q_final", |o| o.q_final[3] = f64::NAN),
-            ("torque_limit", |o| o.torque_limit = 0.0),
-            ("friction_compensation", |o| o.friction_compensation = true),
+        let cases: [(&str, f64, Breaker); 43] = [
+            ("prediction_horizon", 0.0, |o| o.prediction_horizon = 0.0),
+            ("prediction_horizon", 1e-300, |o| {
+                o.prediction_horizon = 1e-300
+            }),
+            ("prediction_horizon", 1e300, |o| {
+                o.prediction_horizon = 1e300
+            }),
+            ("prediction_horizon", f64::NAN, |o| {
+                o.prediction_horizon = f64::NAN
+            }),
+            ("nlp_max_iter", 0.0, |o| o.nlp_max_iter = 0),
+            ("nlp_max_iter", 4e9, |o| o.nlp_max_iter = 4_000_000_000),
+            ("max_solve_time", 0.0, |o| o.max_solve_time = 0.0),
+            ("max_solve_time", -1e-3, |o| o.max_solve_time = -1e-3),
+            ("max_solve_time", f64::INFINITY, |o| {
+                o.max_solve_time = f64::INFINITY
+            }),
+            ("max_solve_time", 1e3, |o| o.max_solve_time = 1e3),
+            ("scaling", -1.0, |o| o.scaling[7] = -1.0),
+            ("scaling", 1e13, |o| o.scaling[0] = 1e13),
+            ("friction_compensation_on_inactive_joint", 0.6, |o| {
+                o.friction_compensation_on_inactive_joint = 0.6
+            }),
+            ("friction_compensation_on_inactive_joint", 1e300, |o| {
+                o.friction_compensation_on_inactive_joint = 1e300
+            }),
+            ("friction_compensation_on_inactive_joint", -0.1, |o| {
+                o.friction_compensation_on_inactive_joint = -0.1
+            }),
+            ("mpc_cycle_dt", -1e-3, |o| o.mpc_cycle_dt = -1e-3),
+            ("mpc_cycle_dt", 1e300, |o| o.mpc_cycle_dt = 1e300),
+            ("velocity_filter", 1.0, |o| o.velocity_filter = 1.0),
+            ("velocity_filter", -0.5, |o| o.velocity_filter = -0.5),
+            ("outer_cycle_dt", 0.0, |o| o.outer_cycle_dt = 0.0),
+            ("outer_cycle_dt", 2.0, |o| o.outer_cycle_dt = 2.0),
+            ("pd_kp", 1e7, |o| o.pd_kp = 1e7),
+            ("pd_kd", -1.0, |o| o.pd_kd = -1.0),
+            ("pd_ki", f64::NAN, |o| o.pd_ki = f64::NAN),
+            ("levenberg_marquardt", 1e13, |o| {
+                o.levenberg_marquardt = 1e13
+            }),
+            ("qp_solver", 0.0, |o| {
+                o.qp_solver = QpSolverKind::PartialCondensingIpm { block_size: 0 }
+            }),
+            ("qp_solver", 21.0, |o| {
+                o.qp_solver = QpSolverKind::PartialCondensingIpm { block_size: 21 }
+            }),
+            ("qp_solver_tolerance", 0.0, |o| o.qp_solver_tolerance = 0.0),
+            ("qp_solver_tolerance", 2.0, |o| o.qp_solver_tolerance = 2.0),
+            ("velocity_max", -3.0, |o| o.velocity_max = -3.0),
+            ("velocity_max", 1e3, |o| o.velocity_max = 1e3),
+            ("velocity_max_final", 0.0, |o| o.velocity_max_final = 0.0),
+            ("soft_penalty_linear", 1e13, |o| {
+                o.soft_penalty_linear = 1e13
+            }),
+            ("soft_penalty_quadratic", -1.0, |o| {
+                o.soft_penalty_quadratic = -1.0
+            }),
+            ("torque_limit", 0.0, |o| o.torque_limit = 0.0),
+            ("torque_limit", 100.0, |o| o.torque_limit = 100.0),
+            ("torque_limit", 6.001, |o| o.torque_limit = 6.001),
+            ("q", -1.0, |o| o.q[1] = -1.0),
+            ("q", 1e13, |o| o.q[0] = 1e13),
+            ("r", f64::INFINITY, |o| o.r[0] = f64::INFINITY),
+            ("q_final", f64::NAN, |o| o.q_final[3] = f64::NAN),
+            ("x_target", 1e3, |o| o.x_target[2] = 1e3),
+            ("x_target", -1e300, |o| o.x_target[0] = -1e300),
         ];
-        for (name, break_it) in cases {
+        for (name, value, break_it) in cases {
             let mut o = Options::pendubot();
             break_it(&mut o);
-            assert_eq!(o.validate(), Err(OptionError::Invalid(name)));
+            let (option, got) = out_of_range(&o);
+            assert_eq!(option, name);
+            assert!(
+                got == value || (got.is_nan() && value.is_nan()),
+                "{name}: {got} for {value}"
+            );
         }
+    }
+
+    #[test]
+    fn friction_compensation_needs_two_inputs() {
+        let mut o = Options::pendubot();
+        o.friction_compensation = true;
+        assert_eq!(
+            o.validate(),
+            Err(OptionError::Invalid("friction_compensation"))
+        );
+        let mut o = ControllerOptions::<f64, 2, 20>::pendubot();
+        o.friction_compensation = true;
+        o.validate().unwrap();
+    }
+
+    #[test]
+    fn the_bounds_themselves_are_allowed() {
+        let mut o = ControllerOptions::<f64, 2, 20>::pendubot();
+        o.friction_compensation = true;
+        o.friction_compensation_on_inactive_joint = limits::PASSIVE_FRICTION_ALLOWANCE;
+        o.torque_limit = limits::MOTOR_TORQUE_LIMIT;
+        o.prediction_horizon = limits::MAX_PREDICTION_HORIZON;
+        o.mpc_cycle_dt = 0.0;
+        o.max_solve_time = 1e-12;
+        o.q = [limits::MAX_WEIGHT; NX];
+        o.x_target = [-limits::MAX_STATE, limits::MAX_STATE, 0.0, 0.0];
+        o.validate().unwrap();
+        o.friction_compensation_on_inactive_joint = 0.5000001;
+        assert_eq!(
+            out_of_range(&o),
+            ("friction_compensation_on_inactive_joint", 0.5000001)
+        );
+    }
+
+    #[test]
+    fn the_error_message_gives_the_option_the_value_and_the_range() {
+        let mut o = Options::pendubot();
+        o.torque_limit = 100.0;
+        let text = o.validate().unwrap_err().to_string();
+        assert_eq!(
+            text,
+            "controller option `torque_limit` = 100 is outside its allowed range (0, 6] \
+             (6 N m: the motor's torque limit)"
+        );
+        let mut o = ControllerOptions::<f64, 2, 20>::pendubot();
+        o.friction_compensation_on_inactive_joint = 40.0;
+        let text = o.validate().unwrap_err().to_string();
+        assert!(
+            text.contains("= 40 ") && text.contains("[0, 0.5]"),
+            "{text}"
+        );
+        assert!(text.contains("friction compensation"), "{text}");
+        let mut o = Options::pendubot();
+        o.velocity_filter = 1.0;
+        let text = o.validate().unwrap_err().to_string();
+        assert!(text.ends_with("range [0, 1)"), "{text}");
+    }
+
+    #[test]
+    fn ranges_include_their_ends_as_declared() {
+        let r = Range::above(0.0, 1.0);
+        assert!(!r.contains(0.0) && r.contains(1e-300) && r.contains(1.0));
+        assert!(!r.contains(1.0000001) && !r.contains(f64::NAN));
+        let r = Range::below(0.0, 1.0);
+        assert!(r.contains(0.0) && !r.contains(1.0));
+        assert!(!Range::closed(-1.0, 1.0).contains(f64::NEG_INFINITY));
+    }
+
+    #[test]
+    fn any_positive_budget_is_a_budget() {
+        // 0 would be unlimited: a budget rounds up to at least one microsecond.
+        assert_eq!(seconds_to_us(1e-12), 1);
+        assert_eq!(seconds_to_us(0.9e-6), 1);
+        assert_eq!(seconds_to_us(1.5e-6), 2);
+        assert_eq!(seconds_to_us(0.01), 10_000);
+        assert_eq!(seconds_to_us(1e-9f32), 1);
+        let mut o = Options::pendubot();
+        o.max_solve_time = 1e-9;
+        o.validate().unwrap();
     }
 
     #[test]

@@ -73,6 +73,19 @@ fn invalid_weights_and_bounds_are_rejected_at_construction_naming_the_option() {
         let mut o = ControllerOptions::<f64, 1, N>::tuned_pendubot();
         break_it(&mut o);
         let err = Pendubot::with_options(o, generated::pendubot::Model { p }).err();
-        assert_eq!(err, Some(OptionError::Invalid(name)));
+        assert!(
+            matches!(err, Some(OptionError::OutOfRange { option, .. }) if option == name),
+            "{name}: {err:?}"
+        );
     }
+}
+
+#[test]
+fn the_runtime_bounds_torque_by_the_models_motor_limit() {
+    use mpc_runtime::controller::limits::MOTOR_TORQUE_LIMIT;
+    assert_eq!(MOTOR_TORQUE_LIMIT, generated::TORQUE_LIMIT);
+    assert_eq!(MOTOR_TORQUE_LIMIT, examples::model::TORQUE_LIMIT);
+    let mut o = ControllerOptions::<f64, 1, N>::tuned_pendubot();
+    o.torque_limit = generated::TORQUE_LIMIT * 1.5;
+    assert!(o.validate().is_err());
 }

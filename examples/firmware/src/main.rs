@@ -19,7 +19,7 @@ use core::arch::asm;
 use core::mem::{size_of, MaybeUninit};
 
 use generated::PendulumParams;
-use mpc_runtime::controller::ControllerOptions;
+use mpc_runtime::controller::{ControllerOptions, OptionError};
 use mpc_runtime::qp::QpSettings;
 
 use robot::Robot;
@@ -73,9 +73,28 @@ fn calibrate() -> (u32, u32) {
 /// Returns whether the swing-up succeeded and the asserted budgets held.
 fn robot(name: &str, preset: ControllerOptions<f32, 1, { swing_up::N }>, model: Robot) -> bool {
     let options = swing_up::options(preset);
-    if let Err(mpc_runtime::controller::OptionError::Invalid(option)) = options.validate() {
-        out!("{}: invalid controller option {}", name, option);
-        return false;
+    // Field by field: defmt (the board's output) does not format `Display`.
+    match options.validate() {
+        Ok(()) => {}
+        Err(OptionError::Invalid(option)) => {
+            out!("{}: invalid controller option {}", name, option);
+            return false;
+        }
+        Err(OptionError::OutOfRange {
+            option,
+            value,
+            range,
+        }) => {
+            out!(
+                "{}: controller option {} = {} is outside {}..{}",
+                name,
+                option,
+                value,
+                range.min,
+                range.max
+            );
+            return false;
+        }
     }
     let plant_p = PendulumParams::<f32>::model_1_1().to_array();
     let plant = |x: &[f32; NX], tau: &[f32; 2]| generated::two_input::rk4(x, tau, &plant_p, DT);
