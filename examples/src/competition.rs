@@ -171,7 +171,8 @@ impl Trajectory {
                 self.t[k], m[0], m[1], m[2], m[3], u[0], u[1]
             )?;
         }
-        Ok(())
+        // A buffered writer's last error shows only here.
+        w.flush()
     }
 }
 
@@ -200,15 +201,28 @@ pub struct RunResult {
 
 impl RunResult {
     /// Time (s) from which the end effector stays above the threshold until the end of the run,
-    /// or `None` if it is not up at the end.
+    /// or `None` if it is not up at the end or the run diverged.
     pub fn held_up_from(&self) -> Option<f64> {
-        let thr = UPTIME_FRACTION * MODEL_1_1.upright_height();
-        let h = &self.trajectory.ee_height;
-        if h.last().is_none_or(|v| *v <= thr) {
+        if self.diverged() {
             return None;
         }
-        let first = h.iter().rposition(|v| *v <= thr).map_or(0, |i| i + 1);
+        let thr = UPTIME_FRACTION * MODEL_1_1.upright_height();
+        let h = &self.trajectory.ee_height;
+        // `!(v > thr)`: a NaN height is not up.
+        let down = |v: &f64| !(*v > thr);
+        if h.last().is_none_or(down) {
+            return None;
+        }
+        let first = h.iter().rposition(down).map_or(0, |i| i + 1);
         Some(self.trajectory.t[first])
+    }
+
+    /// Whether the recorded state became non-finite (the simulation diverged).
+    pub fn diverged(&self) -> bool {
+        self.trajectory
+            .x
+            .iter()
+            .any(|x| x.iter().any(|v| !v.is_finite()))
     }
 }
 
@@ -491,6 +505,70 @@ mod tests {
         assert!((uptime(&h, 0.45, 0.5) - 3.0).abs() < 1e-12);
         assert_eq!(count_swingups(&h, 0.45, 2), 2);
         assert_eq!(count_swingups(&h, 0.45, 3), 1);
+        // Non-finite heights are never up.
+        let h = [0.5, f64::NAN, f64::NAN, 0.5, f64::NAN];
+        assert!((uptime(&h, 0.45, 1.0) - 2.0).abs() < 1e-12);
+        assert_eq!(count_swingups(&h, 0.45, 2), 0);
+    }
+
+    #[test]
+    fn a_diverged_run_is_never_held_up() {
+        let mut pd = PdStabiliser::new(MODEL_1_1, PdConfig::default()).unwrap();
+        let mut r = swingup(&mut pd, Robot::Acrobot, [PI, 0.0, 0.0, 0.0], 0.1);
+        assert_eq!(r.held_up_from(), Some(0.0));
+        assert!(!r.diverged());
+        // NaN from some step on: the heights are NaN too.
+        let tr = &mut r.trajectory;
+        for k in 10..tr.x.len() {
+            tr.x[k] = [f64::NAN; 4];
+            tr.ee_height[k] = f64::NAN;
+        }
+        assert!(r.diverged());
+        assert_eq!(r.held_up_from(), None);
+        // A NaN height alone (the state finite) is not up either.
+        let mut r = swingup(&mut pd, Robot::Acrobot, [PI, 0.0, 0.0, 0.0], 0.1);
+        let last = r.trajectory.ee_height.len() - 1;
+        r.trajectory.ee_height[last - 5] = f64::NAN;
+        assert_eq!(r.held_up_from(), Some(r.trajectory.t[last - 4]));
+    }
+
+    #[test]
+    fn a_huge_start_diverges_and_scores_nothing() {
+        let mut c = ZeroController;
+        let r = swingup(
+            &mut c,
+            Robot::Pendubot,
+            [-1e308, 1e308, -1e308, 1e308],
+            0.02,
+        );
+        assert!(r.diverged());
+        assert_eq!(r.held_up_from(), None);
+        let finite_up = r
+            .trajectory
+            .ee_height
+            .iter()
+            .filter(|h| h.is_finite() && **h > 0.45);
+        assert!((r.uptime_s - finite_up.count() as f64 * DT).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_failed_final_write_of_the_csv_is_reported() {
+        // The whole file fits the buffer: only the flush at the end meets the full disk.
+        let r = swingup(
+            &mut ZeroController,
+            Robot::Acrobot,
+            [0.1, 0.0, 0.0, 0.0],
+            0.01,
+        );
+        let full = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap();
+        let e = r
+            .trajectory
+            .write_csv(std::io::BufWriter::new(full))
+            .unwrap_err();
+        assert_eq!(e.kind(), std::io::ErrorKind::StorageFull);
     }
 
     #[test]

@@ -7,6 +7,7 @@ pub mod competition;
 pub mod controller;
 pub mod model;
 pub mod mpc_glue;
+pub mod output;
 pub mod plots;
 pub mod robustness;
 pub mod serve;

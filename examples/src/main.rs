@@ -9,6 +9,7 @@ use examples::controller::{
 };
 use examples::model::{Robot, State};
 use examples::mpc_glue::Preset;
+use examples::output;
 use examples::plots;
 use examples::robustness::{self, Criterion, RobustnessOptions, RobustnessResult};
 use examples::serve;
@@ -24,6 +25,10 @@ const DEFAULT_CONTROLLER: ControllerKind = ControllerKind::Mpc;
 const DEFAULT_OUT: &str = "out";
 /// Default length of a swing-up run (s).
 const DEFAULT_SWINGUP_T: f64 = 10.0;
+/// Longest swing-up run (s): an hour, 1.8 M simulator steps, whose trajectory is kept whole.
+const MAX_T_FINAL: f64 = 3600.0;
+/// Most seeds of one `--seeds` list: each is a 60 s competition run.
+const MAX_SEEDS: usize = 10_000;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -148,12 +153,28 @@ fn parse_seeds(s: &str) -> Result<SeedList, String> {
             .parse::<u64>()
             .map_err(|_| format!("`{t}` is not a non-negative integer seed"))
     };
+    let too_many = || format!("`{s}` has more than {MAX_SEEDS} seeds");
+    // Ranges are counted before they are collected.
+    let range = |a: u64, b_excluded: Option<u64>| -> Result<Vec<u64>, String> {
+        match b_excluded {
+            Some(b) if b.saturating_sub(a) > MAX_SEEDS as u64 => Err(too_many()),
+            Some(b) => Ok((a..b).collect()),
+            // `a..=u64::MAX`: no exclusive end, so more than MAX_SEEDS unless a is near the end.
+            None if u64::MAX - a >= MAX_SEEDS as u64 => Err(too_many()),
+            None => Ok((a..=u64::MAX).collect()),
+        }
+    };
     let v: Vec<u64> = if let Some((a, b)) = s.split_once("..=") {
-        (num(a)?..=num(b)?).collect()
+        let (a, b) = (num(a)?, num(b)?);
+        range(a, b.checked_add(1))?
     } else if let Some((a, b)) = s.split_once("..") {
-        (num(a)?..num(b)?).collect()
+        range(num(a)?, Some(num(b)?))?
     } else {
-        s.split(',').map(num).collect::<Result<_, _>>()?
+        let v = s.split(',').map(num).collect::<Result<Vec<_>, _>>()?;
+        if v.len() > MAX_SEEDS {
+            return Err(too_many());
+        }
+        v
     };
     if v.is_empty() {
         return Err(format!("`{s}` is an empty seed range"));
@@ -186,6 +207,9 @@ fn parse_duration(s: &str) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
     if !(v.is_finite() && v > 0.0) {
         return Err(format!("must be a positive number of seconds, got {s}"));
+    }
+    if v > MAX_T_FINAL {
+        return Err(format!("must be at most {MAX_T_FINAL} s, got {s}"));
     }
     Ok(v)
 }
@@ -225,17 +249,13 @@ fn controller_note(kind: ControllerKind) -> &'static str {
     }
 }
 
-fn write_csv(path: &Path, run: &RunResult) -> Result<(), String> {
-    let f = std::fs::File::create(path)
-        .map_err(|e| format!("cannot create {}: {e}", path.display()))?;
-    run.trajectory
-        .write_csv(std::io::BufWriter::new(f))
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))
-}
-
 fn save_run(dir: &Path, stem: &str, run: &RunResult, title: &str) -> Result<(), String> {
-    write_csv(&dir.join(format!("{stem}.csv")), run)?;
-    plots::plot_run(&dir.join(format!("{stem}.png")), run, title)
+    output::write_text(&dir.join(format!("{stem}.csv")), |w| {
+        run.trajectory.write_csv(w)
+    })?;
+    output::write_file(&dir.join(format!("{stem}.png")), |p| {
+        plots::plot_run(p, run, title)
+    })
 }
 
 fn cmd_swingup(ctx: &Ctx, x0: Option<State>, t_final: f64) -> Result<Value, String> {
@@ -254,6 +274,7 @@ fn cmd_swingup(ctx: &Ctx, x0: Option<State>, t_final: f64) -> Result<Value, Stri
             run.uptime_s,
             match held {
                 Some(t) => format!("held above 0.45 m from t = {t:.3} s"),
+                None if run.diverged() => "DIVERGED (non-finite state), not held up".into(),
                 None => "not held up at the end".into(),
             }
         );
@@ -263,7 +284,7 @@ fn cmd_swingup(ctx: &Ctx, x0: Option<State>, t_final: f64) -> Result<Value, Stri
         }
         out.push(json!({
             "robot": robot.name(), "t_final": t_final, "uptime_s": run.uptime_s,
-            "held_from_s": held, "final_state": last,
+            "held_from_s": held, "diverged": run.diverged(), "final_state": last,
             "max_passive_torque": run.max_passive_torque,
         }));
     }
@@ -284,11 +305,25 @@ fn cmd_compete(ctx: &Ctx, seeds: &[u64]) -> Result<Value, String> {
     for robot in ctx.common.robot.robots() {
         let spec = ctx.spec(robot);
         let settings = ctx.factory.build(&spec)?.settings();
+        // Each run's files are written as it ends and its trajectory dropped (but the first
+        // one's, for the disturbed figure): memory stays flat over many seeds.
         let runs: Vec<RunResult> = seeds
             .par_iter()
-            .map(|seed| {
+            .enumerate()
+            .map(|(i, seed)| {
                 let mut c = ctx.factory.build(&spec)?;
-                Ok(competition::compete(c.as_mut(), robot, *seed))
+                let mut r = competition::compete(c.as_mut(), robot, *seed);
+                if let Some(d) = dir {
+                    let title = format!(
+                        "{robot}, competition seed {seed}: score {:.3} ({:.1} s up, {} swing-ups) - {settings}",
+                        r.score, r.uptime_s, r.swingups
+                    );
+                    save_run(d, &format!("{robot}_compete_seed{seed}"), &r, &title)?;
+                }
+                if i > 0 {
+                    r.trajectory = Default::default();
+                }
+                Ok(r)
             })
             .collect::<Result<_, String>>()?;
         let n = runs.len() as f64;
@@ -296,8 +331,15 @@ fn cmd_compete(ctx: &Ctx, seeds: &[u64]) -> Result<Value, String> {
         let uptime = runs.iter().map(|r| r.uptime_s).sum::<f64>() / n;
         for (seed, r) in seeds.iter().zip(&runs) {
             println!(
-                "{robot} seed {seed}: score {:.4} (uptime {:.3} s, {} swing-ups)",
-                r.score, r.uptime_s, r.swingups
+                "{robot} seed {seed}: score {:.4} (uptime {:.3} s, {} swing-ups){}",
+                r.score,
+                r.uptime_s,
+                r.swingups,
+                if r.diverged() {
+                    ", DIVERGED (non-finite state)"
+                } else {
+                    ""
+                }
             );
         }
         println!(
@@ -306,19 +348,14 @@ fn cmd_compete(ctx: &Ctx, seeds: &[u64]) -> Result<Value, String> {
             controller_note(ctx.common.controller)
         );
         if let Some(d) = dir {
-            for (seed, r) in seeds.iter().zip(&runs) {
-                let title = format!(
-                    "{robot}, competition seed {seed}: score {:.3} ({:.1} s up, {} swing-ups) - {settings}",
-                    r.score, r.uptime_s, r.swingups
-                );
-                save_run(d, &format!("{robot}_compete_seed{seed}"), r, &title)?;
-            }
             let r = &runs[0];
             let title = format!(
                 "{robot} under the competition's resets (shaded), seed {}: score {:.3} - {settings}",
                 seeds[0], r.score
             );
-            plots::plot_disturbed(&d.join(format!("{robot}_disturbed.png")), r, &title)?;
+            output::write_file(&d.join(format!("{robot}_disturbed.png")), |p| {
+                plots::plot_disturbed(p, r, &title)
+            })?;
         }
         out.push(json!({
             "robot": robot.name(), "controller": settings, "seeds": seeds, "score": score,
@@ -396,7 +433,7 @@ fn cmd_bench(ctx: &Ctx, seed: u64) -> Result<Value, String> {
                         .map_or(String::new(), |v| format!("{v:?}").to_lowercase())
                 ));
             }
-            std::fs::write(&p, text).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+            output::write_text(&p, |w| w.write_all(text.as_bytes()))?;
         }
         out.push(json!({
             "robot": robot.name(), "solver": examples::mpc_glue::solver_used(robot, ctx.common.preset, ctx.common.solver).name(), "controller": settings,
@@ -503,17 +540,11 @@ fn cmd_robustness(
         println!("  {:16} {:6.1} %", "overall", 100.0 * r.overall);
     }
     if let Some(d) = dir {
-        let w = |name: &str, f: &dyn Fn(&mut Vec<u8>) -> std::io::Result<()>| {
-            let mut buf = vec![];
-            f(&mut buf).map_err(|e| e.to_string())?;
-            let p = d.join(name);
-            std::fs::write(&p, buf).map_err(|e| format!("cannot write {}: {e}", p.display()))
-        };
-        w("robustness_levels.csv", &|b| {
-            robustness::write_levels_csv(b, &results)
+        output::write_text(&d.join("robustness_levels.csv"), |w| {
+            robustness::write_levels_csv(w, &results)
         })?;
-        w("robustness_scores.csv", &|b| {
-            robustness::write_scores_csv(b, &results)
+        output::write_text(&d.join("robustness_scores.csv"), |w| {
+            robustness::write_scores_csv(w, &results)
         })?;
         let who = robots
             .iter()
@@ -525,15 +556,14 @@ fn cmd_robustness(
             "Robustness ({who}){} - {settings}",
             if quick { ", quick grid" } else { "" }
         );
-        plots::plot_robustness_bars(&d.join("robustness.png"), &results, &title)?;
+        output::write_file(&d.join("robustness.png"), |p| {
+            plots::plot_robustness_bars(p, &results, &title)
+        })?;
         for c in &criteria {
             let title = format!("{}: success over levels ({who}) - {settings}", c.title());
-            plots::plot_criterion_levels(
-                &d.join(format!("robustness_{}.png", c.name())),
-                *c,
-                &results,
-                &title,
-            )?;
+            output::write_file(&d.join(format!("robustness_{}.png", c.name())), |p| {
+                plots::plot_criterion_levels(p, *c, &results, &title)
+            })?;
         }
         println!("wrote CSV and PNG files to {}", d.display());
     }
@@ -663,5 +693,33 @@ mod tests {
         assert!(parse_x0("1,2,3,inf").is_err());
         assert!(parse_duration("0").is_err());
         assert_eq!(parse_duration("2.5").unwrap(), 2.5);
+        assert_eq!(parse_duration("3600").unwrap(), MAX_T_FINAL);
+        assert!(parse_duration("3600.1")
+            .unwrap_err()
+            .contains("at most 3600 s"));
+        assert!(parse_duration("1e300").unwrap_err().contains("at most"));
+    }
+
+    #[test]
+    fn seed_lists_are_bounded_before_they_are_collected() {
+        for s in [
+            "0..=18446744073709551615",
+            "0..10000000000",
+            "0..10001",
+            "0..=10000",
+            "18446744073709541614..=18446744073709551615",
+        ] {
+            let e = parse_seeds(s).unwrap_err();
+            assert!(e.contains("more than 10000 seeds"), "{s}: {e}");
+        }
+        assert_eq!(parse_seeds("0..10000").unwrap().0.len(), MAX_SEEDS);
+        assert_eq!(parse_seeds("5..=5").unwrap().0, vec![5]);
+        let last = "18446744073709551615..=18446744073709551615";
+        assert_eq!(parse_seeds(last).unwrap().0, vec![u64::MAX]);
+        let near_end = "18446744073709551606..=18446744073709551615";
+        assert_eq!(parse_seeds(near_end).unwrap().0.len(), 10);
+        let list = vec!["1"; MAX_SEEDS + 1].join(",");
+        assert!(parse_seeds(&list).unwrap_err().contains("more than"));
+        assert!(parse_seeds("9..=3").is_err());
     }
 }

@@ -74,11 +74,17 @@ fn err<E: std::fmt::Display>(e: E) -> String {
     format!("plotting failed: {e}")
 }
 
+/// Largest magnitude an axis reaches: a diverged run's values beyond it are drawn at the
+/// edge (plotters hangs laying out ticks over a range near `f64::MAX`).
+pub const AXIS_LIMIT: f64 = 1e6;
+
+/// The axis range of the finite values, padded, within `+-AXIS_LIMIT`.
 fn bounds<'a>(vals: impl Iterator<Item = &'a f64>, pad_min: f64) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in vals.filter(|v| v.is_finite()) {
-        lo = lo.min(*v);
-        hi = hi.max(*v);
+        let v = v.clamp(-AXIS_LIMIT, AXIS_LIMIT);
+        lo = lo.min(v);
+        hi = hi.max(v);
     }
     if !lo.is_finite() {
         return (-1.0, 1.0);
@@ -158,10 +164,12 @@ fn panel(
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.mix(0.6)));
     }
     for s in series {
-        // A diverged run may hold non-finite values: they are left out, not drawn.
+        // A diverged run may hold non-finite values: they are left out, not drawn; huge ones
+        // are drawn at the edge.
         let pts: Vec<(f64, f64)> = thin(t.len(), 6000)
             .map(|k| (t[k], s.values[k]))
             .filter(|(_, v)| v.is_finite())
+            .map(|(t, v)| (t, v.clamp(lo, hi)))
             .collect();
         let c = s.colour;
         chart
@@ -549,6 +557,45 @@ mod tests {
         assert_eq!(fmt_tick(&5e-5), "5e-5");
         assert_eq!(fmt_tick(&0.25), "0.25");
         assert_eq!(fmt_tick(&10.0), "10");
+    }
+
+    #[test]
+    fn axes_stay_finite_and_sane() {
+        let huge = [-1e308, 1e308, f64::NAN, f64::INFINITY];
+        let (lo, hi) = bounds(huge.iter(), 0.05);
+        assert!(
+            lo >= -1.1 * AXIS_LIMIT && hi <= 1.1 * AXIS_LIMIT,
+            "{lo} {hi}"
+        );
+        assert!(
+            lo < -AXIS_LIMIT * 0.99 && hi > AXIS_LIMIT * 0.99,
+            "{lo} {hi}"
+        );
+        assert_eq!(bounds([f64::NAN].iter(), 0.05), (-1.0, 1.0));
+        let (lo, hi) = bounds([1.0, 2.0].iter(), 0.05);
+        assert!((lo - 0.95).abs() < 1e-12 && (hi - 2.05).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_run_from_a_huge_start_plots_in_bounded_time() {
+        let run = swingup(
+            &mut ZeroController,
+            Robot::Pendubot,
+            [-1e308, 1e308, -1e308, 1e308],
+            0.1,
+        );
+        let dir = std::env::temp_dir().join(format!("pmpc-plot-huge-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("run.png");
+        // Without the axis clamp this never returns.
+        let (done, wait) = std::sync::mpsc::channel();
+        let path = p.clone();
+        std::thread::spawn(move || done.send(plot_run(&path, &run, "huge")).unwrap());
+        let result = wait
+            .recv_timeout(std::time::Duration::from_secs(60))
+            .expect("plotting finishes");
+        result.unwrap();
+        assert!(std::fs::metadata(&p).unwrap().len() > 10_000);
     }
 
     #[test]
