@@ -208,8 +208,8 @@ impl RunResult {
         }
         let thr = UPTIME_FRACTION * MODEL_1_1.upright_height();
         let h = &self.trajectory.ee_height;
-        // `!(v > thr)`: a NaN height is not up.
-        let down = |v: &f64| !(*v > thr);
+        // A NaN height is not up.
+        let down = |v: &f64| v.is_nan() || *v <= thr;
         if h.last().is_none_or(down) {
             return None;
         }

@@ -1,7 +1,9 @@
 //! End-to-end checks of the `pendulum-mpc` binary: exit codes, error messages, `--json`, `serve`.
 
-use std::io::Write;
+use std::io::{BufRead, BufReader, Write};
+use std::path::PathBuf;
 use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_pendulum-mpc"))
@@ -37,9 +39,22 @@ fn help_on_every_subcommand() {
 
 #[test]
 fn bad_input_is_a_clear_error_not_a_panic() {
-    let cases: [(&[&str], &str); 6] = [
+    let cases: [(&[&str], &str); 10] = [
         (&["swingup", "--x0", "1,2,3"], "4 comma-separated"),
         (&["swingup", "--t-final", "-1"], "positive"),
+        (&["swingup", "--t-final", "1e300"], "at most 3600 s"),
+        (
+            &["compete", "--seeds", "0..=18446744073709551615"],
+            "more than 10000 seeds",
+        ),
+        (
+            &["compete", "--seeds", "0..10000000000"],
+            "more than 10000 seeds",
+        ),
+        (
+            &["compete", "--seeds", "0..1000000"],
+            "more than 10000 seeds",
+        ),
         (&["compete", "--seeds", "5..2"], "empty seed range"),
         (&["compete", "--robot", "cartpole"], "cartpole"),
         (
@@ -85,6 +100,170 @@ fn bad_input_is_a_clear_error_not_a_panic() {
     let o = run(&["serve"]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--robot"));
+}
+
+/// A fresh, empty folder for one test's files.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pmpc-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Runs `args` with the MPC config `toml` for the pendubot (a 10 ms swing-up).
+fn with_mpc_config(name: &str, toml: &str) -> Output {
+    let cfg = scratch(name).join("mpc.toml");
+    std::fs::write(&cfg, toml).unwrap();
+    run(&[
+        "swingup",
+        "--robot",
+        "pendubot",
+        "--t-final",
+        "0.01",
+        "--config",
+        cfg.to_str().unwrap(),
+    ])
+}
+
+#[test]
+fn configs_that_break_the_rules_are_rejected_naming_the_option() {
+    let cases: [(&str, &[&str]); 7] = [
+        ("actuation = \"elbow\"\n", &["actuation", "pendubot"]),
+        ("torque_limit = 100.0\n", &["torque_limit", "motor"]),
+        (
+            "friction_compensation = true\nfriction_compensation_on_inactive_joint = 1e300\n",
+            &["friction_compensation_on_inactive_joint", "0.5"],
+        ),
+        ("max_solve_time = 0.0\n", &["max_solve_time", "(0, 10]"]),
+        ("mpc_cycle_dt = 1e300\n", &["mpc_cycle_dt", "[0, 1]"]),
+        (
+            "prediction_horizon = 1e-300\n",
+            &["prediction_horizon", "1e-300"],
+        ),
+        (
+            "q = [1e300, 1.0, 1.0, 1.0]\n",
+            &["`q`", "= 1e300", "[0, 1e12]"],
+        ),
+    ];
+    for (i, (toml, words)) in cases.iter().enumerate() {
+        let o = with_mpc_config(&format!("rules{i}"), toml);
+        assert!(!o.status.success(), "{toml}");
+        let err = stderr(&o);
+        for w in words.iter() {
+            assert!(err.contains(w), "{toml}: {err}");
+        }
+        assert!(!err.contains("panicked"), "{toml}: {err}");
+    }
+}
+
+#[test]
+fn friction_compensation_warns_and_a_tiny_budget_is_a_budget() {
+    let o = with_mpc_config("friction", "friction_compensation = true\n");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("warning: pendubot: friction compensation is on"),
+        "{err}"
+    );
+    let o = with_mpc_config("budget", "max_solve_time = 1e-9\n");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("warning"), "{}", stderr(&o));
+}
+
+/// Runs `cmd` to the end, failing the test if it takes longer than `limit`.
+fn output_within(mut cmd: Command, limit: Duration) -> Output {
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > limit {
+            child.kill().unwrap();
+            panic!("{cmd:?} took longer than {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn a_diverged_swingup_is_reported_and_plotted_without_hanging() {
+    let dir = scratch("diverged");
+    let mut cmd = bin();
+    cmd.args([
+        "swingup",
+        "--robot",
+        "pendubot",
+        "--x0=-1e308,1e308,-1e308,1e308",
+        "--t-final",
+        "0.1",
+        "--json",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let o = output_within(cmd, Duration::from_secs(120));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("DIVERGED"), "{}", stdout(&o));
+    let j = last_json(&o);
+    assert_eq!(j["diverged"], true);
+    assert!(j["held_from_s"].is_null(), "{j}");
+    assert!(dir.join("pendubot_swingup.png").exists());
+}
+
+#[test]
+fn output_that_cannot_be_written_fails_without_partial_files() {
+    let dir = scratch("unwritable");
+    let file = dir.join("regular");
+    std::fs::write(&file, "").unwrap();
+    let o = run(&[
+        "swingup",
+        "--controller",
+        "zero",
+        "--robot",
+        "acrobot",
+        "--t-final",
+        "0.1",
+        "--out",
+        file.join("sub").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("cannot create output folder"),
+        "{}",
+        stderr(&o)
+    );
+    // A plot that fails (a font file that is not a font) leaves no partial PNG behind.
+    let out = dir.join("out");
+    let o = bin()
+        .env("PENDULUM_MPC_FONT", &file)
+        .args([
+            "swingup",
+            "--controller",
+            "zero",
+            "--robot",
+            "acrobot",
+            "--t-final",
+            "0.1",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("not a valid TrueType font"),
+        "{}",
+        stderr(&o)
+    );
+    let names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["acrobot_swingup.csv"]);
+    let csv = std::fs::read_to_string(out.join("acrobot_swingup.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 51);
 }
 
 #[test]
@@ -207,6 +386,79 @@ fn serve_answers_line_for_line() {
     }
     let err = stderr(&o);
     assert!(err.contains("line 2") && err.contains("line 5"), "{err}");
+}
+
+/// A `serve` session of the pendubot's pd controller.
+fn serve_child() -> std::process::Child {
+    bin()
+        .args(["serve", "--robot", "pendubot", "--controller", "pd"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn serve_answers_binary_bytes_with_0_0_and_goes_on() {
+    let mut child = serve_child();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"0 3.14 0 0 0\n\xff\xfe\x00\x01\x80\n0.002 3.14 0 0 0\n")
+        .unwrap();
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines: Vec<String> = stdout(&o).lines().map(String::from).collect();
+    assert_eq!(lines.len(), 3, "{lines:?}");
+    assert_eq!(lines[1], "0 0");
+    assert_ne!(lines[2], "0 0");
+    assert!(
+        stderr(&o).contains("line 2: not UTF-8 text"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// Peak resident memory of a running process, kB (Linux).
+fn peak_memory_kb(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    let line = status.lines().find(|l| l.starts_with("VmHWM:")).unwrap();
+    line.split_whitespace().nth(1).unwrap().parse().unwrap()
+}
+
+#[test]
+fn serve_skips_a_line_of_many_megabytes_in_flat_memory() {
+    const LINE_MB: usize = 64;
+    let mut child = serve_child();
+    let mut stdin = child.stdin.take().unwrap();
+    let writer = std::thread::spawn(move || {
+        let chunk = vec![b'1'; 1 << 20];
+        for _ in 0..LINE_MB {
+            stdin.write_all(&chunk).unwrap();
+        }
+        stdin.write_all(b"\n0 3.14 0 0 0\n").unwrap();
+        stdin
+    });
+    let mut answers = BufReader::new(child.stdout.take().unwrap());
+    let mut lines = vec![];
+    for _ in 0..2 {
+        let mut l = String::new();
+        answers.read_line(&mut l).unwrap();
+        lines.push(l);
+    }
+    // Still running: its peak memory is far below the line's size.
+    let peak_mb = peak_memory_kb(child.id()) / 1024;
+    drop(writer.join().unwrap());
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(lines[0], "0 0\n");
+    assert_ne!(lines[1], "0 0\n");
+    assert!(peak_mb < LINE_MB as u64 / 2, "peak {peak_mb} MB");
+    let err = stderr(&o);
+    assert!(err.contains("line 1: longer than 4096 bytes"), "{err}");
+    assert!(err.len() < 1000, "{} bytes on stderr", err.len());
 }
 
 #[test]

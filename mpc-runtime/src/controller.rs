@@ -236,11 +236,29 @@ impl Range {
     }
 }
 
+/// A number in an error message: plain when of moderate size, in scientific notation when very
+/// large or very small (a plain `1e-300` has 300 digits).
+struct Num(f64);
+
+impl core::fmt::Display for Num {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        // Plain notation from this magnitude up to `PLAIN_MAX`.
+        const PLAIN_MIN: f64 = 1e-4;
+        const PLAIN_MAX: f64 = 1e6;
+        let a = self.0.abs();
+        if a == 0.0 || !a.is_finite() || (PLAIN_MIN..PLAIN_MAX).contains(&a) {
+            write!(f, "{}", self.0)
+        } else {
+            write!(f, "{:e}", self.0)
+        }
+    }
+}
+
 impl core::fmt::Display for Range {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         let open = if self.min_included { '[' } else { '(' };
         let close = if self.max_included { ']' } else { ')' };
-        write!(f, "{open}{}, {}{close}", self.min, self.max)?;
+        write!(f, "{open}{}, {}{close}", Num(self.min), Num(self.max))?;
         if !self.why.is_empty() {
             write!(f, " ({})", self.why)?;
         }
@@ -338,7 +356,8 @@ impl core::fmt::Display for OptionError {
                 range,
             } => write!(
                 f,
-                "controller option `{option}` = {value} is outside its allowed range {range}"
+                "controller option `{option}` = {} is outside its allowed range {range}",
+                Num(*value)
             ),
         }
     }
@@ -1362,6 +1381,17 @@ mod tests {
         o.velocity_filter = 1.0;
         let text = o.validate().unwrap_err().to_string();
         assert!(text.ends_with("range [0, 1)"), "{text}");
+        let mut o = Options::pendubot();
+        o.prediction_horizon = 1e-300;
+        let text = o.validate().unwrap_err().to_string();
+        assert!(text.contains("= 1e-300 is outside"), "{text}");
+        o.prediction_horizon = 0.5;
+        o.q[0] = -2.5e13;
+        let text = o.validate().unwrap_err().to_string();
+        assert!(
+            text.contains("= -2.5e13 is outside its allowed range [0, 1e12]"),
+            "{text}"
+        );
     }
 
     #[test]
