@@ -1,9 +1,14 @@
 //! No heap allocation during any solve: a counting global allocator watches this thread while
-//! the controller runs closed-loop steps with every NLP solver and both QP backends.
+//! the controller runs closed-loop steps with every NLP solver and both QP backends, for both
+//! robots, in f64 and f32, without a clock and with a real clock and a tiny time budget (the
+//! timeout path).
 
 use generated::PendulumParams;
-use mpc_runtime::controller::{Controller, ControllerOptions, QpBackend, QpSolverKind, SolverType};
-use mpc_runtime::nlp::NoClock;
+use mpc_runtime::controller::{
+    ControlStatus, Controller, ControllerOptions, QpBackend, QpSolverKind, SolverType,
+};
+use mpc_runtime::nlp::{Clock, NlpStatus, NoClock, StdClock};
+use mpc_runtime::{OcpModel, Real};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
@@ -41,6 +46,12 @@ static GLOBAL: Counting = Counting;
 
 const N: usize = 20;
 const DT: f64 = 0.002;
+/// Dense-QP capacity: one input per node plus one slack per soft velocity-bound row.
+const NZ: usize = N + 2 * N;
+/// Closed-loop steps of each run.
+const STEPS: usize = 200;
+/// A time budget no solve meets (s): it rounds up to 1 us, so every full solve times out.
+const TINY_BUDGET: f64 = 1e-9;
 
 /// Allocations made by `f` on this thread.
 fn allocations_in(f: impl FnOnce()) -> usize {
@@ -59,35 +70,154 @@ fn the_allocator_is_watched() {
 
 #[test]
 fn no_allocation_in_any_solve() {
-    let p = PendulumParams::<f64>::model_1_1().to_array();
+    let p64 = PendulumParams::<f64>::model_1_1().to_array();
+    let p32 = PendulumParams::<f32>::model_1_1().to_array();
+    let clock = StdClock::default();
     for solver in [SolverType::SqpRti, SolverType::Sqp, SolverType::Ddp] {
         for qp in [
             QpSolverKind::FullCondensingActiveSet,
             QpSolverKind::PartialCondensingIpm { block_size: 5 },
         ] {
-            let mut o = ControllerOptions::<f64, 1, N>::tuned_pendubot();
-            o.solver_type = solver;
-            o.qp_solver = qp;
-            o.nlp_max_iter = 10;
-            let model = generated::pendubot::Model { p };
-            let mut c = Box::new(
-                Controller::<_, _, QpBackend<f64, 1, N, 60>, 1, N>::with_options(o, model).unwrap(),
-            );
-            let mut x = [0.0, 0.0, 0.0, 0.0];
-            let count = allocations_in(|| {
-                for k in 0..200 {
-                    let u = c.control(&x, k as f64 * DT, &NoClock);
-                    c.prepare();
-                    // A crude plant: the model's own interval step.
-                    x = generated::pendubot::rk4(&x, &[u[0]], &p, DT);
+            let case = |what: &str| format!("{what} with {solver:?} and {qp:?}");
+            let pendubot_step = |x: &[f64; 4], u: f64| generated::pendubot::rk4(x, &[u], &p64, DT);
+            let acrobot_step = |x: &[f64; 4], u: f64| generated::acrobot::rk4(x, &[u], &p64, DT);
+            let pendubot_step32 =
+                |x: &[f32; 4], u: f32| generated::pendubot::rk4(x, &[u], &p32, DT as f32);
+            let acrobot_step32 =
+                |x: &[f32; 4], u: f32| generated::acrobot::rk4(x, &[u], &p32, DT as f32);
+            let runs = [
+                run(
+                    solver,
+                    qp,
+                    generated::pendubot::Model { p: p64 },
+                    0,
+                    pendubot_step,
+                    None::<&NoClock>,
+                ),
+                run(
+                    solver,
+                    qp,
+                    generated::acrobot::Model { p: p64 },
+                    1,
+                    acrobot_step,
+                    None::<&NoClock>,
+                ),
+                run(
+                    solver,
+                    qp,
+                    generated::pendubot::Model { p: p32 },
+                    0,
+                    pendubot_step32,
+                    None::<&NoClock>,
+                ),
+                run(
+                    solver,
+                    qp,
+                    generated::acrobot::Model { p: p32 },
+                    1,
+                    acrobot_step32,
+                    None::<&NoClock>,
+                ),
+            ];
+            let names = ["pendubot f64", "acrobot f64", "pendubot f32", "acrobot f32"];
+            for (name, r) in names.iter().zip(runs) {
+                assert_eq!(r.allocations, 0, "{} allocated", case(name));
+            }
+            let timed = [
+                run(
+                    solver,
+                    qp,
+                    generated::pendubot::Model { p: p64 },
+                    0,
+                    pendubot_step,
+                    Some(&clock),
+                ),
+                run(
+                    solver,
+                    qp,
+                    generated::acrobot::Model { p: p32 },
+                    1,
+                    acrobot_step32,
+                    Some(&clock),
+                ),
+            ];
+            for (name, r) in ["pendubot f64", "acrobot f32"].iter().zip(timed) {
+                let name = case(&format!("{name}, real clock"));
+                assert_eq!(r.allocations, 0, "{name} allocated");
+                // Every full SQP and DDP solve times out. (SQP-RTI checks the budget only in
+                // its warm start after a jump, whose status the feedback's replaces.)
+                if solver != SolverType::SqpRti {
+                    assert!(r.timeouts > 0, "{name}: the timeout path was not taken");
                 }
-                // A jump in time and state (a reset) and a bad measurement.
-                c.control(&[2.0, -1.0, 8.0, 3.0], 10.0, &NoClock);
-                c.control(&[f64::NAN, 0.0, 0.0, 0.0], 10.002, &NoClock);
-                c.reset();
-                c.control(&[0.1, 0.0, 0.0, 0.0], 0.0, &NoClock);
-            });
-            assert_eq!(count, 0, "{solver:?} with {qp:?} allocated");
+            }
         }
+    }
+}
+
+/// What a closed-loop run saw.
+struct Run {
+    allocations: usize,
+    /// Calls whose solve ran out of time.
+    timeouts: usize,
+}
+
+/// A closed-loop run of `model` on `plant` (torque on `active` joint) under the allocation
+/// counter: the controller without a clock, or with `clock` and [`TINY_BUDGET`].
+fn run<T: Real, M: OcpModel<T, 4, 1>, C: Clock>(
+    solver: SolverType,
+    qp: QpSolverKind,
+    model: M,
+    active: usize,
+    plant: impl Fn(&[T; 4], T) -> [T; 4],
+    clock: Option<&C>,
+) -> Run {
+    let mut o = if active == 0 {
+        ControllerOptions::<T, 1, N>::tuned_pendubot()
+    } else {
+        ControllerOptions::<T, 1, N>::tuned_acrobot()
+    };
+    o.solver_type = solver;
+    o.qp_solver = qp;
+    o.nlp_max_iter = 10;
+    if clock.is_some() {
+        o.max_solve_time = T::lit(TINY_BUDGET);
+    }
+    let mut c =
+        Box::new(Controller::<_, _, QpBackend<T, 1, N, NZ>, 1, N>::with_options(o, model).unwrap());
+    let mut timeouts = 0;
+    let mut control = |c: &mut Controller<_, _, _, 1, N>, x: &[T; 4], t: f64| {
+        let u = match clock {
+            Some(clock) => c.control(x, T::lit(t), clock),
+            None => c.control(x, T::lit(t), &NoClock),
+        };
+        if let ControlStatus::Solved(NlpStatus::Timeout)
+        | ControlStatus::Fallback(NlpStatus::Timeout)
+        | ControlStatus::Failed(NlpStatus::Timeout) = c.last_status()
+        {
+            timeouts += 1;
+        }
+        u
+    };
+    let mut x = [T::ZERO; 4];
+    let allocations = allocations_in(|| {
+        for k in 0..STEPS {
+            let u = control(&mut c, &x, k as f64 * DT);
+            c.prepare();
+            x = plant(&x, u[active]);
+        }
+        // A jump in time and state (a reset) and a bad measurement.
+        let jump = [2.0, -1.0, 8.0, 3.0].map(T::lit);
+        control(&mut c, &jump, 10.0);
+        control(
+            &mut c,
+            &[T::lit(f64::NAN), T::ZERO, T::ZERO, T::ZERO],
+            10.002,
+        );
+        c.reset();
+        control(&mut c, &[T::lit(0.1), T::ZERO, T::ZERO, T::ZERO], 0.0);
+    });
+    Run {
+        allocations,
+        timeouts,
     }
 }
