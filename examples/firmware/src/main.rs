@@ -222,6 +222,8 @@ fn verdict(met: bool) -> &'static str {
 #[cortex_m_rt::entry]
 fn main() -> ! {
     board::init();
+    #[cfg(feature = "stack-overflow")]
+    board::overflow_the_stack();
     let (executed, counted) = calibrate();
     out!(
         "calibration: {} loop instructions counted as {} {}",
