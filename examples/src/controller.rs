@@ -60,6 +60,35 @@ pub trait Controller: Send {
     fn last_timing(&self) -> Option<StepTiming> {
         None
     }
+
+    /// The runtime's status of the last [`Controller::control`] call (for example `Solved(Success)`,
+    /// `Held`, `InvalidMeasurement`), or `None` when the controller has no such status.
+    fn status(&self) -> Option<String> {
+        None
+    }
+
+    /// The trajectory predicted by the last solve, or `None` before the first solve (or when the
+    /// controller does not predict).
+    fn prediction(&self) -> Option<Prediction> {
+        None
+    }
+
+    /// The options in force as a JSON object (the same fields as `--print-config`), or `None` when
+    /// the controller has no options.
+    fn options(&self) -> Option<serde_json::Value> {
+        None
+    }
+}
+
+/// A predicted trajectory: `t.len() == x.len() == u.len() + 1`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Prediction {
+    /// Absolute time of each node (s), starting at the time of the solve.
+    pub t: Vec<f64>,
+    /// Predicted state on each node, the terminal one included.
+    pub x: Vec<State>,
+    /// Planned joint torques on each interval (N m), zero on an unactuated joint.
+    pub u: Vec<[f64; 2]>,
 }
 
 /// Wrap an angle into `[-pi, pi)`.

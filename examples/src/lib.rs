@@ -8,6 +8,7 @@ pub mod controller;
 pub mod model;
 pub mod mpc_glue;
 pub mod plots;
+pub mod report;
 pub mod robustness;
 pub mod serve;
 pub mod sim;

@@ -10,9 +10,9 @@ use examples::controller::{
 use examples::model::{Robot, State};
 use examples::mpc_glue::Preset;
 use examples::plots;
+use examples::report::{self, single_or_both, Competition};
 use examples::robustness::{self, Criterion, RobustnessOptions, RobustnessResult};
 use examples::serve;
-use rayon::prelude::*;
 use serde_json::{json, Value};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -270,31 +270,14 @@ fn cmd_swingup(ctx: &Ctx, x0: Option<State>, t_final: f64) -> Result<Value, Stri
     Ok(single_or_both(out))
 }
 
-fn single_or_both(mut v: Vec<Value>) -> Value {
-    if v.len() == 1 {
-        v.remove(0)
-    } else {
-        json!({ "robot": "both", "results": v })
-    }
-}
-
 fn cmd_compete(ctx: &Ctx, seeds: &[u64]) -> Result<Value, String> {
     let dir = ctx.out_dir()?;
     let mut out = vec![];
     for robot in ctx.common.robot.robots() {
-        let spec = ctx.spec(robot);
-        let settings = ctx.factory.build(&spec)?.settings();
-        let runs: Vec<RunResult> = seeds
-            .par_iter()
-            .map(|seed| {
-                let mut c = ctx.factory.build(&spec)?;
-                Ok(competition::compete(c.as_mut(), robot, *seed))
-            })
-            .collect::<Result<_, String>>()?;
-        let n = runs.len() as f64;
-        let score = runs.iter().map(|r| r.score).sum::<f64>() / n;
-        let uptime = runs.iter().map(|r| r.uptime_s).sum::<f64>() / n;
-        for (seed, r) in seeds.iter().zip(&runs) {
+        let comp = Competition::run(&ctx.factory, &ctx.spec(robot), seeds)?;
+        let (settings, runs) = (&comp.settings, &comp.runs);
+        let (score, uptime) = (comp.mean_score(), comp.mean_uptime());
+        for (seed, r) in seeds.iter().zip(runs) {
             println!(
                 "{robot} seed {seed}: score {:.4} (uptime {:.3} s, {} swing-ups)",
                 r.score, r.uptime_s, r.swingups
@@ -306,7 +289,7 @@ fn cmd_compete(ctx: &Ctx, seeds: &[u64]) -> Result<Value, String> {
             controller_note(ctx.common.controller)
         );
         if let Some(d) = dir {
-            for (seed, r) in seeds.iter().zip(&runs) {
+            for (seed, r) in seeds.iter().zip(runs) {
                 let title = format!(
                     "{robot}, competition seed {seed}: score {:.3} ({:.1} s up, {} swing-ups) - {settings}",
                     r.score, r.uptime_s, r.swingups
@@ -320,14 +303,7 @@ fn cmd_compete(ctx: &Ctx, seeds: &[u64]) -> Result<Value, String> {
             );
             plots::plot_disturbed(&d.join(format!("{robot}_disturbed.png")), r, &title)?;
         }
-        out.push(json!({
-            "robot": robot.name(), "controller": settings, "seeds": seeds, "score": score,
-            "uptime_s": uptime,
-            "scores": runs.iter().map(|r| r.score).collect::<Vec<_>>(),
-            "uptimes_s": runs.iter().map(|r| r.uptime_s).collect::<Vec<_>>(),
-            "swingups": runs.iter().map(|r| r.swingups).collect::<Vec<_>>(),
-            "max_passive_torque": runs.iter().map(|r| r.max_passive_torque).fold(0.0, f64::max),
-        }));
+        out.push(comp.to_json());
     }
     if let Some(d) = dir {
         println!("wrote CSV and PNG files to {}", d.display());
@@ -539,23 +515,7 @@ fn cmd_robustness(
     }
     let objs: Vec<Value> = results
         .iter()
-        .map(|r| {
-            let mut crit = serde_json::Map::new();
-            for c in &r.criteria {
-                crit.insert(
-                    c.criterion.name().into(),
-                    json!({
-                        "score": c.score,
-                        "passed": c.levels.iter().map(|l| l.passed).collect::<Vec<_>>(),
-                        "levels": c.levels,
-                    }),
-                );
-            }
-            json!({
-                "robot": r.robot.name(), "controller": r.controller, "seed": seed,
-                "quick": quick, "overall": r.overall, "criteria": crit,
-            })
-        })
+        .map(|r| report::robustness_json(r, seed, quick))
         .collect();
     Ok(single_or_both(objs))
 }

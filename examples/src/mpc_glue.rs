@@ -6,7 +6,7 @@
 //! overrides `solver_type`. With `friction_compensation = true` the two-input model is used, its passive
 //! joint bounded by `friction_compensation_on_inactive_joint`.
 
-use crate::controller::{Controller, SolveOutcome, SolverChoice, StepTiming};
+use crate::controller::{Controller, Prediction, SolveOutcome, SolverChoice, StepTiming};
 use crate::model::{Robot, State};
 use generated::PendulumParams;
 use mpc_runtime::controller::{
@@ -39,6 +39,8 @@ where
     model: M,
     clock: StdClock,
     timing: Option<StepTiming>,
+    /// Time of the last call that solved (or tried to), the start of the prediction.
+    solve_t: Option<f64>,
 }
 
 impl<M, const NU: usize, const NZ: usize> MpcController<M, NU, NZ>
@@ -57,6 +59,7 @@ where
             model,
             clock: StdClock::default(),
             timing: None,
+            solve_t: None,
         })
     }
 
@@ -105,6 +108,9 @@ where
         self.timing = match status {
             ControlStatus::Held => None,
             _ => {
+                if status != ControlStatus::InvalidMeasurement {
+                    self.solve_t = Some(t);
+                }
                 let outcome = match status {
                     ControlStatus::Solved(_) => SolveOutcome::Solved,
                     _ => SolveOutcome::Failed,
@@ -115,7 +121,9 @@ where
                     feedback_us: rti.then_some(us),
                     solve_us: (!rti).then_some(us),
                     qp_iterations: Some(self.inner.last_qp_iterations()),
-                    nlp_iterations: None,
+                    // The DDP solver's statistics are not exposed by the runtime.
+                    nlp_iterations: (self.options.solver_type != SolverType::Ddp)
+                        .then_some(self.inner.sqp().stats.iterations),
                     outcome: Some(outcome),
                 })
             }
@@ -140,10 +148,44 @@ where
             self.inner = inner;
         }
         self.timing = None;
+        self.solve_t = None;
     }
 
     fn last_timing(&self) -> Option<StepTiming> {
         self.timing
+    }
+
+    fn status(&self) -> Option<String> {
+        Some(format!("{:?}", self.inner.last_status()))
+    }
+
+    fn prediction(&self) -> Option<Prediction> {
+        let t0 = self.solve_t?;
+        let w = self.inner.prediction();
+        let active = self.options.actuation.active_joint();
+        let mut t = vec![t0];
+        for dt in self.options.grid() {
+            t.push(t.last().copied().unwrap_or(t0) + dt);
+        }
+        let mut x: Vec<State> = w.x.to_vec();
+        x.push(w.x_n);
+        let u =
+            w.u.iter()
+                .map(|u| {
+                    let mut tau = [0.0; 2];
+                    if NU == 1 {
+                        tau[active] = u[0];
+                    } else {
+                        tau.copy_from_slice(&u[..2]);
+                    }
+                    tau
+                })
+                .collect();
+        Some(Prediction { t, x, u })
+    }
+
+    fn options(&self) -> Option<serde_json::Value> {
+        serde_json::to_value(&self.options).ok()
     }
 }
 
