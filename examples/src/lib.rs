@@ -9,6 +9,7 @@ pub mod model;
 pub mod mpc_glue;
 pub mod output;
 pub mod plots;
+pub mod report;
 pub mod robustness;
 pub mod serve;
 pub mod sim;

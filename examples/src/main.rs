@@ -11,9 +11,9 @@ use examples::model::{Robot, State};
 use examples::mpc_glue::Preset;
 use examples::output;
 use examples::plots;
+use examples::report::{self, single_or_both, Competition};
 use examples::robustness::{self, Criterion, RobustnessOptions, RobustnessResult};
 use examples::serve;
-use rayon::prelude::*;
 use serde_json::{json, Value};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -321,48 +321,30 @@ fn limits_note(run: &RunResult) -> String {
     s
 }
 
-fn single_or_both(mut v: Vec<Value>) -> Value {
-    if v.len() == 1 {
-        v.remove(0)
-    } else {
-        json!({ "robot": "both", "results": v })
-    }
-}
-
 fn cmd_compete(ctx: &Ctx, seeds: &[u64], stage: Stage) -> Result<Value, String> {
     let dir = ctx.out_dir()?;
     let mut out = vec![];
     for robot in ctx.common.robot.robots() {
         let spec = ctx.spec(robot);
         let settings = ctx.factory.build(&spec)?.settings();
-        // Each run's files are written as it ends and its trajectory dropped (but the first
-        // one's, for the disturbed figure): memory stays flat over many seeds.
-        let runs: Vec<RunResult> = seeds
-            .par_iter()
-            .enumerate()
-            .map(|(i, seed)| {
-                let mut c = ctx.factory.build(&spec)?;
-                let mut r = competition::compete_stage(c.as_mut(), robot, stage, *seed);
-                if let Some(d) = dir {
-                    let title = format!(
-                        "{robot}, {} stage, seed {seed}: score {:.3} ({:.1} s up, {} swing-ups) - {settings}",
-                        stage.name(),
-                        r.score,
-                        r.uptime_s,
-                        r.swingups
-                    );
-                    save_run(d, &format!("{robot}_compete_seed{seed}"), &r, &title)?;
-                }
-                if i > 0 {
-                    r.trajectory = Default::default();
-                }
-                Ok(r)
-            })
-            .collect::<Result<_, String>>()?;
-        let n = runs.len() as f64;
-        let score = runs.iter().map(|r| r.score).sum::<f64>() / n;
-        let uptime = runs.iter().map(|r| r.uptime_s).sum::<f64>() / n;
-        for (seed, r) in seeds.iter().zip(&runs) {
+        // Each run's files are written as it ends.
+        let save = |seed: u64, r: &RunResult| match dir {
+            None => Ok(()),
+            Some(d) => {
+                let title = format!(
+                    "{robot}, {} stage, seed {seed}: score {:.3} ({:.1} s up, {} swing-ups) - {settings}",
+                    stage.name(),
+                    r.score,
+                    r.uptime_s,
+                    r.swingups
+                );
+                save_run(d, &format!("{robot}_compete_seed{seed}"), r, &title)
+            }
+        };
+        let comp = Competition::run_with(&ctx.factory, &spec, stage, seeds, &save)?;
+        let runs = &comp.runs;
+        let (score, uptime) = (comp.mean_score(), comp.mean_uptime());
+        for (seed, r) in seeds.iter().zip(runs) {
             println!(
                 "{robot} seed {seed}: score {:.4} (uptime {:.3} s, {} swing-ups{}){}",
                 r.score,
@@ -394,16 +376,7 @@ fn cmd_compete(ctx: &Ctx, seeds: &[u64], stage: Stage) -> Result<Value, String> 
                 plots::plot_disturbed(p, r, &title)
             })?;
         }
-        out.push(json!({
-            "robot": robot.name(), "stage": stage, "controller": settings, "seeds": seeds,
-            "score": score, "uptime_s": uptime,
-            "limit_violations": runs.iter().map(|r| r.violation_resets).collect::<Vec<_>>(),
-            "safety_stops": runs.iter().map(|r| r.safety_stop).collect::<Vec<_>>(),
-            "scores": runs.iter().map(|r| r.score).collect::<Vec<_>>(),
-            "uptimes_s": runs.iter().map(|r| r.uptime_s).collect::<Vec<_>>(),
-            "swingups": runs.iter().map(|r| r.swingups).collect::<Vec<_>>(),
-            "max_passive_torque": runs.iter().map(|r| r.max_passive_torque).fold(0.0, f64::max),
-        }));
+        out.push(comp.to_json());
     }
     if let Some(d) = dir {
         println!("wrote CSV and PNG files to {}", d.display());
@@ -609,23 +582,7 @@ fn cmd_robustness(
     }
     let objs: Vec<Value> = results
         .iter()
-        .map(|r| {
-            let mut crit = serde_json::Map::new();
-            for c in &r.criteria {
-                crit.insert(
-                    c.criterion.name().into(),
-                    json!({
-                        "score": c.score,
-                        "passed": c.levels.iter().map(|l| l.passed).collect::<Vec<_>>(),
-                        "levels": c.levels,
-                    }),
-                );
-            }
-            json!({
-                "robot": r.robot.name(), "controller": r.controller, "seed": seed,
-                "quick": quick, "overall": r.overall, "criteria": crit,
-            })
-        })
+        .map(|r| report::robustness_json(r, seed, quick))
         .collect();
     Ok(single_or_both(objs))
 }
