@@ -238,6 +238,28 @@ impl SolverChoice {
     }
 }
 
+/// How the MPC counts its time budget (`max_solve_time`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum BudgetClock {
+    /// Modelled work (`mpc_runtime::nlp::cost`), not time: the same iterations, hence the same
+    /// scores, whatever the machine's load (the default of `compete`, `robustness`, `swingup`).
+    #[default]
+    Modelled,
+    /// The wall clock, as in real-time use (`serve`, `bench`, the Python controller, the firmware).
+    Wall,
+}
+
+impl BudgetClock {
+    /// Lower-case name, as on the command line and in the JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            BudgetClock::Modelled => "modelled",
+            BudgetClock::Wall => "wall",
+        }
+    }
+}
+
 /// Everything a factory needs to build one controller.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ControllerSpec {
@@ -251,6 +273,8 @@ pub struct ControllerSpec {
     pub preset: crate::mpc_glue::Preset,
     /// Contents of the `--config` TOML file, `None` for the defaults.
     pub config_toml: Option<String>,
+    /// How the MPC counts its time budget.
+    pub clock: BudgetClock,
 }
 
 /// Builds controllers. The robustness benchmark builds one per worker thread and resets it before every
@@ -287,11 +311,12 @@ impl ControllerFactory for StandardFactory {
                 let cfg = parse_pd(spec.config_toml.as_deref())?;
                 Ok(Box::new(PdStabiliser::new(crate::model::MODEL_1_1, cfg)?))
             }
-            ControllerKind::Mpc => crate::mpc_glue::build_mpc(
+            ControllerKind::Mpc => crate::mpc_glue::build_mpc_with(
                 spec.robot,
                 spec.solver,
                 spec.preset,
                 spec.config_toml.as_deref(),
+                spec.clock,
             ),
         }
     }
@@ -342,6 +367,7 @@ mod tests {
             solver: Some(SolverChoice::SqpRti),
             preset: Default::default(),
             config_toml: Some("kp = [1.0, 2.0]\nkd = [0.1, 0.2]\ntorque_limit = 5.0\n".into()),
+            clock: BudgetClock::Modelled,
         };
         assert!(f.build(&spec).is_ok());
         spec.config_toml = Some("kp = [-1.0, 2.0]\nkd = [0.1, 0.2]\ntorque_limit = 5.0\n".into());

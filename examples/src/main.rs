@@ -5,7 +5,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use examples::bench::{Stats, TimedController, TimingReport};
 use examples::competition::{self, RunResult, Stage};
 use examples::controller::{
-    ControllerFactory, ControllerKind, ControllerSpec, SolverChoice, StandardFactory,
+    BudgetClock, ControllerFactory, ControllerKind, ControllerSpec, SolverChoice, StandardFactory,
 };
 use examples::model::{Robot, State};
 use examples::mpc_glue::Preset;
@@ -95,6 +95,11 @@ struct Common {
     /// Print a single JSON object as the last line of stdout.
     #[arg(long, global = true)]
     json: bool,
+    /// How the MPC counts its time budget (`max_solve_time`): modelled work, deterministic
+    /// whatever the machine's load, or the wall clock [default: modelled for swingup, compete
+    /// and robustness; wall for bench and serve].
+    #[arg(long, global = true, value_enum)]
+    clock: Option<BudgetClock>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -230,6 +235,7 @@ struct Ctx {
     common: Common,
     config_toml: Option<String>,
     factory: StandardFactory,
+    clock: BudgetClock,
 }
 
 impl Ctx {
@@ -240,6 +246,7 @@ impl Ctx {
             solver: self.common.solver,
             preset: self.common.preset,
             config_toml: self.config_toml.clone(),
+            clock: self.clock,
         }
     }
     fn out_dir(&self) -> Result<Option<&Path>, String> {
@@ -626,10 +633,15 @@ fn run(cli: Cli) -> Result<(), String> {
                 .map_err(|e| format!("cannot read config file {}: {e}", p.display()))?,
         ),
     };
+    let clock = common.clock.unwrap_or(match command {
+        Command::Bench { .. } | Command::Serve => BudgetClock::Wall,
+        _ => BudgetClock::Modelled,
+    });
     let ctx = Ctx {
         common,
         config_toml,
         factory,
+        clock,
     };
     // Build once up front so that a bad config or an unavailable controller fails before any work.
     for robot in ctx.common.robot.robots() {

@@ -6,13 +6,15 @@
 //! overrides `solver_type`. With `friction_compensation = true` the two-input model is used, its passive
 //! joint bounded by `friction_compensation_on_inactive_joint`.
 
-use crate::controller::{Controller, Prediction, SolveOutcome, SolverChoice, StepTiming};
+use crate::controller::{
+    BudgetClock, Controller, Prediction, SolveOutcome, SolverChoice, StepTiming,
+};
 use crate::model::{Robot, State};
 use generated::PendulumParams;
 use mpc_runtime::controller::{
     ControlStatus, Controller as Mpc, ControllerOptions, QpBackend, QpSolverKind, SolverType,
 };
-use mpc_runtime::nlp::StdClock;
+use mpc_runtime::nlp::{Clock, ModelledClock, StdClock};
 use mpc_runtime::OcpModel;
 use std::time::Instant;
 
@@ -29,6 +31,37 @@ pub type Options1 = ControllerOptions<f64, 1, SHOOTING_NODES>;
 /// The options of a two-input controller.
 pub type Options2 = ControllerOptions<f64, 2, SHOOTING_NODES>;
 
+/// The clock an [`MpcController`] budgets its solves with.
+enum HostClock {
+    Wall(StdClock),
+    Modelled(ModelledClock),
+}
+
+impl HostClock {
+    fn new(kind: BudgetClock) -> Self {
+        match kind {
+            BudgetClock::Wall => HostClock::Wall(StdClock::default()),
+            BudgetClock::Modelled => HostClock::Modelled(ModelledClock::default()),
+        }
+    }
+}
+
+impl Clock for HostClock {
+    fn micros(&self) -> u64 {
+        match self {
+            HostClock::Wall(c) => c.micros(),
+            HostClock::Modelled(c) => c.micros(),
+        }
+    }
+
+    fn charge(&self, us: u64) {
+        match self {
+            HostClock::Wall(c) => c.charge(us),
+            HostClock::Modelled(c) => c.charge(us),
+        }
+    }
+}
+
 /// The host adapter around the no_std controller.
 pub struct MpcController<M, const NU: usize, const NZ: usize>
 where
@@ -37,7 +70,8 @@ where
     inner: Mpc<f64, M, QpBackend<f64, NU, SHOOTING_NODES, NZ>, NU, SHOOTING_NODES>,
     options: ControllerOptions<f64, NU, SHOOTING_NODES>,
     model: M,
-    clock: StdClock,
+    clock: HostClock,
+    budget_clock: BudgetClock,
     timing: Option<StepTiming>,
     /// Time of the last call that solved (or tried to), the start of the prediction.
     solve_t: Option<f64>,
@@ -51,13 +85,15 @@ where
     pub fn new(
         options: ControllerOptions<f64, NU, SHOOTING_NODES>,
         model: M,
+        budget_clock: BudgetClock,
     ) -> Result<Self, String> {
         let inner = Mpc::with_options(options.clone(), model.clone()).map_err(|e| e.to_string())?;
         Ok(Self {
             inner,
             options,
             model,
-            clock: StdClock::default(),
+            clock: HostClock::new(budget_clock),
+            budget_clock,
             timing: None,
             solve_t: None,
         })
@@ -93,10 +129,12 @@ where
             }
         };
         format!(
-            "MPC {solver}, N={SHOOTING_NODES}, T={} s, every {} ms, {qp}{}",
+            "MPC {solver}, N={SHOOTING_NODES}, T={} s, every {} ms, {qp}{}, budget {} ms ({} clock)",
             o.prediction_horizon,
             o.mpc_cycle_dt * 1e3,
-            if o.wrap_angle { ", wrap_angle" } else { "" }
+            if o.wrap_angle { ", wrap_angle" } else { "" },
+            o.max_solve_time * 1e3,
+            self.budget_clock.name()
         )
     }
 
@@ -316,12 +354,24 @@ fn merged_table(
     Ok(table)
 }
 
-/// Build the MPC controller for `robot` with `solver`, from the `--config` TOML text or the preset.
+/// Build the MPC controller for `robot` with `solver`, from the `--config` TOML text or the
+/// preset, its budget on the modelled clock.
 pub fn build_mpc(
     robot: Robot,
     solver: Option<SolverChoice>,
     preset: Preset,
     config_toml: Option<&str>,
+) -> Result<Box<dyn Controller>, String> {
+    build_mpc_with(robot, solver, preset, config_toml, BudgetClock::Modelled)
+}
+
+/// [`build_mpc`] with its budget on `clock`.
+pub fn build_mpc_with(
+    robot: Robot,
+    solver: Option<SolverChoice>,
+    preset: Preset,
+    config_toml: Option<&str>,
+    clock: BudgetClock,
 ) -> Result<Box<dyn Controller>, String> {
     let mut table = merged_table(robot, preset, config_toml)?;
     let prediction_model: PredictionModel = table
@@ -352,7 +402,7 @@ pub fn build_mpc(
         }
         let model = generated::two_input::Model { p: params };
         Ok(Box::new(MpcController::<_, 2, DENSE_VARIABLES_2>::new(
-            options, model,
+            options, model, clock,
         )?))
     } else {
         let mut options: Options1 = table.try_into().map_err(invalid)?;
@@ -364,25 +414,25 @@ pub fn build_mpc(
             (Robot::Acrobot, false) => {
                 let model = generated::acrobot::Model { p: params };
                 Ok(Box::new(MpcController::<_, 1, DENSE_VARIABLES_1>::new(
-                    options, model,
+                    options, model, clock,
                 )?))
             }
             (Robot::Pendubot, false) => {
                 let model = generated::pendubot::Model { p: params };
                 Ok(Box::new(MpcController::<_, 1, DENSE_VARIABLES_1>::new(
-                    options, model,
+                    options, model, clock,
                 )?))
             }
             (Robot::Acrobot, true) => {
                 let model = generated::acrobot_robot::Model { p: params };
                 Ok(Box::new(MpcController::<_, 1, DENSE_VARIABLES_1>::new(
-                    options, model,
+                    options, model, clock,
                 )?))
             }
             (Robot::Pendubot, true) => {
                 let model = generated::pendubot_robot::Model { p: params };
                 Ok(Box::new(MpcController::<_, 1, DENSE_VARIABLES_1>::new(
-                    options, model,
+                    options, model, clock,
                 )?))
             }
         }

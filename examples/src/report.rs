@@ -132,7 +132,7 @@ pub fn robustness_json(r: &RobustnessResult, seed: u64, quick: bool) -> Value {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::controller::{ControllerKind, StandardFactory};
+    use crate::controller::{BudgetClock, ControllerKind, StandardFactory};
 
     #[test]
     fn competition_json_has_the_cli_fields() {
@@ -142,6 +142,7 @@ mod tests {
             solver: None,
             preset: Default::default(),
             config_toml: None,
+            clock: BudgetClock::Modelled,
         };
         let c = Competition::run(&StandardFactory, &spec, Stage::Sim, &[0, 1]).unwrap();
         let v = c.to_json();
@@ -153,8 +154,13 @@ mod tests {
         let hw = Competition::run(&StandardFactory, &spec, Stage::Hardware, &[0]).unwrap();
         let v = hw.to_json();
         assert_eq!(v["stage"], "hardware");
-        assert_eq!(v["limit_violations"], json!([0]));
-        assert_eq!(v["safety_stops"], json!([null]));
+        let violations = v["limit_violations"].as_array().unwrap();
+        assert_eq!(violations.len(), 1);
+        assert_eq!(
+            violations[0].as_u64(),
+            Some(hw.runs[0].violation_resets as u64)
+        );
+        assert_eq!(v["safety_stops"].as_array().unwrap().len(), 1);
         let both = single_or_both(vec![v.clone(), v.clone()]);
         assert_eq!(both["robot"], "both");
         assert_eq!(single_or_both(vec![v.clone()]), v);

@@ -649,7 +649,7 @@ pub fn write_scores_csv<W: std::io::Write>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::controller::{ControllerKind, SolverChoice, StandardFactory};
+    use crate::controller::{BudgetClock, ControllerKind, SolverChoice, StandardFactory};
     use crate::model::MODEL_1_0;
 
     fn spec(kind: ControllerKind, robot: Robot) -> ControllerSpec {
@@ -659,6 +659,7 @@ mod tests {
             solver: Some(SolverChoice::SqpRti),
             preset: Default::default(),
             config_toml: None,
+            clock: BudgetClock::Modelled,
         }
     }
 

@@ -7,7 +7,7 @@
 
 use crate::nlp::ddp::{DdpSettings, DdpSolver};
 use crate::nlp::sqp::{SqpSettings, SqpSolver};
-use crate::nlp::{Clock, NlpStatus, OcpDefinition, Trajectory};
+use crate::nlp::{cost, Clock, Deadline, NlpStatus, OcpDefinition, Trajectory};
 use crate::problem::{OcpModel, StateCost};
 use crate::qp::{
     CondensingActiveSet, IpmMode, OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus,
@@ -935,7 +935,9 @@ where
                 self.solve_interval = elapsed;
             }
             self.last_solve = Some(t);
-            self.solve_step(&x, elapsed, jumped, clock);
+            // One budget for the whole call, warm start included.
+            let mut deadline = Deadline::after(clock, self.sqp.settings.max_solve_time_us);
+            self.solve_step(&x, elapsed, jumped, clock, &mut deadline);
             self.pid_integral = T::ZERO;
         } else {
             self.last_status = ControlStatus::Held;
@@ -1089,36 +1091,52 @@ where
         self.pid_integral = T::ZERO;
     }
 
-    fn solve_step<C: Clock>(&mut self, x: &[T; NX], elapsed: T, jumped: bool, clock: &C) {
+    fn solve_step<C: Clock>(
+        &mut self,
+        x: &[T; NX],
+        elapsed: T,
+        jumped: bool,
+        clock: &C,
+        deadline: &mut Deadline,
+    ) {
         // Keep the stored angles on the same branch as the measurement.
         self.align_branch(x);
         let status = match self.options.solver_type {
             SolverType::Sqp => {
                 if jumped && self.options.warm_start {
-                    self.warm_start(x, clock);
+                    self.warm_start(x, clock, deadline);
                 }
                 self.sqp.w.shift_time(elapsed, &self.ocp.interval);
-                self.sqp.solve(&self.model, &self.ocp, x, clock)
+                self.sqp
+                    .solve_within(&self.model, &self.ocp, x, clock, deadline)
             }
             SolverType::Ddp => {
                 self.ddp.w.shift_time(elapsed, &self.ocp.interval);
-                self.ddp.solve(&self.model, &self.ocp, x, clock)
+                self.ddp
+                    .solve_within(&self.model, &self.ocp, x, clock, deadline)
             }
             SolverType::SqpRti => {
                 if jumped && self.options.warm_start {
-                    let warm = self.warm_start(x, clock);
+                    let warm = self.warm_start(x, clock, deadline);
                     if warm.is_usable() {
+                        clock.charge(cost::LINEARIZATION_US);
                         self.prepared =
                             self.sqp.prepare(&self.model, &self.ocp, T::ZERO) == NlpStatus::Success;
                     }
                 }
                 if !self.prepared {
                     let lag = if self.has_stored { elapsed } else { T::ZERO };
+                    clock.charge(cost::LINEARIZATION_US);
                     let status = self.sqp.prepare(&self.model, &self.ocp, lag);
                     self.prepared = status == NlpStatus::Success;
                 }
                 let status = if self.prepared {
-                    self.sqp.feedback(x)
+                    let status = self.sqp.feedback(x);
+                    clock.charge(
+                        cost::QP_SOLVE_US
+                            + cost::QP_ITERATION_US * u64::from(self.sqp.stats.qp_iterations),
+                    );
+                    status
                 } else {
                     NlpStatus::QpFailure(crate::qp::QpStatus::NumericalFailure)
                 };
@@ -1153,7 +1171,12 @@ where
     /// The warm start after a (re)start: full SQP solves from several input guesses (none, and
     /// a constant push either way), keeping the cheapest plausible solution. One guess alone
     /// can stall in the symmetric local minimum of a pendulum hanging at rest.
-    fn warm_start<C: Clock>(&mut self, x: &[T; NX], clock: &C) -> NlpStatus {
+    fn warm_start<C: Clock>(
+        &mut self,
+        x: &[T; NX],
+        clock: &C,
+        deadline: &mut Deadline,
+    ) -> NlpStatus {
         // Fractions of the input bound that the guesses push with.
         const PUSHES: [f64; 3] = [0.0, 0.5, -0.5];
         let mut best: Option<(T, Trajectory<T, NX, NU, N>, NlpStatus)> = None;
@@ -1162,18 +1185,25 @@ where
                 // Standing still is what got it stuck.
                 continue;
             }
+            if best.is_some() && deadline.passed(clock) {
+                // Anytime: the best guess so far is what there is time for.
+                break;
+            }
             let mut guess = Trajectory::constant(x);
             for u in guess.u.iter_mut() {
                 for (i, ui) in u.iter_mut().enumerate() {
                     *ui = T::lit(push) * self.ocp.ubu[i];
                 }
             }
+            clock.charge(cost::EVALUATION_US);
             guess.roll_out(&self.model, x, &self.ocp.interval);
             if !guess.is_finite() {
                 continue;
             }
             self.sqp.set_guess(&guess);
-            let status = self.sqp.solve(&self.model, &self.ocp, x, clock);
+            let status = self
+                .sqp
+                .solve_within(&self.model, &self.ocp, x, clock, deadline);
             let cost = self.sqp.stats.cost;
             let usable =
                 status.is_usable() && self.sqp.w.is_finite() && self.is_plausible(&self.sqp.w);

@@ -9,7 +9,8 @@
 use clap::ValueEnum;
 use examples::competition::{self, Stage};
 use examples::controller::{
-    Controller, ControllerFactory, ControllerKind, ControllerSpec, SolverChoice, StandardFactory,
+    BudgetClock, Controller, ControllerFactory, ControllerKind, ControllerSpec, SolverChoice,
+    StandardFactory,
 };
 use examples::model::{Robot, State, MODEL_1_1};
 use examples::mpc_glue::Preset;
@@ -134,6 +135,7 @@ fn mpc_spec(
     preset: &str,
     config: Option<&Bound<'_, PyAny>>,
     solver: Option<&str>,
+    clock: BudgetClock,
 ) -> PyResult<ControllerSpec> {
     Ok(ControllerSpec {
         kind: ControllerKind::Mpc,
@@ -143,6 +145,7 @@ fn mpc_spec(
             .transpose()?,
         preset: parse_enum::<Preset>("preset", preset)?,
         config_toml: config_toml(config)?,
+        clock,
     })
 }
 
@@ -244,7 +247,7 @@ impl PyController {
         solver: Option<&str>,
     ) -> PyResult<Self> {
         let robot = parse_enum::<Robot>("robot", robot)?;
-        let spec = mpc_spec(robot, preset, config, solver)?;
+        let spec = mpc_spec(robot, preset, config, solver, BudgetClock::Wall)?;
         let inner = StandardFactory
             .build(&spec)
             .map_err(PyValueError::new_err)?;
@@ -471,7 +474,7 @@ fn simulate(
             "t_final must be a positive number of seconds, got {t_final}"
         )));
     }
-    let spec = mpc_spec(robot, preset, config, solver)?;
+    let spec = mpc_spec(robot, preset, config, solver, BudgetClock::Modelled)?;
     let mut c = StandardFactory
         .build(&spec)
         .map_err(PyValueError::new_err)?;
@@ -537,7 +540,7 @@ fn compete(
     let seeds = seeds.map_or(Ok(vec![0]), extract_seeds)?;
     let specs = parse_robots(robot)?
         .into_iter()
-        .map(|r| mpc_spec(r, preset, config, solver))
+        .map(|r| mpc_spec(r, preset, config, solver, BudgetClock::Modelled))
         .collect::<PyResult<Vec<_>>>()?;
     let out = py.detach(|| {
         specs
@@ -589,7 +592,7 @@ fn robustness(
     }
     let specs = parse_robots(robot)?
         .into_iter()
-        .map(|r| mpc_spec(r, preset, config, solver))
+        .map(|r| mpc_spec(r, preset, config, solver, BudgetClock::Modelled))
         .collect::<PyResult<Vec<_>>>()?;
     for spec in &specs {
         StandardFactory.build(spec).map_err(PyValueError::new_err)?;

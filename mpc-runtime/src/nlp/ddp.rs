@@ -6,7 +6,7 @@
 //! Lagrangian outer loop (hard bounds) or as their L1 + L2 penalty (soft bounds). acados' DDP
 //! accepts no inequality constraints; this one does.
 
-use super::{Clock, NlpStatus, OcpDefinition, SolveStats, Trajectory};
+use super::{cost, Clock, Deadline, NlpStatus, OcpDefinition, SolveStats, Trajectory};
 use crate::problem::OcpModel;
 use crate::real::Real;
 
@@ -124,11 +124,28 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
         M: OcpModel<T, NX, NU>,
         C: Clock,
     {
+        let mut deadline = Deadline::after(clock, self.settings.max_solve_time_us);
+        self.solve_within(model, def, x0, clock, &mut deadline)
+    }
+
+    /// [`solve`](Self::solve) within `deadline` (shared with other work of the same call)
+    /// instead of its own budget.
+    pub fn solve_within<M, C>(
+        &mut self,
+        model: &M,
+        def: &OcpDefinition<T, NX, NU, N>,
+        x0: &[T; NX],
+        clock: &C,
+        deadline: &mut Deadline,
+    ) -> NlpStatus
+    where
+        M: OcpModel<T, NX, NU>,
+        C: Clock,
+    {
         self.stats = SolveStats::default();
         if !def.accepts(x0) {
             return NlpStatus::InvalidInput;
         }
-        let start = clock.micros();
         for k in 0..N {
             for i in 0..NU {
                 let u = self.w.u[k][i];
@@ -148,13 +165,12 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
             // Inner loop: DDP on the augmented Lagrangian with fixed multipliers.
             let mut converged = false;
             while iterations < self.settings.nlp_max_iter {
-                if self.settings.max_solve_time_us > 0
-                    && clock.micros().saturating_sub(start) >= self.settings.max_solve_time_us
-                {
+                if !deadline.allows(clock) {
                     self.stats.iterations = iterations;
                     return NlpStatus::Timeout;
                 }
                 iterations += 1;
+                clock.charge(cost::BACKWARD_PASS_US + cost::EVALUATION_US);
                 let Some((gradient, expected)) = self.backward_pass(model, def) else {
                     self.regularization = (self.regularization * T::lit(10.0)).max(T::lit(1e-6));
                     if self.regularization > T::lit(1e10) {

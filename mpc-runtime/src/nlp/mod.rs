@@ -47,10 +47,33 @@ impl NlpStatus {
     }
 }
 
-/// A monotonic clock the platform provides (std clock on the host, a hardware timer on a board).
+/// A monotonic clock the platform provides (std clock on the host, a hardware timer on a board),
+/// or a clock that counts modelled work instead of time ([`ModelledClock`]).
 pub trait Clock {
     /// Microseconds since an arbitrary, fixed origin.
     fn micros(&self) -> u64;
+
+    /// Charges `us` microseconds of modelled work (the solvers call it as they work): a clock
+    /// that counts work advances by it, a real clock ignores it.
+    fn charge(&self, _us: u64) {}
+}
+
+/// The modelled cost of each piece of solver work, microseconds: the figures of the host this
+/// project is measured on, for the pendulum's OCP (`NX = 4`, `N = 20`; `bench` reports the real
+/// ones). A [`ModelledClock`] advances by them, so that time budgets give the same iterations,
+/// and hence the same results, whatever the machine's load.
+pub mod cost {
+    /// Linearising the OCP and building its QP (the SQP-RTI preparation phase, condensing
+    /// included).
+    pub const LINEARIZATION_US: u64 = 10;
+    /// Solving a prepared QP, besides its iterations.
+    pub const QP_SOLVE_US: u64 = 3;
+    /// One QP (active-set or interior-point) iteration.
+    pub const QP_ITERATION_US: u64 = 1;
+    /// Rolling out and evaluating a trial point (a line-search step, a DDP forward pass).
+    pub const EVALUATION_US: u64 = 3;
+    /// One DDP backward pass.
+    pub const BACKWARD_PASS_US: u64 = 8;
 }
 
 /// A clock that never advances: no time budget.
@@ -79,6 +102,72 @@ impl Default for StdClock {
 impl Clock for StdClock {
     fn micros(&self) -> u64 {
         self.0.elapsed().as_micros() as u64
+    }
+}
+
+/// A clock that reads the work charged to it ([`cost`]), not time: deterministic budgets, for
+/// benchmarks and scores that must not depend on the machine's load.
+#[derive(Debug, Default)]
+pub struct ModelledClock {
+    spent: core::cell::Cell<u64>,
+}
+
+impl Clock for ModelledClock {
+    fn micros(&self) -> u64 {
+        self.spent.get()
+    }
+
+    fn charge(&self, us: u64) {
+        self.spent.set(self.spent.get().saturating_add(us));
+    }
+}
+
+/// The time budget of a solve (or of a whole control call): the clock reading by which it must
+/// have returned. An iteration starts only if the time left exceeds the longest iteration so
+/// far, so that the budget holds rather than being overrun by the iteration that crosses it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Deadline {
+    at: u64,
+    last: u64,
+    longest: u64,
+}
+
+impl Deadline {
+    /// No budget.
+    pub const NONE: Deadline = Deadline {
+        at: u64::MAX,
+        last: 0,
+        longest: 0,
+    };
+
+    /// `budget_us` microseconds from now on `clock` (`0`: no budget).
+    pub fn after<C: Clock>(clock: &C, budget_us: u64) -> Self {
+        if budget_us == 0 {
+            return Self::NONE;
+        }
+        let now = clock.micros();
+        Deadline {
+            at: now.saturating_add(budget_us),
+            last: now,
+            longest: 0,
+        }
+    }
+
+    /// Whether one more iteration fits; call it once per iteration, before the iteration's work
+    /// (the time since the previous call is taken as an iteration's cost).
+    pub fn allows<C: Clock>(&mut self, clock: &C) -> bool {
+        if self.at == u64::MAX {
+            return true;
+        }
+        let now = clock.micros();
+        self.longest = self.longest.max(now.saturating_sub(self.last));
+        self.last = now;
+        now.saturating_add(self.longest) < self.at
+    }
+
+    /// Whether the budget is spent.
+    pub fn passed<C: Clock>(&self, clock: &C) -> bool {
+        self.at != u64::MAX && clock.micros() >= self.at
     }
 }
 

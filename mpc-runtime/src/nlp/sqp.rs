@@ -2,8 +2,8 @@
 //! real-time iteration).
 
 use super::{
-    apply_step, blend_multipliers, cost_slope, evaluate, kkt_residual, linearize, max_multiplier,
-    Clock, Evaluation, NlpStatus, OcpDefinition, SolveStats, Trajectory,
+    apply_step, blend_multipliers, cost, cost_slope, evaluate, kkt_residual, linearize,
+    max_multiplier, Clock, Deadline, Evaluation, NlpStatus, OcpDefinition, SolveStats, Trajectory,
 };
 use crate::problem::OcpModel;
 use crate::qp::{OcpQp, OcpQpSolution, OcpQpSolver, QpStatus};
@@ -108,6 +108,24 @@ where
         M: OcpModel<T, NX, NU>,
         C: Clock,
     {
+        let mut deadline = Deadline::after(clock, self.settings.max_solve_time_us);
+        self.solve_within(model, def, x0, clock, &mut deadline)
+    }
+
+    /// [`solve`](Self::solve) within `deadline` (shared with other work of the same call)
+    /// instead of its own budget.
+    pub fn solve_within<M, C>(
+        &mut self,
+        model: &M,
+        def: &OcpDefinition<T, NX, NU, N>,
+        x0: &[T; NX],
+        clock: &C,
+        deadline: &mut Deadline,
+    ) -> NlpStatus
+    where
+        M: OcpModel<T, NX, NU>,
+        C: Clock,
+    {
         self.stats = SolveStats::default();
         if !def.accepts(x0) {
             return NlpStatus::InvalidInput;
@@ -116,9 +134,9 @@ where
             self.w = Trajectory::constant(x0);
             self.lam = OcpQpSolution::new();
         }
-        let start = clock.micros();
         let mut current: Option<Evaluation<T>> = None;
         for iter in 0..=self.settings.nlp_max_iter {
+            clock.charge(cost::LINEARIZATION_US);
             let Some(cost) = linearize(
                 model,
                 def,
@@ -139,13 +157,14 @@ where
             if iter == self.settings.nlp_max_iter {
                 break;
             }
-            if self.settings.max_solve_time_us > 0
-                && clock.micros().saturating_sub(start) >= self.settings.max_solve_time_us
-            {
+            if !deadline.allows(clock) {
                 return NlpStatus::Timeout;
             }
             let status = self.qp_solver.solve(&self.qp, &mut self.step);
             self.stats.qp_iterations += self.step.iterations;
+            clock.charge(
+                cost::QP_SOLVE_US + cost::QP_ITERATION_US * u64::from(self.step.iterations),
+            );
             if !matches!(status, QpStatus::Solved | QpStatus::MaxIterations) {
                 return NlpStatus::QpFailure(status);
             }
@@ -153,7 +172,7 @@ where
                 Some(e) => e,
                 None => evaluate(model, def, &self.w, x0),
             };
-            match self.line_search(model, def, x0, &here) {
+            match self.line_search(model, def, x0, &here, clock) {
                 Some((alpha, e)) => {
                     core::mem::swap(&mut self.w, &mut self.trial);
                     blend_multipliers(&mut self.lam, &self.step, alpha);
@@ -168,12 +187,13 @@ where
 
     /// Backtracking on the L1 merit function `cost + soft penalty + mu * violation`; leaves the
     /// accepted point in `self.trial`.
-    fn line_search<M: OcpModel<T, NX, NU>>(
+    fn line_search<M: OcpModel<T, NX, NU>, C: Clock>(
         &mut self,
         model: &M,
         def: &OcpDefinition<T, NX, NU, N>,
         x0: &[T; NX],
         here: &Evaluation<T>,
+        clock: &C,
     ) -> Option<(T, Evaluation<T>)> {
         // The penalty must exceed the multipliers for the QP step to descend the merit.
         let needed = T::lit(1.1) * max_multiplier(&self.step);
@@ -187,6 +207,7 @@ where
         let mut alpha = T::ONE;
         while alpha >= self.settings.min_step {
             apply_step(&self.w, &self.step, alpha, &mut self.trial);
+            clock.charge(cost::EVALUATION_US);
             let e = evaluate(model, def, &self.trial, x0);
             let m = merit(&e);
             if m.is_finite() && m <= merit0 + self.settings.armijo * alpha * slope + rounding {
