@@ -5,13 +5,15 @@ use crate::model::State;
 use serde::Serialize;
 use std::time::Instant;
 
-/// Median, 99th percentile (nearest rank) and maximum of a sample.
+/// Median, 99th and 99.9th percentiles (nearest rank) and maximum of a sample.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Stats {
     /// Median.
     pub median: f64,
     /// 99th percentile, nearest rank.
     pub p99: f64,
+    /// 99.9th percentile, nearest rank.
+    pub p999: f64,
     /// Maximum.
     pub max: f64,
 }
@@ -34,6 +36,7 @@ impl Stats {
         Some(Stats {
             median,
             p99: rank(0.99),
+            p999: rank(0.999),
             max: s[n - 1],
         })
     }
@@ -129,11 +132,39 @@ pub struct TimingReport {
     pub qp_iter_median: Option<f64>,
     /// Solves reported as failed.
     pub failures: usize,
+    /// Whole `control` calls, every call (the host's wall clock).
+    pub call_us: Option<Stats>,
+    /// The controller's time budget per call (us), when it has one.
+    pub budget_us: Option<f64>,
+    /// Calls longer than the budget on the host's wall clock.
+    pub over_budget_wall: usize,
+    /// Calls that used more than the budget on the controller's own clock.
+    pub over_budget_own: usize,
 }
 
 impl TimingReport {
-    /// Summarise `samples`: the controller's reports where it gives them, the host's clock otherwise.
-    pub fn from_samples(samples: &[StepSample]) -> TimingReport {
+    /// Summarise `samples`: the controller's reports where it gives them, the host's clock
+    /// otherwise; calls over `budget_us` counted on both clocks.
+    pub fn from_samples(samples: &[StepSample], budget_us: Option<f64>) -> TimingReport {
+        let calls: Vec<f64> = samples.iter().map(|s| s.control_us).collect();
+        let over = |v: f64| budget_us.is_some_and(|b| v > b);
+        let over_budget_wall = calls.iter().filter(|v| over(**v)).count();
+        let over_budget_own = samples
+            .iter()
+            .filter_map(|s| s.reported.and_then(|r| r.budget_used_us))
+            .filter(|v| over(*v))
+            .count();
+        let report = Self::phases(samples);
+        TimingReport {
+            call_us: Stats::of(&calls),
+            budget_us,
+            over_budget_wall,
+            over_budget_own,
+            ..report
+        }
+    }
+
+    fn phases(samples: &[StepSample]) -> TimingReport {
         let reported: Vec<StepTiming> = samples.iter().filter_map(|s| s.reported).collect();
         if reported.is_empty() {
             let fb: Vec<f64> = samples.iter().map(|s| s.control_us).collect();
@@ -151,6 +182,10 @@ impl TimingReport {
                 solve_us: Stats::of(&whole),
                 qp_iter_median: None,
                 failures: 0,
+                call_us: None,
+                budget_us: None,
+                over_budget_wall: 0,
+                over_budget_own: 0,
             };
         }
         let col = |f: fn(&StepTiming) -> Option<f64>| -> Vec<f64> {
@@ -181,8 +216,55 @@ impl TimingReport {
                 .iter()
                 .filter(|r| r.outcome == Some(SolveOutcome::Failed))
                 .count(),
+            call_us: None,
+            budget_us: None,
+            over_budget_wall: 0,
+            over_budget_own: 0,
         }
     }
+}
+
+/// Largest decimal exponent of the fuzzed huge states (`1e300`).
+const FUZZ_MAX_EXPONENT: i32 = 300;
+
+/// Wall times (us) of `count` calls of `controller` on fuzzed measurements, and how many of
+/// them answered a non-finite torque: any finite state
+/// (angles within four turns and speeds to 40 rad/s, or any magnitude up to `1e300`), at times
+/// that mostly follow the 2 ms cycle and sometimes jump ahead (as after a reset), each call
+/// followed by its `after_output`.
+pub fn fuzz_calls(controller: &mut dyn Controller, count: usize, seed: u64) -> (Vec<f64>, usize) {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut t = 0.0;
+    let mut times = Vec::with_capacity(count);
+    let mut non_finite = 0;
+    for _ in 0..count {
+        let x: State = if rng.gen_bool(0.5) {
+            let q = 4.0 * std::f64::consts::TAU;
+            [
+                rng.gen_range(-q..q),
+                rng.gen_range(-q..q),
+                rng.gen_range(-40.0..40.0),
+                rng.gen_range(-40.0..40.0),
+            ]
+        } else {
+            std::array::from_fn(|_| {
+                let sign = if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
+                sign * 10f64.powi(rng.gen_range(-FUZZ_MAX_EXPONENT..=FUZZ_MAX_EXPONENT))
+            })
+        };
+        t += if rng.gen_bool(0.9) {
+            crate::model::DT
+        } else {
+            rng.gen_range(0.0..2.0)
+        };
+        let t0 = Instant::now();
+        let u = controller.control(&x, t);
+        times.push(t0.elapsed().as_secs_f64() * 1e6);
+        non_finite += usize::from(!u.iter().all(|v| v.is_finite()));
+        controller.after_output();
+    }
+    (times, non_finite)
 }
 
 #[cfg(test)]
@@ -208,9 +290,18 @@ mod tests {
         let run = crate::competition::compete(&mut timed, crate::model::Robot::Acrobot, 4);
         assert_eq!(timed.samples.len(), run.controller_calls);
         assert_eq!(run.controller_calls, 30000 - 15 * 100);
-        let r = TimingReport::from_samples(&timed.samples);
+        let r = TimingReport::from_samples(&timed.samples, None);
         assert_eq!((r.source, r.steps), (TimingSource::Host, 28500));
+        assert_eq!(r.call_us.unwrap().max, r.feedback_us.unwrap().max);
         assert!(r.solve_us.unwrap().max >= r.feedback_us.unwrap().max);
+    }
+
+    #[test]
+    fn fuzzed_calls_are_timed_one_by_one() {
+        let mut z = crate::controller::ZeroController;
+        let (times, non_finite) = fuzz_calls(&mut z, 100, 1);
+        assert_eq!((times.len(), non_finite), (100, 0));
+        assert!(times.iter().all(|t| t.is_finite() && *t >= 0.0));
     }
 
     #[test]
@@ -241,14 +332,24 @@ mod tests {
             rep(20.0, 4.0, 5, false),
             rep(30.0, 6.0, 4, true),
         ];
-        let r = TimingReport::from_samples(&s);
+        let r = TimingReport::from_samples(&s, Some(500.0));
         assert_eq!(r.source, TimingSource::Controller);
+        // Three calls of 1000 us and one of 0.1 us against a 500 us budget on the wall clock;
+        // none reported its own clock's use.
+        assert_eq!((r.over_budget_wall, r.over_budget_own), (3, 0));
+        assert_eq!(r.call_us.unwrap().p999, 1000.0);
         assert_eq!((r.steps, r.solves, r.failures), (4, 3, 1));
         assert_eq!(r.prep_us.unwrap().median, 20.0);
         assert_eq!(r.feedback_us.unwrap().max, 6.0);
         assert_eq!(r.solve_us.unwrap().median, 24.0);
         assert_eq!(r.qp_iter_median, Some(4.0));
-        let r = TimingReport::from_samples(&[held, held]);
+        let mut own = rep(1.0, 1.0, 1, true);
+        if let Some(t) = own.reported.as_mut() {
+            t.budget_used_us = Some(600.0);
+        }
+        let r = TimingReport::from_samples(&[own, held], Some(500.0));
+        assert_eq!((r.over_budget_wall, r.over_budget_own), (1, 1));
+        let r = TimingReport::from_samples(&[held, held], None);
         assert_eq!(r.source, TimingSource::Host);
         assert_eq!(r.solve_us.unwrap().max, 0.2);
     }

@@ -732,28 +732,23 @@ pub fn recovery_starts(count: usize, seed: u64) -> Vec<State> {
         .collect()
 }
 
-/// For each start, the time from which the end effector stays above the threshold until
-/// `t_final` (`None`: not held at the end). Competition plant, no resets.
+/// For each start, the run from it on `stage`'s plant without scheduled resets (under its limit
+/// checks), `t_final` long. [`RunResult::held_up_from`] tells whether and when it recovered.
 pub fn recoveries(
     controller: &mut dyn Controller,
     robot: Robot,
+    stage: Stage,
     starts: &[State],
     t_final: f64,
-) -> Vec<Option<f64>> {
+) -> Vec<RunResult> {
     starts
         .iter()
         .map(|x0| {
-            controller.reset();
-            run(
-                controller,
-                robot,
-                competition_sim_config(),
-                *x0,
-                t_final,
-                &Schedule::none(),
-                0,
-            )
-            .held_up_from()
+            let mut run = swingup_stage(controller, robot, stage, *x0, t_final);
+            // Only the heights are needed to tell the recovery time.
+            run.trajectory.x = vec![];
+            run.trajectory.x_meas = vec![];
+            run
         })
         .collect()
 }

@@ -31,6 +31,8 @@ pub struct StepTiming {
     pub nlp_iterations: Option<u32>,
     /// Whether the solve succeeded; `None` when the controller does not say.
     pub outcome: Option<SolveOutcome>,
+    /// How much of its time budget the `control` call used, on the controller's own clock (us).
+    pub budget_used_us: Option<f64>,
 }
 
 /// A feedback controller as the simulator, the protocols and `serve` drive it.

@@ -139,6 +139,10 @@ enum Command {
         /// The competition stage the run follows.
         #[arg(long, value_enum, default_value_t = Stage::Sim)]
         stage: Stage,
+        /// After the run, time this many calls on fuzzed measurements (any finite state, huge
+        /// values, jumps in time).
+        #[arg(long, default_value_t = 0)]
+        fuzz: usize,
     },
     /// Serve the controller on stdin/stdout: `t q1 q2 dq1 dq2` -> `u1 u2`; `reset`; EOF ends.
     Serve,
@@ -304,7 +308,8 @@ fn cmd_swingup(ctx: &Ctx, x0: Option<State>, t_final: f64, stage: Stage) -> Resu
             save_run(d, &format!("{robot}_swingup"), &run, &title)?;
         }
         out.push(json!({
-            "robot": robot.name(), "stage": stage, "t_final": t_final, "uptime_s": run.uptime_s,
+            "robot": robot.name(), "stage": stage, "budget_clock": ctx.clock,
+            "t_final": t_final, "uptime_s": run.uptime_s,
             "held_from_s": held, "diverged": run.diverged(), "final_state": last,
             "max_passive_torque": run.max_passive_torque,
             "violation_resets": run.violation_resets, "safety_stop": run.safety_stop,
@@ -394,28 +399,32 @@ fn cmd_compete(ctx: &Ctx, seeds: &[u64], stage: Stage) -> Result<Value, String> 
 fn stats_json(s: Option<Stats>) -> Value {
     s.map_or(
         Value::Null,
-        |s| json!({"median": s.median, "p99": s.p99, "max": s.max}),
+        |s| json!({"median": s.median, "p99": s.p99, "p999": s.p999, "max": s.max}),
     )
 }
 
 fn fmt_stats(s: Option<Stats>) -> String {
     s.map_or("-".into(), |s| {
         format!(
-            "median {:9.2}  p99 {:9.2}  max {:9.2}",
-            s.median, s.p99, s.max
+            "median {:9.2}  p99 {:9.2}  p99.9 {:9.2}  max {:9.2}",
+            s.median, s.p99, s.p999, s.max
         )
     })
 }
 
-fn cmd_bench(ctx: &Ctx, seed: u64, stage: Stage) -> Result<Value, String> {
+fn cmd_bench(ctx: &Ctx, seed: u64, stage: Stage, fuzz: usize) -> Result<Value, String> {
     let dir = ctx.out_dir()?;
     let mut out = vec![];
     for robot in ctx.common.robot.robots() {
         let mut inner = ctx.factory.build(&ctx.spec(robot))?;
         let settings = inner.settings();
+        let budget_us = inner
+            .options()
+            .and_then(|o| o["max_solve_time"].as_f64())
+            .map(|s| s * 1e6);
         let mut timed = TimedController::new(inner.as_mut());
         let run = competition::compete_stage(&mut timed, robot, stage, seed);
-        let rep = TimingReport::from_samples(&timed.samples);
+        let rep = TimingReport::from_samples(&timed.samples, budget_us);
         println!(
             "{robot} bench ({} stage, seed {seed}, {settings}): score {:.4}, {} steps, {} solves, timing from the {}",
             stage.name(),
@@ -430,25 +439,48 @@ fn cmd_bench(ctx: &Ctx, seed: u64, stage: Stage) -> Result<Value, String> {
         println!("  preparation [us]  {}", fmt_stats(rep.prep_us));
         println!("  feedback    [us]  {}", fmt_stats(rep.feedback_us));
         println!("  whole solve [us]  {}", fmt_stats(rep.solve_us));
+        println!("  control call [us] {}", fmt_stats(rep.call_us));
+        println!(
+            "  budget {} us ({} clock): {} call(s) over it on the wall clock, {} by the controller's own clock",
+            budget_us.map_or("-".into(), |b| format!("{b:.0}")),
+            ctx.clock.name(),
+            rep.over_budget_wall,
+            rep.over_budget_own
+        );
         println!(
             "  QP iterations (median) {}   failures {}",
             rep.qp_iter_median.map_or("-".into(), |v| v.to_string()),
             rep.failures
         );
+        let run_samples = timed.samples.len();
+        let (fuzz_us, fuzz_non_finite) = examples::bench::fuzz_calls(&mut timed, fuzz, seed);
+        let fuzz_stats = Stats::of(&fuzz_us);
+        let fuzz_over = fuzz_us
+            .iter()
+            .filter(|t| budget_us.is_some_and(|b| **t > b))
+            .count();
+        if fuzz > 0 {
+            println!(
+                "  fuzzed calls [us] {} ({fuzz} calls, {fuzz_over} over the budget on the wall clock, {fuzz_non_finite} non-finite torques)",
+                fmt_stats(fuzz_stats)
+            );
+        }
         if let Some(d) = dir {
             let p = d.join(format!("{robot}_bench_steps.csv"));
-            let mut text = String::from("step,control_us,after_output_us,prepare_us,feedback_us,solve_us,qp_iterations,outcome\n");
-            for (k, s) in timed.samples.iter().enumerate() {
+            let mut text = String::from("step,control_us,after_output_us,prepare_us,feedback_us,solve_us,qp_iterations,nlp_iterations,budget_used_us,outcome\n");
+            for (k, s) in timed.samples[..run_samples].iter().enumerate() {
                 let r = s.reported.unwrap_or_default();
                 let o = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
                 text.push_str(&format!(
-                    "{k},{},{},{},{},{},{},{}\n",
+                    "{k},{},{},{},{},{},{},{},{},{}\n",
                     s.control_us,
                     s.after_output_us,
                     o(r.prepare_us),
                     o(r.feedback_us),
                     o(r.solve_us),
                     r.qp_iterations.map_or(String::new(), |v| v.to_string()),
+                    r.nlp_iterations.map_or(String::new(), |v| v.to_string()),
+                    o(r.budget_used_us),
                     r.outcome
                         .map_or(String::new(), |v| format!("{v:?}").to_lowercase())
                 ));
@@ -460,8 +492,12 @@ fn cmd_bench(ctx: &Ctx, seed: u64, stage: Stage) -> Result<Value, String> {
             "seed": seed, "stage": stage, "score": run.score, "timing_source": rep.source,
             "steps": rep.steps, "solves": rep.solves,
             "prep_us": stats_json(rep.prep_us), "feedback_us": stats_json(rep.feedback_us),
-            "solve_us": stats_json(rep.solve_us), "qp_iter_median": rep.qp_iter_median,
-            "failures": rep.failures,
+            "solve_us": stats_json(rep.solve_us), "call_us": stats_json(rep.call_us),
+            "qp_iter_median": rep.qp_iter_median, "failures": rep.failures,
+            "budget_us": budget_us, "budget_clock": ctx.clock,
+            "over_budget_wall": rep.over_budget_wall, "over_budget_own": rep.over_budget_own,
+            "fuzz_calls": fuzz, "fuzz_us": stats_json(fuzz_stats), "fuzz_over_budget_wall": fuzz_over,
+            "fuzz_non_finite_torques": fuzz_non_finite,
         }));
     }
     Ok(single_or_both(out))
@@ -589,7 +625,7 @@ fn cmd_robustness(
     }
     let objs: Vec<Value> = results
         .iter()
-        .map(|r| report::robustness_json(r, seed, quick))
+        .map(|r| report::robustness_json(r, seed, quick, ctx.clock))
         .collect();
     Ok(single_or_both(objs))
 }
@@ -655,7 +691,7 @@ fn run(cli: Cli) -> Result<(), String> {
             let seeds = seeds.map_or(vec![seed], |s| s.0);
             cmd_compete(&ctx, &seeds, stage)?
         }
-        Command::Bench { seed, stage } => cmd_bench(&ctx, seed, stage)?,
+        Command::Bench { seed, stage, fuzz } => cmd_bench(&ctx, seed, stage, fuzz)?,
         Command::Serve => cmd_serve(&ctx)?,
         Command::Robustness {
             criteria,

@@ -140,8 +140,10 @@ where
 
     fn control(&mut self, x: &State, t: f64) -> [f64; 2] {
         let start = Instant::now();
+        let own_start = self.clock.micros();
         let u = self.inner.control(x, t, &self.clock);
         let us = start.elapsed().as_secs_f64() * 1e6;
+        let own_us = self.clock.micros().saturating_sub(own_start) as f64;
         let status = self.inner.last_status();
         self.timing = match status {
             ControlStatus::Held => None,
@@ -163,6 +165,7 @@ where
                     nlp_iterations: (self.options.solver_type != SolverType::Ddp)
                         .then_some(self.inner.sqp().stats.iterations),
                     outcome: Some(outcome),
+                    budget_used_us: Some(own_us),
                 })
             }
         };

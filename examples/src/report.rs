@@ -2,7 +2,7 @@
 //! package (`examples/python`) report exactly the same fields.
 
 use crate::competition::{self, RunResult, Stage};
-use crate::controller::{ControllerFactory, ControllerSpec};
+use crate::controller::{BudgetClock, ControllerFactory, ControllerSpec};
 use crate::model::Robot;
 use crate::robustness::RobustnessResult;
 use rayon::prelude::*;
@@ -24,6 +24,8 @@ pub struct Competition {
     pub robot: Robot,
     /// The competition stage.
     pub stage: Stage,
+    /// How the controller counted its time budget.
+    pub clock: BudgetClock,
     /// The controller's settings line.
     pub settings: String,
     /// Seeds of the reset schedules, in the order of `runs`.
@@ -77,6 +79,7 @@ impl Competition {
         Ok(Competition {
             robot: spec.robot,
             stage,
+            clock: spec.clock,
             settings,
             seeds: seeds.to_vec(),
             runs,
@@ -97,7 +100,8 @@ impl Competition {
     pub fn to_json(&self) -> Value {
         let runs = &self.runs;
         json!({
-            "robot": self.robot.name(), "stage": self.stage, "controller": self.settings,
+            "robot": self.robot.name(), "stage": self.stage, "budget_clock": self.clock,
+            "controller": self.settings,
             "seeds": self.seeds, "score": self.mean_score(), "uptime_s": self.mean_uptime(),
             "limit_violations": runs.iter().map(|r| r.violation_resets).collect::<Vec<_>>(),
             "safety_stops": runs.iter().map(|r| r.safety_stop).collect::<Vec<_>>(),
@@ -111,7 +115,7 @@ impl Competition {
 }
 
 /// The `robustness --json` object of one robot's result.
-pub fn robustness_json(r: &RobustnessResult, seed: u64, quick: bool) -> Value {
+pub fn robustness_json(r: &RobustnessResult, seed: u64, quick: bool, clock: BudgetClock) -> Value {
     let mut crit = serde_json::Map::new();
     for c in &r.criteria {
         crit.insert(
@@ -125,14 +129,14 @@ pub fn robustness_json(r: &RobustnessResult, seed: u64, quick: bool) -> Value {
     }
     json!({
         "robot": r.robot.name(), "controller": r.controller, "seed": seed,
-        "quick": quick, "overall": r.overall, "criteria": crit,
+        "quick": quick, "budget_clock": clock, "overall": r.overall, "criteria": crit,
     })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::controller::{BudgetClock, ControllerKind, StandardFactory};
+    use crate::controller::{ControllerKind, StandardFactory};
 
     #[test]
     fn competition_json_has_the_cli_fields() {

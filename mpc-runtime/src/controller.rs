@@ -421,6 +421,13 @@ mod hardware {
     /// Soft bound on both joint speeds: the seed's hardware bound, 4 rad/s below the stage's
     /// 20 rad/s check.
     pub const VELOCITY_MAX: f64 = 16.0;
+    /// Time budget of a control call, s: three quarters of the 2 ms cycle of a 500 Hz loop, the
+    /// rest left for the measurement, the bus and the margin of the deadline.
+    pub const MAX_SOLVE_TIME: f64 = 0.0015;
+    /// SQP iterations per call: on the real-system stage 4 scored as 8 and 40 did (acrobot
+    /// 0.672, 0.670, 0.667; pendubot 0.724, 0.726 with 4 and 8, seeds 0-3), at a tenth of the
+    /// work; SQP-RTI scored 0.522 and 0.709.
+    pub const NLP_MAX_ITER: u32 = 4;
 }
 
 impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
@@ -508,7 +515,9 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
 
     /// What we would run on the real robot (`docs/protocols.md` §5), for the acrobot: the tuned
     /// acrobot with the robot's limits kept with margin (raw angles inside the `3.5 pi` window,
-    /// soft speed bounds below the 20 rad/s check). The host predicts with model 1.0.
+    /// soft speed bounds below the 20 rad/s check), in bounded time (SQP of at most
+    /// `hardware::NLP_MAX_ITER` iterations within a 1.5 ms budget). The host predicts with
+    /// model 1.0.
     pub fn hardware_acrobot() -> Self {
         Self::hardware(Self::tuned_acrobot())
     }
@@ -524,6 +533,9 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         o.velocity_max = T::lit(hardware::VELOCITY_MAX);
         o.velocity_max_final = T::lit(hardware::VELOCITY_MAX);
         o.soft_velocity_bounds = true;
+        o.max_solve_time = T::lit(hardware::MAX_SOLVE_TIME);
+        o.solver_type = SolverType::Sqp;
+        o.nlp_max_iter = hardware::NLP_MAX_ITER;
         o
     }
 

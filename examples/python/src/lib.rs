@@ -607,7 +607,7 @@ fn robustness(
             .iter()
             .map(|spec| {
                 run_robustness(&StandardFactory, spec, &crits, &opts, &|| {})
-                    .map(|r| report::robustness_json(&r, seed, quick))
+                    .map(|r| report::robustness_json(&r, seed, quick, BudgetClock::Modelled))
             })
             .collect::<Result<Vec<_>, String>>()
     });

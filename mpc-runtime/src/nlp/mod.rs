@@ -58,22 +58,23 @@ pub trait Clock {
     fn charge(&self, _us: u64) {}
 }
 
-/// The modelled cost of each piece of solver work, microseconds: the figures of the host this
-/// project is measured on, for the pendulum's OCP (`NX = 4`, `N = 20`; `bench` reports the real
-/// ones). A [`ModelledClock`] advances by them, so that time budgets give the same iterations,
-/// and hence the same results, whatever the machine's load.
+/// The modelled cost of each piece of solver work, microseconds: about twice the medians of
+/// the host this project is measured on, for the pendulum's OCP (`NX = 4`, `N = 20`), so that a
+/// modelled budget is rarely overrun on the wall clock (`bench --clock modelled` reports both).
+/// A [`ModelledClock`] advances by them, so that time budgets give the same iterations, and
+/// hence the same results, whatever the machine's load.
 pub mod cost {
     /// Linearising the OCP and building its QP (the SQP-RTI preparation phase, condensing
-    /// included).
-    pub const LINEARIZATION_US: u64 = 10;
+    /// included; measured median 13 us).
+    pub const LINEARIZATION_US: u64 = 25;
     /// Solving a prepared QP, besides its iterations.
-    pub const QP_SOLVE_US: u64 = 3;
+    pub const QP_SOLVE_US: u64 = 6;
     /// One QP (active-set or interior-point) iteration.
-    pub const QP_ITERATION_US: u64 = 1;
+    pub const QP_ITERATION_US: u64 = 2;
     /// Rolling out and evaluating a trial point (a line-search step, a DDP forward pass).
-    pub const EVALUATION_US: u64 = 3;
+    pub const EVALUATION_US: u64 = 6;
     /// One DDP backward pass.
-    pub const BACKWARD_PASS_US: u64 = 8;
+    pub const BACKWARD_PASS_US: u64 = 16;
 }
 
 /// A clock that never advances: no time budget.
