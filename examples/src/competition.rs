@@ -711,12 +711,12 @@ pub fn swingup_stage(
     )
 }
 
-/// Largest joint-1 speed of a random recovery start (rad/s): what a reset hands back at most.
+/// Largest joint-1 speed of a random recovery start (rad/s): what a simulation-stage reset hands
+/// back at most.
 pub const RECOVERY_SPEED_1: f64 = 15.0;
 /// Largest joint-2 speed of a random recovery start (rad/s).
 pub const RECOVERY_SPEED_2: f64 = 7.0;
-
-/// The random recovery starts of seed `seed`: any angles, speeds up to
+/// The random recovery starts of seed `seed` for the simulation stage: any angles, speeds up to
 /// [`RECOVERY_SPEED_1`] / [`RECOVERY_SPEED_2`].
 pub fn recovery_starts(count: usize, seed: u64) -> Vec<State> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -728,6 +728,31 @@ pub fn recovery_starts(count: usize, seed: u64) -> Vec<State> {
                 rng.gen_range(-RECOVERY_SPEED_1..RECOVERY_SPEED_1),
                 rng.gen_range(-RECOVERY_SPEED_2..RECOVERY_SPEED_2),
             ]
+        })
+        .collect()
+}
+
+/// The random recovery starts of seed `seed` for `stage`: on the simulation stage those of
+/// [`recovery_starts`]; on the real-system stage the states its resets hand over: from each of
+/// those, the stage's reset PID drives its plant toward a random target for the shortest reset.
+pub fn recovery_starts_for(stage: Stage, count: usize, seed: u64) -> Vec<State> {
+    let starts = recovery_starts(count, seed);
+    if stage == Stage::Sim {
+        return starts;
+    }
+    let rules = stage.rules();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(2);
+    starts
+        .into_iter()
+        .map(|x0| {
+            let mut sim = Simulator::new(rules.sim_config(), x0, 0);
+            let mut pid = ResetPid::with_gains(rules.plant, rules.pid, random_target(&mut rng));
+            for _ in 0..rules.reset_steps {
+                let u = pid.torque(&sim.state());
+                sim.step_with(u);
+            }
+            sim.state()
         })
         .collect()
 }
@@ -1008,6 +1033,23 @@ mod tests {
             0.1,
         );
         assert_eq!((r.safety_stop, r.violation_resets), (None, 0));
+    }
+
+    #[test]
+    fn hardware_recovery_starts_are_what_its_resets_hand_over() {
+        let sim = recovery_starts_for(Stage::Sim, 50, 7);
+        assert_eq!(sim, recovery_starts(50, 7));
+        let hw = recovery_starts_for(Stage::Hardware, 50, 7);
+        assert_eq!(hw.len(), 50);
+        let fastest = |s: &[State]| {
+            s.iter()
+                .map(|x| x[2].abs().max(x[3].abs()))
+                .fold(0.0, f64::max)
+        };
+        // The gentle PID brakes the sim-stage starts (up to 15 rad/s) within its second.
+        assert!(fastest(&sim) > 13.0);
+        assert!(fastest(&hw) < 12.0, "{}", fastest(&hw));
+        assert!(hw.iter().all(|x| !HARDWARE_LIMITS.violated(x)));
     }
 
     #[test]

@@ -497,3 +497,65 @@ fn robustness_json_and_files() {
     // No progress bar when stdout is not a terminal.
     assert!(!stderr(&o).contains("ETA"));
 }
+
+/// Spins `threads` threads until the returned flag is set: load on the machine's cores.
+fn load(
+    threads: usize,
+) -> (
+    std::sync::Arc<std::sync::atomic::AtomicBool>,
+    Vec<std::thread::JoinHandle<u64>>,
+) {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let stop = std::sync::Arc::new(AtomicBool::new(false));
+    let handles = (0..threads)
+        .map(|_| {
+            let stop = stop.clone();
+            std::thread::spawn(move || {
+                let mut n = 0u64;
+                while !stop.load(Ordering::Relaxed) {
+                    n = n.wrapping_mul(6364136223846793005).wrapping_add(1);
+                }
+                n
+            })
+        })
+        .collect();
+    (stop, handles)
+}
+
+#[test]
+fn competition_scores_do_not_depend_on_the_machines_load() {
+    // The tuned acrobot solves with full SQP within a 10 ms budget: on the wall clock its
+    // scores moved with the load (seed 2: 0.723 or 0.746); on the modelled clock they cannot.
+    let args = ["compete", "--robot", "acrobot", "--seeds", "0..4", "--json"];
+    let quiet = run(&args);
+    assert!(quiet.status.success(), "{}", stderr(&quiet));
+    let (stop, handles) = load(4);
+    let loaded = run(&args);
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    for h in handles {
+        h.join().unwrap();
+    }
+    assert!(loaded.status.success(), "{}", stderr(&loaded));
+    let (a, b) = (last_json(&quiet), last_json(&loaded));
+    assert_eq!(a["budget_clock"], "modelled");
+    assert_eq!(
+        a, b,
+        "the same binary and seeds gave different results under load"
+    );
+}
+
+#[test]
+fn hardware_stage_json_reports_limits_and_safety() {
+    let o = run(&[
+        "compete", "--stage", "hardware", "--preset", "hardware", "--robot", "pendubot", "--seeds",
+        "0..2", "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j = last_json(&o);
+    assert_eq!(j["stage"], "hardware");
+    assert_eq!(j["limit_violations"].as_array().unwrap().len(), 2);
+    assert_eq!(j["safety_stops"], serde_json::json!([null, null]));
+    assert_eq!(j["max_passive_torque"], 0.0);
+    assert!(j["score"].as_f64().unwrap() > 0.5, "{j}");
+    assert!(j["controller"].as_str().unwrap().contains("budget 1.5 ms"));
+}

@@ -1025,15 +1025,17 @@ where
             if keep {
                 continue;
             }
-            let mut turns = ((x[i] - base) / two_pi + T::lit(0.5)).floor();
-            // Step back toward the middle until the target has its half turn of room.
-            while (base + turns * two_pi).abs() > room && turns != T::ZERO {
-                turns = if turns > T::ZERO {
-                    turns - T::ONE
-                } else {
-                    turns + T::ONE
-                };
-            }
+            // The turns whose target has its half turn of room, and the nearest of them (a
+            // clamp, not a search: the measurement may be any finite number).
+            let fewest = -((room + base) / two_pi).floor();
+            let most = ((room - base) / two_pi).floor();
+            let nearest = ((x[i] - base) / two_pi + T::lit(0.5)).floor();
+            let turns = if fewest <= most {
+                nearest.max(fewest).min(most)
+            } else {
+                // No turn has room (a target far outside the window): the one nearest zero.
+                (-base / two_pi + T::lit(0.5)).floor()
+            };
             let target = base + turns * two_pi;
             if target != current {
                 self.ocp.x_ref[i] = target;

@@ -2,7 +2,7 @@
 //! plant (model 1.1) with the tuned presets, and the real robot's (model 1.0, under the
 //! real-system stage's limit checks) with the hardware presets.
 
-use examples::competition::{recoveries, recovery_starts, swingup_stage, Stage};
+use examples::competition::{recoveries, recovery_starts_for, swingup_stage, Stage};
 use examples::controller::Controller;
 use examples::model::Robot;
 use examples::mpc_glue::{build_mpc, Preset};
@@ -50,7 +50,7 @@ fn swings_up_and_holds(robot: Robot, stage: Stage) {
 
 fn recovers(robot: Robot, stage: Stage, required: usize) {
     let mut c = controller(robot, stage);
-    let starts = recovery_starts(STARTS, STARTS_SEED);
+    let starts = recovery_starts_for(stage, STARTS, STARTS_SEED);
     let runs = recoveries(c.as_mut(), robot, stage, &starts, RECOVERY_RUN);
     let times: Vec<Option<f64>> = runs.iter().map(|r| r.held_up_from()).collect();
     let ok = times
