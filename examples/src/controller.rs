@@ -81,9 +81,9 @@ pub trait Controller: Send {
         None
     }
 
-    /// The options in force as a JSON object (the same fields as `--print-config`), or `None` when
-    /// the controller has no options.
-    fn options(&self) -> Option<serde_json::Value> {
+    /// The options in force as a TOML table (the fields of `--print-config`), or `None` when the
+    /// controller has no options.
+    fn options(&self) -> Option<toml::Table> {
         None
     }
 }

@@ -420,7 +420,7 @@ fn cmd_bench(ctx: &Ctx, seed: u64, stage: Stage, fuzz: usize) -> Result<Value, S
         let settings = inner.settings();
         let budget_us = inner
             .options()
-            .and_then(|o| o["max_solve_time"].as_f64())
+            .and_then(|o| o.get("max_solve_time").and_then(toml::Value::as_float))
             .map(|s| s * 1e6);
         let mut timed = TimedController::new(inner.as_mut());
         let run = competition::compete_stage(&mut timed, robot, stage, seed);

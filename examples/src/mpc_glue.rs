@@ -72,6 +72,7 @@ where
     model: M,
     clock: HostClock,
     budget_clock: BudgetClock,
+    prediction_model: PredictionModel,
     timing: Option<StepTiming>,
     /// Time of the last call that solved (or tried to), the start of the prediction.
     solve_t: Option<f64>,
@@ -86,6 +87,7 @@ where
         options: ControllerOptions<f64, NU, SHOOTING_NODES>,
         model: M,
         budget_clock: BudgetClock,
+        prediction_model: PredictionModel,
     ) -> Result<Self, String> {
         let inner = Mpc::with_options(options.clone(), model.clone()).map_err(|e| e.to_string())?;
         Ok(Self {
@@ -94,6 +96,7 @@ where
             model,
             clock: HostClock::new(budget_clock),
             budget_clock,
+            prediction_model,
             timing: None,
             solve_t: None,
         })
@@ -235,8 +238,13 @@ where
         Some(Prediction { t, x, u })
     }
 
-    fn options(&self) -> Option<serde_json::Value> {
-        serde_json::to_value(&self.options).ok()
+    fn options(&self) -> Option<toml::Table> {
+        let mut table = toml::Table::try_from(&self.options).ok()?;
+        table.insert(
+            PREDICTION_MODEL_KEY.into(),
+            toml::Value::try_from(self.prediction_model).ok()?,
+        );
+        Some(table)
     }
 }
 
@@ -405,7 +413,10 @@ pub fn build_mpc_with(
         }
         let model = generated::two_input::Model { p: params };
         Ok(Box::new(MpcController::<_, 2, DENSE_VARIABLES_2>::new(
-            options, model, clock,
+            options,
+            model,
+            clock,
+            prediction_model,
         )?))
     } else {
         let mut options: Options1 = table.try_into().map_err(invalid)?;
@@ -417,25 +428,37 @@ pub fn build_mpc_with(
             (Robot::Acrobot, false) => {
                 let model = generated::acrobot::Model { p: params };
                 Ok(Box::new(MpcController::<_, 1, DENSE_VARIABLES_1>::new(
-                    options, model, clock,
+                    options,
+                    model,
+                    clock,
+                    prediction_model,
                 )?))
             }
             (Robot::Pendubot, false) => {
                 let model = generated::pendubot::Model { p: params };
                 Ok(Box::new(MpcController::<_, 1, DENSE_VARIABLES_1>::new(
-                    options, model, clock,
+                    options,
+                    model,
+                    clock,
+                    prediction_model,
                 )?))
             }
             (Robot::Acrobot, true) => {
                 let model = generated::acrobot_robot::Model { p: params };
                 Ok(Box::new(MpcController::<_, 1, DENSE_VARIABLES_1>::new(
-                    options, model, clock,
+                    options,
+                    model,
+                    clock,
+                    prediction_model,
                 )?))
             }
             (Robot::Pendubot, true) => {
                 let model = generated::pendubot_robot::Model { p: params };
                 Ok(Box::new(MpcController::<_, 1, DENSE_VARIABLES_1>::new(
-                    options, model, clock,
+                    options,
+                    model,
+                    clock,
+                    prediction_model,
                 )?))
             }
         }

@@ -526,7 +526,7 @@ fn load(
 fn competition_scores_do_not_depend_on_the_machines_load() {
     // The tuned acrobot solves with full SQP within a 10 ms budget: on the wall clock its
     // scores moved with the load (seed 2: 0.723 or 0.746); on the modelled clock they cannot.
-    let args = ["compete", "--robot", "acrobot", "--seeds", "0..4", "--json"];
+    let args = ["compete", "--seeds", "0..4", "--json"];
     let quiet = run(&args);
     assert!(quiet.status.success(), "{}", stderr(&quiet));
     let (stop, handles) = load(4);
@@ -537,7 +537,7 @@ fn competition_scores_do_not_depend_on_the_machines_load() {
     }
     assert!(loaded.status.success(), "{}", stderr(&loaded));
     let (a, b) = (last_json(&quiet), last_json(&loaded));
-    assert_eq!(a["budget_clock"], "modelled");
+    assert_eq!(a["results"][0]["budget_clock"], "modelled");
     assert_eq!(
         a, b,
         "the same binary and seeds gave different results under load"

@@ -149,6 +149,33 @@ fn mpc_spec(
     })
 }
 
+/// A TOML value as the matching Python object (dict, list, float, int, str, bool; a date as its
+/// text). Unlike JSON, TOML keeps infinite floats (`angle_limit = inf`: no window).
+fn toml_to_py(py: Python<'_>, v: &toml::Value) -> PyResult<Py<PyAny>> {
+    use toml::Value;
+    Ok(match v {
+        Value::Boolean(b) => PyBool::new(py, *b).to_owned().into_any().unbind(),
+        Value::Integer(i) => i.into_pyobject(py)?.into_any().unbind(),
+        Value::Float(f) => f.into_pyobject(py)?.into_any().unbind(),
+        Value::String(s) => s.into_pyobject(py)?.into_any().unbind(),
+        Value::Datetime(d) => d.to_string().into_pyobject(py)?.into_any().unbind(),
+        Value::Array(a) => {
+            let items = a
+                .iter()
+                .map(|x| toml_to_py(py, x))
+                .collect::<PyResult<Vec<_>>>()?;
+            PyList::new(py, items)?.into_any().unbind()
+        }
+        Value::Table(t) => {
+            let d = PyDict::new(py);
+            for (k, x) in t {
+                d.set_item(k, toml_to_py(py, x)?)?;
+            }
+            d.into_any().unbind()
+        }
+    })
+}
+
 /// A JSON value as the matching Python object (dict, list, float, int, str, bool, None).
 fn json_to_py(py: Python<'_>, v: &serde_json::Value) -> PyResult<Py<PyAny>> {
     use serde_json::Value;
@@ -300,16 +327,16 @@ impl PyController {
     /// The options in force, as a dict (valid as `config` of another Controller).
     #[getter]
     fn options(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
-        let v = self.ctl_ref().options().unwrap_or(serde_json::Value::Null);
-        json_to_py(py, &v)
+        let t = self.ctl_ref().options().unwrap_or_default();
+        toml_to_py(py, &toml::Value::Table(t))
     }
 
     /// The options in force as a TOML document (the format of `--print-config` and of a
     /// `config` file).
     #[getter]
     fn options_toml(&self) -> PyResult<String> {
-        let v = self.ctl_ref().options().unwrap_or(serde_json::Value::Null);
-        toml::to_string(&v).map_err(|e| PyValueError::new_err(format!("options as TOML: {e}")))
+        let t = self.ctl_ref().options().unwrap_or_default();
+        toml::to_string(&t).map_err(|e| PyValueError::new_err(format!("options as TOML: {e}")))
     }
 
     /// The runtime's status of the last `control` call, e.g. "Solved(Success)", "Held",

@@ -190,8 +190,15 @@ def test_prediction_stats_and_reset():
     assert c.last_call_us > 0
     c.reset()
     assert c.prediction() is None and c.stats is None
-    # A reset controller is a fresh one.
-    assert c.control(x, 0.5).tolist() == pm.Controller("pendubot").control(x, 0.5).tolist()
+    # A reset controller is a fresh one (with a budget the wall clock cannot bind: one budget
+    # covers the whole first call, warm start included).
+    unbound = {"max_solve_time": 1.0}
+    c = pm.Controller("pendubot", config=unbound)
+    first = c.control(x, 0.5).tolist()
+    c.control([0.3, 0.1, 1.0, 0.0], 0.502)
+    c.reset()
+    assert c.control(x, 0.5).tolist() == first
+    assert first == pm.Controller("pendubot", config=unbound).control(x, 0.5).tolist()
     assert "SQP-RTI" in c.settings and c.robot == "pendubot" and "pendubot" in repr(c)
 
 

@@ -68,7 +68,9 @@ def test_driven_through_the_base_it_gives_the_rust_torques(with_base):
 
 
 def test_init_reset_forecast_and_save(with_base, tmp_path):
-    c = with_base.MpcController("acrobot")
+    # Exact comparisons need a budget that the wall clock cannot bind (one budget covers the
+    # whole first call, warm start included).
+    c = with_base.MpcController("acrobot", config={"max_solve_time": 1.0})
     assert c.get_forecast() == ([], [], [])
     c.init()
     first = c.get_control_output([0.1, 0.0, 0.0, 0.0], 0.0).tolist()
