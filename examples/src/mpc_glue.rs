@@ -412,57 +412,52 @@ pub fn build_mpc_with(
             options.solver_type = solver_type(solver);
         }
         let model = generated::two_input::Model { p: params };
-        Ok(Box::new(MpcController::<_, 2, DENSE_VARIABLES_2>::new(
-            options,
-            model,
-            clock,
-            prediction_model,
-        )?))
+        boxed::<_, 2, DENSE_VARIABLES_2>(options, model, clock, prediction_model)
     } else {
         let mut options: Options1 = table.try_into().map_err(invalid)?;
         if let Some(solver) = solver {
             options.solver_type = solver_type(solver);
         }
-        let robot_model = prediction_model == PredictionModel::Model10;
-        match (robot, robot_model) {
-            (Robot::Acrobot, false) => {
-                let model = generated::acrobot::Model { p: params };
-                Ok(Box::new(MpcController::<_, 1, DENSE_VARIABLES_1>::new(
-                    options,
-                    model,
-                    clock,
-                    prediction_model,
-                )?))
+        let (o, c, m) = (options, clock, prediction_model);
+        match (robot, prediction_model) {
+            (Robot::Acrobot, PredictionModel::Model11) => {
+                boxed::<_, 1, DENSE_VARIABLES_1>(o, generated::acrobot::Model { p: params }, c, m)
             }
-            (Robot::Pendubot, false) => {
-                let model = generated::pendubot::Model { p: params };
-                Ok(Box::new(MpcController::<_, 1, DENSE_VARIABLES_1>::new(
-                    options,
-                    model,
-                    clock,
-                    prediction_model,
-                )?))
+            (Robot::Pendubot, PredictionModel::Model11) => {
+                boxed::<_, 1, DENSE_VARIABLES_1>(o, generated::pendubot::Model { p: params }, c, m)
             }
-            (Robot::Acrobot, true) => {
-                let model = generated::acrobot_robot::Model { p: params };
-                Ok(Box::new(MpcController::<_, 1, DENSE_VARIABLES_1>::new(
-                    options,
-                    model,
-                    clock,
-                    prediction_model,
-                )?))
-            }
-            (Robot::Pendubot, true) => {
-                let model = generated::pendubot_robot::Model { p: params };
-                Ok(Box::new(MpcController::<_, 1, DENSE_VARIABLES_1>::new(
-                    options,
-                    model,
-                    clock,
-                    prediction_model,
-                )?))
-            }
+            (Robot::Acrobot, PredictionModel::Model10) => boxed::<_, 1, DENSE_VARIABLES_1>(
+                o,
+                generated::acrobot_robot::Model { p: params },
+                c,
+                m,
+            ),
+            (Robot::Pendubot, PredictionModel::Model10) => boxed::<_, 1, DENSE_VARIABLES_1>(
+                o,
+                generated::pendubot_robot::Model { p: params },
+                c,
+                m,
+            ),
         }
     }
+}
+
+/// An [`MpcController`] of `model`, boxed as a host controller.
+fn boxed<M, const NU: usize, const NZ: usize>(
+    options: ControllerOptions<f64, NU, SHOOTING_NODES>,
+    model: M,
+    clock: BudgetClock,
+    prediction_model: PredictionModel,
+) -> Result<Box<dyn Controller>, String>
+where
+    M: OcpModel<f64, 4, NU> + Clone + Send + 'static,
+{
+    Ok(Box::new(MpcController::<M, NU, NZ>::new(
+        options,
+        model,
+        clock,
+        prediction_model,
+    )?))
 }
 
 /// The MPC preset for `robot` as a TOML document with every option.
