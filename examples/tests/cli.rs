@@ -359,13 +359,7 @@ fn bench_json_has_the_timing_fields() {
 
 #[test]
 fn serve_answers_line_for_line() {
-    let mut child = bin()
-        .args(["serve", "--robot", "pendubot", "--controller", "pd"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = serve_child();
     child
         .stdin
         .take()
