@@ -1,14 +1,18 @@
 //! The swing-up NMPC on a Cortex-M4F.
 //!
-//! Runs the pendubot and then the acrobot swing-up in closed loop on the target (5 s simulated
-//! each, SQP-RTI at 500 Hz, f32 throughout), prints per robot the median and maximum counts of
-//! the RTI phases, the stack high-water mark and the image sizes, and exits with status 0 only
-//! if every swing-up succeeds and every budget holds.
+//! Runs the pendubot and the acrobot swing-up in closed loop on the target (5 s simulated each,
+//! SQP-RTI at 500 Hz, f32 throughout): first the seed's presets on the simulation's model 1.1,
+//! then the hardware presets on the robot's model 1.0 (friction and motor inertia in the plant
+//! and in the prediction), each followed by jumps in time and state. Prints per run the median
+//! and maximum counts of the RTI phases and of the first calls after the jumps, the stack
+//! high-water mark and the image sizes, and exits with status 0 only if every swing-up succeeds
+//! and every asserted budget holds.
 #![no_std]
 #![no_main]
 
 mod arena;
 mod board;
+mod fixed;
 mod memory;
 mod profile;
 mod robot;
@@ -22,6 +26,7 @@ use generated::PendulumParams;
 use mpc_runtime::controller::{ControllerOptions, OptionError};
 use mpc_runtime::qp::QpSettings;
 
+use fixed::Fixed;
 use robot::Robot;
 use swing_up::{Mpc, QpSolver, Samples, DT, NX};
 
@@ -42,7 +47,7 @@ const X0: [f32; NX] = [0.0; NX];
 
 /// Storage for the controller of the robot that runs.
 static CONTROLLER: arena::Arena<{ size_of::<Mpc<Robot>>() }> = arena::Arena::new();
-/// Storage for the per-step counts.
+/// Storage for the running statistics of the per-step counts.
 static SAMPLES: arena::Slot<Samples> = arena::Slot::new(Samples::new());
 
 /// Runs `n` iterations of a two-instruction loop (`subs`, `bne`).
@@ -69,10 +74,39 @@ fn calibrate() -> (u32, u32) {
     (executed, counted)
 }
 
-/// Runs one robot: builds its controller in static memory, runs the closed loop, reports.
-/// Returns whether the swing-up succeeded and the asserted budgets held.
-fn robot(name: &str, preset: ControllerOptions<f32, 1, { swing_up::N }>, model: Robot) -> bool {
-    let options = swing_up::options(preset);
+/// One closed-loop run: a controller and the plant it runs against.
+struct Case {
+    /// What is printed.
+    name: &'static str,
+    /// The controller's options.
+    options: ControllerOptions<f32, 1, { swing_up::N }>,
+    /// The prediction model.
+    model: Robot,
+    /// The plant's parameters.
+    plant: PendulumParams<f32>,
+    /// The passive joint's index.
+    passive: usize,
+    /// Whether the raw angles and speeds must stay inside the real-system stage's limits
+    /// (`docs/protocols.md` §5).
+    within_limits: bool,
+}
+
+/// The real-system stage's limit checks (`docs/protocols.md` §5): raw angle, rad, and speed,
+/// rad/s.
+const ANGLE_LIMIT: f32 = 3.5 * core::f32::consts::PI;
+const SPEED_LIMIT: f32 = 20.0;
+
+/// Runs one case: builds its controller in static memory, runs the closed loop and the jumps,
+/// reports. Returns whether the swing-up succeeded and the asserted budgets held.
+fn robot(case: Case) -> bool {
+    let Case {
+        name,
+        options,
+        model,
+        plant,
+        passive,
+        within_limits,
+    } = case;
     // Field by field: defmt (the board's output) does not format `Display`.
     match options.validate() {
         Ok(()) => {}
@@ -89,14 +123,17 @@ fn robot(name: &str, preset: ControllerOptions<f32, 1, { swing_up::N }>, model: 
                 "{}: controller option {} = {} is outside {}..{}",
                 name,
                 option,
-                value,
-                range.min,
-                range.max
+                Fixed(value as f32),
+                Fixed(range.min as f32),
+                Fixed(range.max as f32)
             );
             return false;
         }
     }
-    let plant_p = PendulumParams::<f32>::model_1_1().to_array();
+    // The control call's budget in counts: `max_solve_time` on the board's clock.
+    let budget_us = (options.max_solve_time * 1e6) as u64;
+    let budget = (budget_us * board::COUNTS_PER_US).min(u64::from(u32::MAX)) as u32;
+    let plant_p = plant.to_array();
     let plant = |x: &[f32; NX], tau: &[f32; 2]| generated::two_input::rk4(x, tau, &plant_p, DT);
     memory::repaint_stack();
     CONTROLLER.with(
@@ -105,9 +142,21 @@ fn robot(name: &str, preset: ControllerOptions<f32, 1, { swing_up::N }>, model: 
             let stack_build = memory::stack_high_water();
             memory::repaint_stack();
             SAMPLES.with(|samples| {
-                let result = swing_up::run(mpc, X0, plant, samples);
+                samples.clear();
+                let result = swing_up::run(mpc, X0, plant, passive, budget, samples);
+                swing_up::jumps(mpc, swing_up::DURATION, plant, budget, samples);
                 let stack_loop = memory::stack_high_water();
-                report(name, &result, samples, stack_loop, stack_build)
+                let limits = !within_limits
+                    || (result.max_angle <= ANGLE_LIMIT && result.max_speed <= SPEED_LIMIT);
+                report(
+                    name,
+                    &result,
+                    samples,
+                    budget,
+                    limits,
+                    stack_loop,
+                    stack_build,
+                )
             })
         },
     )
@@ -139,15 +188,17 @@ fn qp_settings(options: &ControllerOptions<f32, 1, { swing_up::N }>) -> QpSettin
 fn report(
     name: &str,
     result: &swing_up::RunResult,
-    samples: &mut Samples,
+    samples: &Samples,
+    budget: u32,
+    within_limits: bool,
     stack: usize,
     stack_build: usize,
 ) -> bool {
     let unit = board::COUNT_UNIT;
-    let first = samples.total[0];
-    let fb = stats::summarize(&mut samples.feedback);
-    let prep = stats::summarize(&mut samples.prepare);
-    let total = stats::summarize(&mut samples.total);
+    let fb = samples.feedback.summary();
+    let prep = samples.prepare.summary();
+    let total = samples.total.summary();
+    let jump = samples.after_jump.summary();
     let x = result.x;
     let success = swing_up::is_success(&x);
     out!(
@@ -156,15 +207,26 @@ fn report(
         swing_up::N
     );
     out!(
-        "final state q1 {} q2 {} dq1 {} dq2 {}; max |tau| {} N m; held steps {}, unsuccessful solves {}",
-        x[0], x[1], x[2], x[3], result.max_torque, result.held, result.failed_solves
+        "final state q1 {} q2 {} dq1 {} dq2 {}; max |tau| {} N m, passive {} N m; max |q| {} rad, max |dq| {} rad/s; held steps {}, unsuccessful solves {}",
+        Fixed(x[0]),
+        Fixed(x[1]),
+        Fixed(x[2]),
+        Fixed(x[3]),
+        Fixed(result.max_torque),
+        Fixed(result.max_passive_torque),
+        Fixed(result.max_angle),
+        Fixed(result.max_speed),
+        result.held,
+        result.failed_solves
     );
     out!(
-        "feedback  median {} max {} {} (steps >= 1: max {})",
+        "feedback  median {} max {} {} (steps >= 1: max {}); calls over the budget of {}: {}",
         fb.median,
         fb.max,
         unit,
-        fb.max_after_first
+        fb.max_after_first,
+        budget,
+        fb.over
     );
     out!(
         "prepare   median {} max {} {} (steps >= 1: max {})",
@@ -179,15 +241,30 @@ fn report(
         total.max,
         unit,
         total.max_after_first,
-        first
+        total.first
     );
     out!(
-        "stack high-water mark: control loop {} B, building the controller {} B",
+        "first call after a jump: median {} max {} {}; over the budget of {}: {} of {}",
+        jump.median,
+        jump.max,
+        unit,
+        budget,
+        jump.over,
+        swing_up::JUMPS.len()
+    );
+    out!(
+        "stack high-water mark: control loop {} B, building the controller {} B (medians to within {})",
         stack,
-        stack_build
+        stack_build,
+        stats::RELATIVE_RESOLUTION
     );
     let checks = [
         ("swing-up success (docs/protocols.md 4)", success),
+        ("passive torque exactly 0", result.max_passive_torque == 0.0),
+        (
+            "inside the stage's limits (docs/protocols.md 5)",
+            within_limits,
+        ),
         ("step median <= 400 000", total.median <= BUDGET_STEP_MEDIAN),
         ("stack <= 32 KiB", stack.max(stack_build) <= BUDGET_STACK),
     ];
@@ -231,17 +308,48 @@ fn main() -> ! {
         counted,
         board::COUNT_UNIT
     );
-    let p = PendulumParams::<f32>::model_1_1().to_array();
-    let pendubot = robot(
-        "pendubot",
-        ControllerOptions::pendubot(),
-        Robot::Pendubot(generated::pendubot::Model::new(p)),
-    );
-    let acrobot = robot(
-        "acrobot",
-        swing_up::acrobot_options(),
-        Robot::Acrobot(generated::acrobot::Model::new(p)),
-    );
+    let sim = PendulumParams::<f32>::model_1_1();
+    let real = PendulumParams::<f32>::model_1_0();
+    let p = sim.to_array();
+    let p_real = real.to_array();
+    let cases = [
+        Case {
+            name: "pendubot",
+            options: swing_up::options(ControllerOptions::pendubot()),
+            model: Robot::Pendubot(generated::pendubot::Model::new(p)),
+            plant: sim,
+            passive: 1,
+            within_limits: false,
+        },
+        Case {
+            name: "acrobot",
+            options: swing_up::options(swing_up::acrobot_options()),
+            model: Robot::Acrobot(generated::acrobot::Model::new(p)),
+            plant: sim,
+            passive: 0,
+            within_limits: false,
+        },
+        Case {
+            name: "pendubot, hardware preset, model 1.0 plant",
+            options: swing_up::hardware_options(ControllerOptions::hardware_pendubot()),
+            model: Robot::PendubotHardware(generated::pendubot_robot::Model::new(p_real)),
+            plant: real,
+            passive: 1,
+            within_limits: true,
+        },
+        Case {
+            name: "acrobot, hardware preset, model 1.0 plant",
+            options: swing_up::hardware_options(ControllerOptions::hardware_acrobot()),
+            model: Robot::AcrobotHardware(generated::acrobot_robot::Model::new(p_real)),
+            plant: real,
+            passive: 0,
+            within_limits: true,
+        },
+    ];
+    let mut ok = true;
+    for case in cases {
+        ok &= robot(case);
+    }
     let options = swing_up::options(ControllerOptions::pendubot());
     CONTROLLER.with(
         |slot| profile::build(qp_settings(&options), slot),
@@ -261,7 +369,7 @@ fn main() -> ! {
         sizes.stack_region
     );
     out!(
-        "static RAM {} B: controller {} B, timing samples {} B (measurement only), other {} B",
+        "static RAM {} B: controller {} B, timing statistics {} B (measurement only), other {} B",
         static_ram,
         size_of::<Mpc<Robot>>(),
         size_of::<Samples>(),
@@ -276,7 +384,6 @@ fn main() -> ! {
         AIM_STATIC_RAM,
         verdict(static_ram - size_of::<Samples>() <= AIM_STATIC_RAM)
     );
-    let ok = pendubot && acrobot;
     out!("result: {}", if ok { "all checks pass" } else { "FAILED" });
     board::exit(ok)
 }

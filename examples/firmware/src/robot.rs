@@ -1,38 +1,47 @@
-//! One model type for both robots, so that the controller is compiled once (about half the
-//! code of two monomorphised controllers); the dispatch costs a branch per model call.
+//! One model type for all the firmware's controllers, so that the controller is compiled once
+//! (about half the code of two monomorphised controllers); the dispatch costs a branch per
+//! model call.
 
-use generated::{acrobot, pendubot};
+use generated::{acrobot, acrobot_robot, pendubot, pendubot_robot};
 use mpc_runtime::{OcpModel, Sensitivity, StateCost, StateQuadratic};
 
-/// The pendubot or the acrobot model, with its parameters.
+/// A prediction model: the pendubot or the acrobot, ideal (model 1.1) or the robot's (model
+/// 1.0 with its smoothed friction), with its parameters.
 #[derive(Clone, Copy)]
 pub enum Robot {
-    /// Shoulder driven.
+    /// Shoulder driven, the simulation's model.
     Pendubot(pendubot::Model<f32>),
-    /// Elbow driven.
+    /// Elbow driven, the simulation's model.
     Acrobot(acrobot::Model<f32>),
+    /// Shoulder driven, the robot's model (friction and motor inertia).
+    PendubotHardware(pendubot_robot::Model<f32>),
+    /// Elbow driven, the robot's model.
+    AcrobotHardware(acrobot_robot::Model<f32>),
+}
+
+/// `$body` with `$m` bound to the model inside `$robot`, whichever it is.
+macro_rules! with_model {
+    ($robot:expr, $m:ident => $body:expr) => {
+        match $robot {
+            Robot::Pendubot($m) => $body,
+            Robot::Acrobot($m) => $body,
+            Robot::PendubotHardware($m) => $body,
+            Robot::AcrobotHardware($m) => $body,
+        }
+    };
 }
 
 impl OcpModel<f32, 4, 1> for Robot {
     fn continuous(&self, x: &[f32; 4], u: &[f32; 1]) -> [f32; 4] {
-        match self {
-            Robot::Pendubot(m) => m.continuous(x, u),
-            Robot::Acrobot(m) => m.continuous(x, u),
-        }
+        with_model!(self, m => m.continuous(x, u))
     }
 
     fn discrete(&self, x: &[f32; 4], u: &[f32; 1], dt: f32) -> [f32; 4] {
-        match self {
-            Robot::Pendubot(m) => m.discrete(x, u, dt),
-            Robot::Acrobot(m) => m.discrete(x, u, dt),
-        }
+        with_model!(self, m => m.discrete(x, u, dt))
     }
 
     fn discrete_sensitivity(&self, x: &[f32; 4], u: &[f32; 1], dt: f32) -> Sensitivity<f32, 4, 1> {
-        match self {
-            Robot::Pendubot(m) => m.discrete_sensitivity(x, u, dt),
-            Robot::Acrobot(m) => m.discrete_sensitivity(x, u, dt),
-        }
+        with_model!(self, m => m.discrete_sensitivity(x, u, dt))
     }
 
     fn state_cost(
@@ -42,9 +51,6 @@ impl OcpModel<f32, 4, 1> for Robot {
         x_ref: &[f32; 4],
         w: &[f32; 4],
     ) -> StateQuadratic<f32, 4> {
-        match self {
-            Robot::Pendubot(m) => m.state_cost(kind, x, x_ref, w),
-            Robot::Acrobot(m) => m.state_cost(kind, x, x_ref, w),
-        }
+        with_model!(self, m => m.state_cost(kind, x, x_ref, w))
     }
 }

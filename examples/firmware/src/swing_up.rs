@@ -4,12 +4,14 @@
 use core::cell::Cell;
 use core::f32::consts::{PI, TAU};
 
-use mpc_runtime::controller::{ControlStatus, Controller, ControllerOptions};
+use mpc_runtime::controller::{ControlStatus, Controller, ControllerOptions, SolverType};
 use mpc_runtime::nlp::Clock;
 use mpc_runtime::qp::CondensingActiveSet;
 use mpc_runtime::{OcpModel, Real};
 
 use crate::board;
+use crate::fixed::Fixed;
+use crate::stats::Series;
 
 /// Shooting intervals of the horizon.
 pub const N: usize = 20;
@@ -40,23 +42,38 @@ const TRACE_EVERY: usize = 250;
 /// Success box of the robustness benchmark (`docs/protocols.md` §4) around `(pi, 0, 0, 0)`.
 const SUCCESS_TOLERANCE: [f32; NX] = [0.35, 0.35, 1.0, 1.0];
 
-/// Per-step instruction (QEMU) or cycle (board) counts of one run.
+/// Per-step instruction (QEMU) or cycle (board) counts of one run, as running statistics.
 pub struct Samples {
     /// `Controller::control`: the RTI feedback phase (on the first step: the warm-start SQP).
-    pub feedback: [u32; STEPS],
+    pub feedback: Series,
     /// `Controller::prepare`: the RTI preparation phase for the next step.
-    pub prepare: [u32; STEPS],
+    pub prepare: Series,
     /// Both phases of the step.
-    pub total: [u32; STEPS],
+    pub total: Series,
+    /// `Controller::control` on the first call after a jump in time and state (see [`jumps`]).
+    pub after_jump: Series,
 }
 
 impl Samples {
-    /// All zero.
+    /// Empty.
     pub const fn new() -> Self {
         Self {
-            feedback: [0; STEPS],
-            prepare: [0; STEPS],
-            total: [0; STEPS],
+            feedback: Series::new(),
+            prepare: Series::new(),
+            total: Series::new(),
+            after_jump: Series::new(),
+        }
+    }
+
+    /// Empties every series, in place (a new value would be built on the stack).
+    pub fn clear(&mut self) {
+        for series in [
+            &mut self.feedback,
+            &mut self.prepare,
+            &mut self.total,
+            &mut self.after_jump,
+        ] {
+            series.clear();
         }
     }
 }
@@ -99,15 +116,24 @@ pub struct RunResult {
     pub held: u32,
     /// Steps whose solve did not succeed (fallback or failure).
     pub failed_solves: u32,
+    /// Largest torque magnitude on the passive joint (must be exactly 0).
+    pub max_passive_torque: f32,
+    /// Largest raw angle magnitude reached, rad.
+    pub max_angle: f32,
+    /// Largest speed magnitude reached, rad/s.
+    pub max_speed: f32,
 }
 
-/// Runs the closed loop for [`STEPS`] steps from `x0`, recording the counts in `samples`.
-/// `plant` advances the plant by [`DT`] under the two joint torques.
+/// Runs the closed loop for [`STEPS`] steps from `x0`, recording the counts in `samples`
+/// (a control call longer than `budget` counts is counted as over it). `plant` advances the
+/// plant by [`DT`] under the two joint torques; `passive` is the passive joint's index.
 #[inline(never)]
 pub fn run<M: OcpModel<f32, NX, NU>>(
     mpc: &mut Mpc<M>,
     x0: [f32; NX],
     mut plant: impl FnMut(&[f32; NX], &[f32; 2]) -> [f32; NX],
+    passive: usize,
+    budget: u32,
     samples: &mut Samples,
 ) -> RunResult {
     let clock = BoardClock::new();
@@ -115,6 +141,9 @@ pub fn run<M: OcpModel<f32, NX, NU>>(
     let mut max_torque: f32 = 0.0;
     let mut failed_solves = 0;
     let mut held = 0;
+    let mut max_passive_torque: f32 = 0.0;
+    let mut max_angle: f32 = 0.0;
+    let mut max_speed: f32 = 0.0;
     for step in 0..STEPS {
         let t = step as f32 * DT;
         board::debug_pin(true);
@@ -124,26 +153,35 @@ pub fn run<M: OcpModel<f32, NX, NU>>(
         mpc.prepare();
         let t2 = board::ticks();
         board::debug_pin(false);
-        samples.feedback[step] = board::to_count(t1.wrapping_sub(t0));
-        samples.prepare[step] = board::to_count(t2.wrapping_sub(t1));
-        samples.total[step] = board::to_count(t2.wrapping_sub(t0));
+        samples
+            .feedback
+            .add(board::to_count(t1.wrapping_sub(t0)), budget);
+        samples
+            .prepare
+            .add(board::to_count(t2.wrapping_sub(t1)), u32::MAX);
+        samples
+            .total
+            .add(board::to_count(t2.wrapping_sub(t0)), u32::MAX);
         match mpc.last_status() {
             ControlStatus::Solved(_) => {}
             ControlStatus::Held => held += 1,
             _ => failed_solves += 1,
         }
         max_torque = max_torque.max(tau[0].abs()).max(tau[1].abs());
+        max_passive_torque = max_passive_torque.max(tau[passive].abs());
         x = plant(&x, &tau);
+        max_angle = max_angle.max(x[0].abs()).max(x[1].abs());
+        max_speed = max_speed.max(x[2].abs()).max(x[3].abs());
         if step % TRACE_EVERY == 0 {
             crate::out!(
                 "t {} s: x ({}, {}, {}, {}), tau ({}, {})",
-                t,
-                x[0],
-                x[1],
-                x[2],
-                x[3],
-                tau[0],
-                tau[1]
+                Fixed(t),
+                Fixed(x[0]),
+                Fixed(x[1]),
+                Fixed(x[2]),
+                Fixed(x[3]),
+                Fixed(tau[0]),
+                Fixed(tau[1])
             );
         }
     }
@@ -152,7 +190,67 @@ pub fn run<M: OcpModel<f32, NX, NU>>(
         max_torque,
         held,
         failed_solves,
+        max_passive_torque,
+        max_angle,
+        max_speed,
     }
+}
+
+/// States the plant may be left in by someone else (a reset, a push, a glitch of the
+/// measurement): at rest hanging down, at rest at a random pose, fast, at the edge of the
+/// real-system stage's angle window, and huge.
+pub const JUMPS: [[f32; NX]; 5] = [
+    [0.0, 0.0, 0.0, 0.0],
+    [2.0, -1.0, 0.0, 0.0],
+    [1.0, 3.0, 15.0, -18.0],
+    [10.9, 0.0, 0.0, 0.0],
+    [1e6, -1e6, 1e3, -1e3],
+];
+/// Time between the last call and a jump, s: a reset of the real-system stage
+/// (`docs/protocols.md` §5).
+const JUMP_TIME: f32 = 1.0;
+/// Steps of ordinary closed loop after each jump (the solver settles again).
+const STEPS_AFTER_JUMP: usize = 25;
+
+/// After a run that ended at `t_end`: jumps in time and state, each followed by a short closed
+/// loop; counts the first control call after each jump into `samples.after_jump` (over
+/// `budget` counted) and the later calls into the ordinary series. Returns the time reached.
+#[inline(never)]
+pub fn jumps<M: OcpModel<f32, NX, NU>>(
+    mpc: &mut Mpc<M>,
+    t_end: f32,
+    mut plant: impl FnMut(&[f32; NX], &[f32; 2]) -> [f32; NX],
+    budget: u32,
+    samples: &mut Samples,
+) -> f32 {
+    let clock = BoardClock::new();
+    let mut t = t_end;
+    for jump in JUMPS {
+        t += JUMP_TIME;
+        let mut x = jump;
+        for step in 0..STEPS_AFTER_JUMP {
+            let t0 = board::ticks();
+            let tau = mpc.control(&x, t, &clock);
+            let t1 = board::ticks();
+            mpc.prepare();
+            let t2 = board::ticks();
+            let series = if step == 0 {
+                &mut samples.after_jump
+            } else {
+                &mut samples.feedback
+            };
+            series.add(board::to_count(t1.wrapping_sub(t0)), budget);
+            samples
+                .prepare
+                .add(board::to_count(t2.wrapping_sub(t1)), u32::MAX);
+            x = plant(&x, &tau);
+            if !x.iter().all(|v| v.is_finite()) {
+                x = jump;
+            }
+            t += DT;
+        }
+    }
+    t
 }
 
 /// `a` wrapped into `[lo, lo + 2 pi)`.
@@ -190,6 +288,17 @@ pub fn acrobot_options() -> ControllerOptions<f32, NU, N> {
     let mut o = ControllerOptions::acrobot();
     o.q = ACROBOT_STAGE_WEIGHTS;
     o.r = [ACROBOT_INPUT_WEIGHT];
+    o
+}
+
+/// The hardware preset (`ControllerOptions::hardware_pendubot` / `hardware_acrobot`) as the
+/// firmware runs it, with [`options`]' changes and SQP-RTI in place of the preset's SQP of up to
+/// four iterations: one SQP iteration costs about 375 000 instructions here (linearisation,
+/// condensing and a cold QP), more than the 1.5 ms budget of 252 000 at 168 MHz, so the call
+/// does only the RTI feedback and the preparation follows once the torque is out.
+pub fn hardware_options(preset: ControllerOptions<f32, NU, N>) -> ControllerOptions<f32, NU, N> {
+    let mut o = options(preset);
+    o.solver_type = SolverType::SqpRti;
     o
 }
 
