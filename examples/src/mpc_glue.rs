@@ -178,7 +178,7 @@ where
     fn after_output(&mut self) {
         if self.options.solver_type == SolverType::SqpRti {
             let start = Instant::now();
-            self.inner.prepare();
+            self.inner.prepare(&self.clock);
             let us = start.elapsed().as_secs_f64() * 1e6;
             if let Some(t) = self.timing.as_mut() {
                 t.prepare_us = Some(us);

@@ -785,6 +785,11 @@ pub struct Controller<T, M, S, const NU: usize, const N: usize> {
     u_hold: [T; NU],
     pid_integral: T,
     last_status: ControlStatus,
+    /// What an SQP iteration and an RTI preparation have cost lately on the caller's clock, us
+    /// ([`learn`]): the forecasts by which a call's budget decides what still fits.
+    iteration_us: u64,
+    preparation_us: u64,
+    feedback_us: u64,
 }
 
 impl<T, M, const NU: usize, const N: usize, const NZ: usize>
@@ -849,6 +854,9 @@ where
             u_hold: [T::ZERO; NU],
             pid_integral: T::ZERO,
             last_status: ControlStatus::Held,
+            iteration_us: 0,
+            preparation_us: 0,
+            feedback_us: 0,
             options,
         })
     }
@@ -949,7 +957,9 @@ where
             self.last_solve = Some(t);
             // One budget for the whole call, warm start included.
             let mut deadline = Deadline::after(clock, self.sqp.settings.max_solve_time_us);
+            deadline.expect(self.iteration_us);
             self.solve_step(&x, elapsed, jumped, clock, &mut deadline);
+            self.iteration_us = learn(self.iteration_us, deadline.longest());
             self.pid_integral = T::ZERO;
         } else {
             self.last_status = ControlStatus::Held;
@@ -965,13 +975,26 @@ where
     /// SQP-RTI: the preparation phase for the next feedback. Call it after the torque of
     /// [`control`](Self::control) has been handed out; if it is not called, `control` runs it
     /// before its feedback.
-    pub fn prepare(&mut self) {
-        if self.options.solver_type == SolverType::SqpRti && !self.prepared && self.has_stored {
-            let status = self
-                .sqp
-                .prepare(&self.model, &self.ocp, self.solve_interval);
-            self.prepared = status == NlpStatus::Success;
+    /// `clock` is the one `control` gets: the preparation is timed on it, so that a later call
+    /// knows whether a preparation still fits its budget.
+    pub fn prepare<C: Clock>(&mut self, clock: &C) {
+        if self.options.solver_type == SolverType::SqpRti && !self.prepared {
+            self.prepared = self.prepare_timed(clock, self.solve_interval);
         }
+    }
+
+    /// The forecast of an RTI preparation and feedback in one call, us.
+    fn rti_step_us(&self) -> u64 {
+        self.preparation_us.saturating_add(self.feedback_us)
+    }
+
+    /// The RTI preparation, timed on `clock` for the forecast.
+    fn prepare_timed<C: Clock>(&mut self, clock: &C, elapsed: T) -> bool {
+        let start = clock.micros();
+        clock.charge(cost::LINEARIZATION_US);
+        let status = self.sqp.prepare(&self.model, &self.ocp, elapsed);
+        self.preparation_us = learn(self.preparation_us, clock.micros().saturating_sub(start));
+        status == NlpStatus::Success
     }
 
     fn jump_threshold(&self) -> T {
@@ -1115,6 +1138,8 @@ where
     ) {
         // Keep the stored angles on the same branch as the measurement.
         self.align_branch(x);
+        // RTI: the budget ran out before the preparation.
+        let mut deferred = false;
         let status = match self.options.solver_type {
             SolverType::Sqp => {
                 if jumped && self.options.warm_start {
@@ -1132,24 +1157,30 @@ where
             SolverType::SqpRti => {
                 if jumped && self.options.warm_start {
                     let warm = self.warm_start(x, clock, deadline);
-                    if warm.is_usable() {
-                        clock.charge(cost::LINEARIZATION_US);
-                        self.prepared =
-                            self.sqp.prepare(&self.model, &self.ocp, T::ZERO) == NlpStatus::Success;
+                    if warm.is_usable() && deadline.fits(clock, self.rti_step_us()) {
+                        self.prepared = self.prepare_timed(clock, T::ZERO);
                     }
                 }
                 if !self.prepared {
-                    let lag = if self.has_stored { elapsed } else { T::ZERO };
-                    clock.charge(cost::LINEARIZATION_US);
-                    let status = self.sqp.prepare(&self.model, &self.ocp, lag);
-                    self.prepared = status == NlpStatus::Success;
+                    if deadline.fits(clock, self.rti_step_us()) {
+                        let lag = if self.has_stored { elapsed } else { T::ZERO };
+                        self.prepared = self.prepare_timed(clock, lag);
+                    } else {
+                        // Anytime: no time left for a preparation in this call.
+                        deferred = true;
+                    }
                 }
-                let status = if self.prepared {
+                let status = if deferred {
+                    NlpStatus::Timeout
+                } else if self.prepared {
+                    let start = clock.micros();
                     let status = self.sqp.feedback(x);
                     clock.charge(
                         cost::QP_SOLVE_US
                             + cost::QP_ITERATION_US * u64::from(self.sqp.stats.qp_iterations),
                     );
+                    let spent = clock.micros().saturating_sub(start);
+                    self.feedback_us = learn(self.feedback_us, spent);
                     status
                 } else {
                     NlpStatus::QpFailure(crate::qp::QpStatus::NumericalFailure)
@@ -1160,7 +1191,20 @@ where
         };
         let solution = *self.prediction();
         let ok = status.is_usable() && solution.is_finite() && self.is_plausible(&solution);
-        if ok {
+        if deferred {
+            // The stored plan's next input if there is one, else zero torque; the iterate is
+            // kept for the preparation in `prepare` (after this call) or the next call.
+            if self.options.fallback_on_solver_fail && self.has_stored && self.fallback_steps < N {
+                self.stored.shift_left_zero(&self.model, &self.ocp.interval);
+                self.fallback_steps += 1;
+                self.u_hold = self.clip(&self.stored.u[0]);
+                self.last_status = ControlStatus::Fallback(status);
+            } else {
+                self.u_hold = [T::ZERO; NU];
+                self.has_stored = false;
+                self.last_status = ControlStatus::Failed(status);
+            }
+        } else if ok {
             self.stored = solution;
             self.has_stored = true;
             self.u_hold = self.clip(&solution.u[0]);
@@ -1213,6 +1257,12 @@ where
             guess.roll_out(&self.model, x, &self.ocp.interval);
             if !guess.is_finite() {
                 continue;
+            }
+            if best.is_none() && !deadline.fits(clock, self.iteration_us) {
+                // Not even one iteration fits: this guess, unsolved, is the start the next
+                // iterations improve on.
+                self.sqp.set_guess(&guess);
+                return NlpStatus::Timeout;
             }
             self.sqp.set_guess(&guess);
             let status = self
@@ -1338,6 +1388,22 @@ pub fn wrap_pi<T: Real>(a: T) -> T {
 
 /// A time budget in whole microseconds, rounded up: any positive budget is at least 1 us (0 is
 /// the solvers' "unlimited", which a validated `max_solve_time` never asks for).
+/// A cost forecast updated with a new measurement `us` (`0`: none): the longest lately, each
+/// measurement forgetting `1 / FORGET` of the old forecast, and counting at most `SPIKE` times
+/// the forecast (a one-off preemption of the host must not stop the warm starts for good). The
+/// first measurement is taken as it is.
+fn learn(forecast: u64, us: u64) -> u64 {
+    const FORGET: u64 = 8;
+    const SPIKE: u64 = 4;
+    match (forecast, us) {
+        (_, 0) => forecast,
+        (0, _) => us,
+        _ => us
+            .min(SPIKE.saturating_mul(forecast))
+            .max(forecast - forecast / FORGET),
+    }
+}
+
 fn seconds_to_us<T: Real>(s: T) -> u64 {
     let us = libm::ceil(s.to_f64() * 1e6);
     if us.is_finite() && us > 0.0 {

@@ -93,8 +93,8 @@ where
                 *failed += 1;
             }
         }
-        c64.prepare();
-        c32.prepare();
+        c64.prepare(&NoClock);
+        c32.prepare(&NoClock);
         assert_eq!(
             tau32[1 - active_joint],
             0.0,

@@ -202,7 +202,10 @@ fn run<T: Real, M: OcpModel<T, 4, 1>, C: Clock>(
     let allocations = allocations_in(|| {
         for k in 0..STEPS {
             let u = control(&mut c, &x, k as f64 * DT);
-            c.prepare();
+            match clock {
+                Some(clock) => c.prepare(clock),
+                None => c.prepare(&NoClock),
+            }
             x = plant(&x, u[active]);
         }
         // A jump in time and state (a reset) and a bad measurement.

@@ -86,7 +86,7 @@ where
             let before = clock.micros();
             let u = c.control(&state(k), t, &clock);
             assert!(u.iter().all(|v| v.is_finite()));
-            c.prepare();
+            c.prepare(&clock);
             clock.micros() - before
         })
         .collect()
@@ -127,4 +127,83 @@ fn calls_keep_the_budget_on_the_controllers_own_clock() {
         .max()
         .unwrap();
     assert!(worst <= budget + MARGIN_US, "a fuzzed call used {worst} us");
+}
+
+/// The modelled clock of a core `FACTOR` times slower than this machine (the Cortex-M4F at
+/// 168 MHz: one RTI step of about 300 000 instructions, against about 40 modelled us here):
+/// there one SQP iteration and one RTI preparation each cost more than the 1.5 ms budget.
+struct SlowCore {
+    clock: ModelledClock,
+}
+
+impl SlowCore {
+    const FACTOR: u64 = 45;
+}
+
+impl Clock for SlowCore {
+    fn micros(&self) -> u64 {
+        self.clock.micros()
+    }
+
+    fn charge(&self, us: u64) {
+        self.clock.charge(us * Self::FACTOR);
+    }
+}
+
+/// Jumps in time and state on the [`SlowCore`], each followed by ordinary calls: the first call
+/// after every jump but the very first keeps the budget, and the next call solves.
+fn jumps_on_a_slow_core<M>(c: &mut Controller<f64, M, QpBackend<f64, 1, N, NZ>, 1, N>)
+where
+    M: mpc_runtime::OcpModel<f64, 4, 1>,
+{
+    use mpc_runtime::controller::ControlStatus;
+    let p = PendulumParams::<f64>::model_1_0().to_array();
+    let budget = (c.options().max_solve_time * 1e6) as u64;
+    let core = SlowCore {
+        clock: ModelledClock::default(),
+    };
+    let mut t = 0.0;
+    for jump in 0..20 {
+        t += 1.0;
+        let s = (jump as f64 * 1.3).sin();
+        let mut x = [PI * s, 2.0 * s, 10.0 * s, -8.0 * s];
+        for k in 0..10 {
+            let before = core.micros();
+            let u = c.control(&x, t, &core);
+            let spent = core.micros() - before;
+            c.prepare(&core);
+            assert!(u.iter().all(|v| v.is_finite()));
+            // The first call of all learns what the work costs.
+            if k == 0 && jump > 0 {
+                assert!(spent <= budget, "jump {jump}: {spent} us of {budget}");
+            }
+            // The preparation deferred to `prepare` is ready for the next call.
+            if k == 1 {
+                assert!(
+                    matches!(c.last_status(), ControlStatus::Solved(_)),
+                    "jump {jump}: {:?}",
+                    c.last_status()
+                );
+            }
+            x = generated::two_input::rk4(&x, &u, &p, DT);
+            t += DT;
+        }
+    }
+}
+
+#[test]
+fn on_a_slow_core_the_first_call_after_a_jump_answers_within_the_budget() {
+    use mpc_runtime::controller::SolverType;
+    let p = PendulumParams::<f64>::model_1_0().to_array();
+    // As the firmware runs the presets: SQP-RTI, the preparation after the torque is out.
+    let mut pendubot = ControllerOptions::hardware_pendubot();
+    pendubot.solver_type = SolverType::SqpRti;
+    let mut acrobot = ControllerOptions::hardware_acrobot();
+    acrobot.solver_type = SolverType::SqpRti;
+    jumps_on_a_slow_core(
+        &mut Pendubot::with_options(pendubot, generated::pendubot_robot::Model { p }).unwrap(),
+    );
+    jumps_on_a_slow_core(
+        &mut Acrobot::with_options(acrobot, generated::acrobot_robot::Model { p }).unwrap(),
+    );
 }

@@ -150,7 +150,7 @@ pub fn run<M: OcpModel<f32, NX, NU>>(
         let t0 = board::ticks();
         let tau = mpc.control(&x, t, &clock);
         let t1 = board::ticks();
-        mpc.prepare();
+        mpc.prepare(&clock);
         let t2 = board::ticks();
         board::debug_pin(false);
         samples
@@ -232,7 +232,7 @@ pub fn jumps<M: OcpModel<f32, NX, NU>>(
             let t0 = board::ticks();
             let tau = mpc.control(&x, t, &clock);
             let t1 = board::ticks();
-            mpc.prepare();
+            mpc.prepare(&clock);
             let t2 = board::ticks();
             let series = if step == 0 {
                 &mut samples.after_jump

@@ -131,6 +131,7 @@ pub struct Deadline {
     at: u64,
     last: u64,
     longest: u64,
+    expected: u64,
 }
 
 impl Deadline {
@@ -139,6 +140,7 @@ impl Deadline {
         at: u64::MAX,
         last: 0,
         longest: 0,
+        expected: 0,
     };
 
     /// `budget_us` microseconds from now on `clock` (`0`: no budget).
@@ -151,6 +153,7 @@ impl Deadline {
             at: now.saturating_add(budget_us),
             last: now,
             longest: 0,
+            expected: 0,
         }
     }
 
@@ -163,12 +166,29 @@ impl Deadline {
         let now = clock.micros();
         self.longest = self.longest.max(now.saturating_sub(self.last));
         self.last = now;
-        now.saturating_add(self.longest) < self.at
+        now.saturating_add(self.longest.max(self.expected)) < self.at
     }
 
     /// Whether the budget is spent.
     pub fn passed<C: Clock>(&self, clock: &C) -> bool {
         self.at != u64::MAX && clock.micros() >= self.at
+    }
+
+    /// Whether `cost_us` more of work ends before the deadline.
+    pub fn fits<C: Clock>(&self, clock: &C, cost_us: u64) -> bool {
+        self.at == u64::MAX || clock.micros().saturating_add(cost_us) < self.at
+    }
+
+    /// Takes `iteration_us` (what an iteration cost on earlier calls) as the cost of an
+    /// iteration from the start, so that the first [`allows`](Self::allows) of a call already
+    /// knows it.
+    pub fn expect(&mut self, iteration_us: u64) {
+        self.expected = iteration_us;
+    }
+
+    /// The longest iteration measured so far (`0`: none), us.
+    pub fn longest(&self) -> u64 {
+        self.longest
     }
 }
 
