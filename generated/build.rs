@@ -1,6 +1,12 @@
-//! Emits the double-pendulum modules into `OUT_DIR` with `mpc-codegen`.
+//! Emits the double-pendulum modules into `OUT_DIR` with `mpc-codegen`'s public API; the model
+//! itself is `models/pendulum.rs`.
 
-use mpc_codegen::{Actuation, Builder, PendulumModule};
+#[allow(dead_code)]
+#[path = "models/pendulum.rs"]
+mod pendulum;
+
+use mpc_codegen::Builder;
+use pendulum::{Actuation, Pendulum};
 
 /// RK4 substeps per shooting interval of the controller modules. One RK4 step per 25 ms interval
 /// is accurate to well below the model error (see `tests/tests/codegen_rk4_accuracy.rs`).
@@ -18,27 +24,35 @@ const ROBOT_RK4_SUBSTEPS: usize = 1;
 
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
+    println!("cargo:rerun-if-changed=models/pendulum.rs");
+    let robot = |a| Pendulum {
+        friction_slope: ROBOT_FRICTION_SLOPE,
+        ..Pendulum::new(a)
+    };
     let result = Builder::new()
         .module(
-            PendulumModule::new("acrobot", Actuation::Acrobot)
+            Pendulum::new(Actuation::Acrobot)
+                .module("acrobot")
                 .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
         )
         .module(
-            PendulumModule::new("pendubot", Actuation::Pendubot)
+            Pendulum::new(Actuation::Pendubot)
+                .module("pendubot")
                 .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
         )
         .module(
-            PendulumModule::new("acrobot_robot", Actuation::Acrobot)
-                .rk4_substeps(ROBOT_RK4_SUBSTEPS)
-                .friction_slope(ROBOT_FRICTION_SLOPE),
+            robot(Actuation::Acrobot)
+                .module("acrobot_robot")
+                .rk4_substeps(ROBOT_RK4_SUBSTEPS),
         )
         .module(
-            PendulumModule::new("pendubot_robot", Actuation::Pendubot)
-                .rk4_substeps(ROBOT_RK4_SUBSTEPS)
-                .friction_slope(ROBOT_FRICTION_SLOPE),
+            robot(Actuation::Pendubot)
+                .module("pendubot_robot")
+                .rk4_substeps(ROBOT_RK4_SUBSTEPS),
         )
         .module(
-            PendulumModule::new("two_input", Actuation::TwoInput)
+            Pendulum::new(Actuation::TwoInput)
+                .module("two_input")
                 .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
         )
         .compile();

@@ -1,4 +1,5 @@
-//! The double-pendulum code emitted by `mpc-codegen` at build time.
+//! The double-pendulum code emitted by `mpc-codegen` at build time from the model defined
+//! through its public API in `models/pendulum.rs`.
 //!
 //! Three modules share one interface (state `x = (q1, q2, dq1, dq2)`, parameters
 //! `p = PendulumParams::to_array()`): [`acrobot`] (elbow driven), [`pendubot`] (shoulder driven) and
@@ -12,32 +13,32 @@
 
 use mpc_runtime::Real;
 
-include!(concat!(env!("OUT_DIR"), "/op_count.rs"));
+pub use mpc_runtime::OpCount;
 
 /// The acrobot: only the elbow (joint 2) is driven.
 pub mod acrobot {
-    include!(concat!(env!("OUT_DIR"), "/acrobot.rs"));
+    mpc_runtime::include_model!("acrobot");
 }
 
 /// The pendubot: only the shoulder (joint 1) is driven.
 pub mod pendubot {
-    include!(concat!(env!("OUT_DIR"), "/pendubot.rs"));
+    mpc_runtime::include_model!("pendubot");
 }
 
 /// The acrobot for predicting the real robot (model 1.0): the Coulomb friction's slope smoothed
 /// so that one RK4 step per shooting interval stays stable near rest.
 pub mod acrobot_robot {
-    include!(concat!(env!("OUT_DIR"), "/acrobot_robot.rs"));
+    mpc_runtime::include_model!("acrobot_robot");
 }
 
 /// The pendubot for predicting the real robot (see [`acrobot_robot`]).
 pub mod pendubot_robot {
-    include!(concat!(env!("OUT_DIR"), "/pendubot_robot.rs"));
+    mpc_runtime::include_model!("pendubot_robot");
 }
 
 /// Both joints driven (`B = I`): friction compensation on the passive joint, and the test vectors.
 pub mod two_input {
-    include!(concat!(env!("OUT_DIR"), "/two_input.rs"));
+    mpc_runtime::include_model!("two_input");
 }
 
 /// The emitted source text of each module (what the snapshot tests compare).
@@ -52,8 +53,6 @@ pub mod source {
     pub const PENDUBOT_ROBOT: &str = include_str!(concat!(env!("OUT_DIR"), "/pendubot_robot.rs"));
     /// `two_input.rs`.
     pub const TWO_INPUT: &str = include_str!(concat!(env!("OUT_DIR"), "/two_input.rs"));
-    /// `op_count.rs`.
-    pub const OP_COUNT: &str = include_str!(concat!(env!("OUT_DIR"), "/op_count.rs"));
 }
 
 /// The number of model parameters.

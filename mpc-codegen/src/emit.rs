@@ -127,14 +127,23 @@ pub enum Output {
     Array(Vec<Output>),
     /// A tuple.
     Tuple(Vec<Output>),
-    /// A struct literal `ctor { field: .., .. }` of type `ty`.
-    Struct {
-        /// The return type, e.g. `Sensitivity<T, 4, 1>`.
-        ty: String,
-        /// The constructor path, e.g. `Sensitivity`.
-        ctor: String,
-        /// The fields in order.
-        fields: Vec<(String, Output)>,
+    /// An `mpc_runtime::Sensitivity` (dimensions from the shapes).
+    Sensitivity {
+        /// The next state.
+        x_next: Vec<Id>,
+        /// `d x_next / d x`, row-major.
+        a: Vec<Vec<Id>>,
+        /// `d x_next / d u`, row-major.
+        b: Vec<Vec<Id>>,
+    },
+    /// An `mpc_runtime::StateQuadratic` (dimension from the gradient).
+    StateQuadratic {
+        /// The cost value.
+        value: Id,
+        /// Its gradient.
+        grad: Vec<Id>,
+        /// Its Gauss-Newton Hessian, row-major.
+        hess: Vec<Vec<Id>>,
     },
 }
 
@@ -151,7 +160,25 @@ impl Output {
         match self {
             Output::Scalar(i) => out.push(*i),
             Output::Array(v) | Output::Tuple(v) => v.iter().for_each(|o| o.ids(out)),
-            Output::Struct { fields, .. } => fields.iter().for_each(|(_, o)| o.ids(out)),
+            Output::Sensitivity { .. } | Output::StateQuadratic { .. } => {
+                self.fields().iter().for_each(|(_, o)| o.ids(out))
+            }
+        }
+    }
+    /// The fields of a runtime struct output, in order.
+    fn fields(&self) -> Vec<(&'static str, Output)> {
+        match self {
+            Output::Sensitivity { x_next, a, b } => vec![
+                ("x_next", Output::vector(x_next)),
+                ("a", Output::matrix(a)),
+                ("b", Output::matrix(b)),
+            ],
+            Output::StateQuadratic { value, grad, hess } => vec![
+                ("value", Output::Scalar(*value)),
+                ("grad", Output::vector(grad)),
+                ("hess", Output::matrix(hess)),
+            ],
+            _ => Vec::new(),
         }
     }
 }
@@ -169,31 +196,7 @@ pub struct Function {
     pub output: Output,
 }
 
-/// Operation counts of an emitted function.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct OpCount {
-    /// Additions and subtractions.
-    pub adds: usize,
-    /// Multiplications (including squares).
-    pub muls: usize,
-    /// Divisions.
-    pub divs: usize,
-    /// Negations.
-    pub negs: usize,
-    /// Calls of sin, cos, sin_cos (one call per pair), atan and tanh.
-    pub trig: usize,
-    /// Square roots.
-    pub sqrt: usize,
-    /// Integer powers other than squares.
-    pub powi: usize,
-}
-
-impl OpCount {
-    /// All floating-point operations and calls together.
-    pub fn total(&self) -> usize {
-        self.adds + self.muls + self.divs + self.negs + self.trig + self.sqrt + self.powi
-    }
-}
+pub use mpc_runtime::OpCount;
 
 /// Operator precedence of an emitted expression, to parenthesise exactly where needed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -504,12 +507,14 @@ fn output_type(o: &Output) -> Result<TokenStream, CodegenError> {
             let tys = v.iter().map(output_type).collect::<Result<Vec<_>, _>>()?;
             quote!((#(#tys),*))
         }
-        Output::Struct { ty, .. } => {
-            let t: syn::Type = syn::parse_str(ty).map_err(|e| CodegenError::Syntax {
-                what: format!("type `{ty}`"),
-                message: e.to_string(),
-            })?;
-            quote!(#t)
+        Output::Sensitivity { x_next, b, .. } => {
+            let nx = Literal::usize_unsuffixed(x_next.len());
+            let nu = Literal::usize_unsuffixed(b.first().map_or(0, Vec::len));
+            quote!(mpc_runtime::Sensitivity<T, #nx, #nu>)
+        }
+        Output::StateQuadratic { grad, .. } => {
+            let nx = Literal::usize_unsuffixed(grad.len());
+            quote!(mpc_runtime::StateQuadratic<T, #nx>)
         }
     })
 }
@@ -536,12 +541,14 @@ fn output_expr(o: &Output, exprs: &[Option<Expr>]) -> Result<TokenStream, Codege
                 .collect::<Result<Vec<_>, _>>()?;
             quote!((#(#items),*))
         }
-        Output::Struct { ctor, fields, .. } => {
-            let path: syn::Path = syn::parse_str(ctor).map_err(|e| CodegenError::Syntax {
-                what: format!("path `{ctor}`"),
-                message: e.to_string(),
-            })?;
-            let fs = fields
+        Output::Sensitivity { .. } | Output::StateQuadratic { .. } => {
+            let path = if matches!(o, Output::Sensitivity { .. }) {
+                quote!(mpc_runtime::Sensitivity)
+            } else {
+                quote!(mpc_runtime::StateQuadratic)
+            };
+            let fs = o
+                .fields()
                 .iter()
                 .map(|(n, x)| {
                     let n = format_ident!("{}", n);
@@ -573,8 +580,7 @@ pub struct EmittedModule {
     pub functions: Vec<FunctionReport>,
 }
 
-/// The `<NAME>_OPS` constants and the `OP_COUNTS` table of a module (type `crate::OpCount`, see
-/// [`crate::pendulum::op_count_struct`]).
+/// The `<NAME>_OPS` constants and the `OP_COUNTS` table of a module (type `mpc_runtime::OpCount`).
 pub fn op_count_items(reports: &[FunctionReport]) -> TokenStream {
     let consts = reports.iter().map(|r| {
         let name = format_ident!("{}_OPS", r.name.to_uppercase());
@@ -584,7 +590,7 @@ pub fn op_count_items(reports: &[FunctionReport]) -> TokenStream {
             [o.adds, o.muls, o.divs, o.negs, o.trig, o.sqrt, o.powi].map(Literal::usize_unsuffixed);
         quote! {
             #[doc = #doc]
-            pub const #name: crate::OpCount = crate::OpCount {
+            pub const #name: mpc_runtime::OpCount = mpc_runtime::OpCount {
                 adds: #a, muls: #m, divs: #d, negs: #n, trig: #t, sqrt: #s, powi: #p,
             };
         }
@@ -598,12 +604,12 @@ pub fn op_count_items(reports: &[FunctionReport]) -> TokenStream {
     quote! {
         #(#consts)*
         /// The operation counts of every emitted function, by name.
-        pub const OP_COUNTS: [(&str, crate::OpCount); #count] = [#(#names),*];
+        pub const OP_COUNTS: [(&str, mpc_runtime::OpCount); #count] = [#(#names),*];
     }
 }
 
-/// A module of user-defined functions, each over its own graph: the generic counterpart of
-/// [`crate::PendulumModule`] (a CasADi-style `Function` set compiled to one Rust module).
+/// A module of user-defined functions, each over its own graph: the low-level counterpart of
+/// [`crate::ocp::OcpModule`] (a CasADi-style `Function` set compiled to one Rust module).
 ///
 /// ```
 /// use mpc_codegen::emit::{Arg, Function, FunctionModule, Output};

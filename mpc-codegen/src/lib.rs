@@ -1,25 +1,28 @@
-//! Build-time generator of specialized, allocation-free Rust for NMPC models.
+//! Build-time compiler from an optimal control problem's model to specialised, allocation-free
+//! Rust for the `no_std` solvers of `mpc-runtime`.
 //!
-//! The model (here the RealAIGym double pendulum, [`pendulum`]) is built on a hash-consed
-//! symbolic expression graph ([`expr`]), differentiated symbolically ([`diff`]), discretised with
-//! RK4 ([`integrator`]), turned into Gauss-Newton cost terms ([`cost`]) and emitted as
-//! straight-line Rust over fixed-size arrays, generic over `T: mpc_runtime::Real` ([`emit`]).
-//! Model parameters, the interval length, weights and references are runtime arguments.
+//! # Your own model
 //!
-//! # Use from `build.rs`
+//! A cart-pole (`x = (p, theta, v, omega)`, `theta = 0` upright, force `u` on the cart), in the
+//! `build.rs` of a crate that depends on `mpc-runtime` and has `mpc-codegen` as a
+//! build-dependency:
 //!
 //! ```no_run
-//! // build.rs of a crate that depends on `mpc-runtime` and has `mpc-codegen` as a
-//! // build-dependency.
-//! use mpc_codegen::{Actuation, Builder, PendulumModule};
+//! use mpc_codegen::{Builder, Ocp};
 //!
 //! fn main() {
-//!     if let Err(e) = Builder::new()
-//!         .module(PendulumModule::new("acrobot", Actuation::Acrobot).rk4_substeps(1))
-//!         .module(PendulumModule::new("pendubot", Actuation::Pendubot))
-//!         .compile()
-//!     {
-//!         // A generation error (e.g. a non-finite constant) fails the build with its message.
+//!     let ocp = Ocp::new("cartpole");
+//!     let [_p, theta, v, omega] = ocp.states(["p", "theta", "v", "omega"]);
+//!     let [force] = ocp.inputs(["force"]);
+//!     let [m_cart, m_pole, l, g] = ocp.params(["m_cart", "m_pole", "l", "g"]);
+//!     let (s, c) = (theta.sin(), theta.cos());
+//!     let den = m_cart + m_pole * s * s;
+//!     let acc = (force + m_pole * s * (l * omega * omega - g * c)) / den;
+//!     let alpha = (g * s - c * acc) / l;
+//!     ocp.dynamics([v, omega, acc, alpha]);
+//!     // The stage and terminal costs default to `1/2 sum w_i (x_i - x_ref_i)^2`.
+//!     if let Err(e) = Builder::new().module(ocp.build().rk4_substeps(2)).compile() {
+//!         // A definition error (e.g. a non-finite constant) fails the build with its message.
 //!         eprintln!("mpc-codegen: {e}");
 //!         std::process::exit(1);
 //!     }
@@ -29,14 +32,26 @@
 //! and in `src/lib.rs`:
 //!
 //! ```ignore
-//! include!(concat!(env!("OUT_DIR"), "/op_count.rs"));
-//! pub mod acrobot {
-//!     include!(concat!(env!("OUT_DIR"), "/acrobot.rs"));
+//! pub mod cartpole {
+//!     mpc_runtime::include_model!("cartpole");
 //! }
 //! ```
 //!
-//! Other models: build a [`expr::Graph`], differentiate it with [`diff::jacobian`], describe each
-//! function with [`emit::Function`] and pass a [`FunctionModule`] to [`Builder::module`].
+//! `cartpole::Model::new(p)` is an `mpc_runtime::OcpModel`: hand it to `SqpSolver` (SQP or
+//! SQP-RTI) or `DdpSolver`. The whole example, closed loop and plot, is
+//! `cargo run --release --example cartpole`; the README's "Your own model" walks through it.
+//! What a module holds is listed in [`ocp`].
+//!
+//! # Inside
+//!
+//! Expressions live on a hash-consed symbolic graph ([`expr`], wrapped by [`Ex`] with operator
+//! overloading), are differentiated symbolically ([`diff`]), discretised with RK4
+//! ([`integrator`]), turned into Gauss-Newton cost terms ([`cost`]) and emitted as
+//! straight-line Rust over fixed-size arrays, generic over `T: mpc_runtime::Real` ([`emit`]): a
+//! value used more than once gets a `let`, a sine and a cosine of one argument become one
+//! `sin_cos` call. Parameters, the interval length, weights and references are runtime
+//! arguments. Lower level: build an [`expr::Graph`], describe functions with [`emit::Function`]
+//! and pass a [`FunctionModule`] to [`Builder::module`].
 //!
 //! Files are written to `OUT_DIR` only (or to [`Builder::out_dir`]). Each module file starts with
 //! the [`emit::HEADER`] "do not edit" line.
@@ -47,20 +62,21 @@ pub mod diff;
 pub mod emit;
 pub mod expr;
 pub mod integrator;
-pub mod pendulum;
+pub mod ocp;
 
 use std::path::{Path, PathBuf};
 
 pub use diff::DiffMode;
 pub use emit::EmittedModule;
 pub use emit::{CodegenError, FunctionModule, OpCount};
-pub use pendulum::{Actuation, AngleSum, PendulumModule};
+pub use ocp::{Ex, Ocp, OcpModule, StateCost};
 
-/// One module for [`Builder::module`]: the double pendulum or a set of user-defined functions.
+/// One module for [`Builder::module`]: an optimal control problem's model or a set of
+/// user-defined functions.
 #[derive(Clone, Debug)]
 pub enum ModuleSpec {
-    /// A double-pendulum module.
-    Pendulum(PendulumModule),
+    /// A model defined with [`Ocp`].
+    Ocp(OcpModule),
     /// User-defined functions.
     Functions(FunctionModule),
 }
@@ -68,21 +84,27 @@ pub enum ModuleSpec {
 impl ModuleSpec {
     fn name(&self) -> &str {
         match self {
-            ModuleSpec::Pendulum(m) => m.name(),
+            ModuleSpec::Ocp(m) => m.name(),
             ModuleSpec::Functions(m) => m.name(),
         }
     }
     fn emit(&self) -> Result<EmittedModule, CodegenError> {
         match self {
-            ModuleSpec::Pendulum(m) => m.emit(),
+            ModuleSpec::Ocp(m) => m.emit(),
             ModuleSpec::Functions(m) => m.emit(),
         }
     }
 }
 
-impl From<PendulumModule> for ModuleSpec {
-    fn from(m: PendulumModule) -> Self {
-        ModuleSpec::Pendulum(m)
+impl From<OcpModule> for ModuleSpec {
+    fn from(m: OcpModule) -> Self {
+        ModuleSpec::Ocp(m)
+    }
+}
+
+impl From<Ocp> for ModuleSpec {
+    fn from(ocp: Ocp) -> Self {
+        ModuleSpec::Ocp(ocp.build())
     }
 }
 
@@ -117,8 +139,7 @@ impl Builder {
         self
     }
 
-    /// Emits every module (and `op_count.rs`, the `OpCount` struct they refer to as
-    /// `crate::OpCount`) and writes them. Returns the emitted modules.
+    /// Emits every module and writes each to `<out_dir>/<name>.rs`. Returns the emitted modules.
     pub fn compile(&self) -> Result<Vec<EmittedModule>, CodegenError> {
         let dir = match &self.out_dir {
             Some(d) => d.clone(),
@@ -142,7 +163,6 @@ impl Builder {
             .iter()
             .map(|m| m.emit())
             .collect::<Result<Vec<_>, _>>()?;
-        write_if_changed(&dir.join("op_count.rs"), &pendulum::op_count_struct()?)?;
         for e in &emitted {
             write_if_changed(&dir.join(format!("{}.rs", e.name)), &e.source)?;
         }

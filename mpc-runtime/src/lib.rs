@@ -7,6 +7,7 @@
 // `!(a > b)` is meant: it is true for NaN, which must fail the check.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod codegen;
 pub mod controller;
 pub mod nlp;
 pub mod problem;
@@ -15,6 +16,7 @@ pub mod real;
 #[cfg(feature = "serde")]
 mod serde_array;
 
+pub use codegen::OpCount;
 pub use problem::{OcpModel, Sensitivity, StateCost, StateQuadratic};
 pub use qp::{
     CondensingActiveSet, IpmMode, OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus,

@@ -4,11 +4,15 @@
 //! Accept intended changes with `INSTA_UPDATE=always cargo test -p tests --test codegen_snapshots`
 //! and commit `tests/tests/snapshots/`; with `CI=true` a stale or missing snapshot fails.
 
-use mpc_codegen::emit::HEADER;
-use mpc_codegen::pendulum::FRICTION_SLOPE;
-use mpc_codegen::{Actuation, AngleSum, Builder, CodegenError, DiffMode, PendulumModule};
+#[allow(dead_code)]
+#[path = "../../generated/models/pendulum.rs"]
+mod pendulum;
 
-fn emit(m: PendulumModule) -> String {
+use mpc_codegen::emit::HEADER;
+use mpc_codegen::{Builder, CodegenError, DiffMode, OcpModule};
+use pendulum::{Actuation, AngleSum, Pendulum, FRICTION_SLOPE};
+
+fn emit(m: OcpModule) -> String {
     m.emit().expect("emission succeeds").source
 }
 
@@ -27,11 +31,6 @@ fn snapshot_two_input() {
     insta::assert_snapshot!("two_input", generated::source::TWO_INPUT);
 }
 
-#[test]
-fn snapshot_op_count() {
-    insta::assert_snapshot!("op_count", generated::source::OP_COUNT);
-}
-
 /// The compiled modules are exactly what the public API emits with the controller options.
 #[test]
 fn compiled_source_is_the_api_output() {
@@ -46,7 +45,7 @@ fn compiled_source_is_the_api_output() {
         ),
     ] {
         assert_eq!(
-            emit(PendulumModule::new(name, a).rk4_substeps(sub)),
+            emit(Pendulum::new(a).module(name).rk4_substeps(sub)),
             src,
             "{name}"
         );
@@ -60,17 +59,30 @@ fn compiled_source_is_the_api_output() {
 /// Every option and the model itself reach the emitted text (the snapshots are not shells).
 #[test]
 fn model_and_option_changes_change_the_source() {
-    let base = || PendulumModule::new("acrobot", Actuation::Acrobot);
+    let model = || Pendulum::new(Actuation::Acrobot);
+    let base = || model().module("acrobot");
     let reference = emit(base());
     let variants = [
         ("rk4_substeps(2)", emit(base().rk4_substeps(2))),
         (
             "friction_slope",
-            emit(base().friction_slope(FRICTION_SLOPE * 2.0)),
+            emit(
+                Pendulum {
+                    friction_slope: FRICTION_SLOPE * 2.0,
+                    ..model()
+                }
+                .module("acrobot"),
+            ),
         ),
         (
             "angle_sum(Direct)",
-            emit(base().angle_sum(AngleSum::Direct)),
+            emit(
+                Pendulum {
+                    angle_sum: AngleSum::Direct,
+                    ..model()
+                }
+                .module("acrobot"),
+            ),
         ),
         (
             "diff_mode(Forward)",
@@ -78,7 +90,7 @@ fn model_and_option_changes_change_the_source() {
         ),
         (
             "actuation",
-            emit(PendulumModule::new("acrobot", Actuation::Pendubot)),
+            emit(Pendulum::new(Actuation::Pendubot).module("acrobot")),
         ),
     ];
     for (what, src) in &variants {
@@ -97,9 +109,12 @@ fn model_and_option_changes_change_the_source() {
 #[test]
 fn non_finite_constants_are_rejected_with_a_clear_error() {
     for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
-        let err = PendulumModule::new("acrobot", Actuation::Acrobot)
-            .friction_slope(bad)
-            .emit()
+        let err = Pendulum {
+            friction_slope: bad,
+            ..Pendulum::new(Actuation::Acrobot)
+        }
+        .module("acrobot")
+        .emit()
             .expect_err("a non-finite constant must not be emitted");
         match &err {
             CodegenError::NonFiniteConstant { function, value } => {
@@ -122,33 +137,36 @@ fn non_finite_constants_are_rejected_with_a_clear_error() {
 
 #[test]
 fn invalid_options_are_rejected() {
-    let m = PendulumModule::new("acrobot", Actuation::Acrobot).rk4_substeps(0);
+    let acrobot = || Pendulum::new(Actuation::Acrobot);
+    let m = acrobot().module("acrobot").rk4_substeps(0);
     assert!(matches!(m.emit(), Err(CodegenError::Config(_))));
-    let m = PendulumModule::new("not an ident", Actuation::Acrobot);
+    let m = acrobot().module("not an ident");
     assert!(matches!(m.emit(), Err(CodegenError::Config(_))));
     let dir = std::env::temp_dir().join(format!("mpc-codegen-dup-{}", std::process::id()));
     let dup = Builder::new()
-        .module(PendulumModule::new("a", Actuation::Acrobot))
-        .module(PendulumModule::new("a", Actuation::Pendubot))
+        .module(acrobot().module("a"))
+        .module(Pendulum::new(Actuation::Pendubot).module("a"))
         .out_dir(&dir)
         .compile();
     assert!(matches!(dup, Err(CodegenError::Config(_))));
 }
 
 #[test]
-fn builder_writes_the_modules_and_op_count_file() {
+fn builder_writes_the_modules() {
     let dir = std::env::temp_dir().join(format!("mpc-codegen-builder-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let out = Builder::new()
-        .module(PendulumModule::new("pendubot", Actuation::Pendubot))
+        .module(Pendulum::new(Actuation::Pendubot).module("pendubot"))
         .out_dir(&dir)
         .compile()
         .unwrap();
     assert_eq!(out.len(), 1);
     let text = std::fs::read_to_string(dir.join("pendubot.rs")).unwrap();
     assert_eq!(text, generated::source::PENDUBOT);
-    let ops = std::fs::read_to_string(dir.join("op_count.rs")).unwrap();
-    assert_eq!(ops, generated::source::OP_COUNT);
+    assert!(
+        !dir.join("op_count.rs").exists(),
+        "nothing to include at the crate root: `OpCount` is mpc_runtime's"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -252,6 +270,6 @@ fn builder_emits_user_defined_function_modules() {
         text.contains("T::ZERO"),
         "d/dx1 is a structural zero: {text}"
     );
-    assert!(text.contains("pub const PAIR_OPS: crate::OpCount"));
+    assert!(text.contains("pub const PAIR_OPS: mpc_runtime::OpCount"));
     assert_eq!(out[0].functions[0].ops.trig, 1);
 }

@@ -1,0 +1,866 @@
+//! The model-agnostic optimal control problem: name the states, inputs and parameters, write the
+//! dynamics, cost residuals and constraints as expressions, and [`OcpModule::emit`] writes
+//! everything a solver of `mpc-runtime` needs.
+//!
+//! ```
+//! use mpc_codegen::ocp::Ocp;
+//!
+//! // A damped pendulum on a torque motor: x = (angle, rate), u = (torque), p = (g/l, damping).
+//! let ocp = Ocp::new("pendulum");
+//! let [theta, omega] = ocp.states(["theta", "omega"]);
+//! let [torque] = ocp.inputs(["torque"]);
+//! let [g_over_l, damping] = ocp.params(["g_over_l", "damping"]);
+//! ocp.dynamics([omega, -g_over_l * theta.sin() - damping * omega + torque]);
+//! let module = ocp.build().rk4_substeps(2);
+//! let emitted = module.emit().unwrap();
+//! assert!(emitted.source.contains("pub const NX: usize = 2;"));
+//! assert!(emitted.source.contains("impl<T: Real> OcpModel<T, NX, NU> for Model<T>"));
+//! ```
+//!
+//! Each emitted module holds:
+//!
+//! - `NX`, `NU`, `NP`, `RK4_SUBSTEPS` and the names `STATE_NAMES`, `INPUT_NAMES`, `PARAM_NAMES`;
+//! - `dynamics(x, u, p)`, its Jacobians `dynamics_jacobian(x, u, p)`, one shooting interval
+//!   `rk4(x, u, p, dt)` and `rk4_sensitivity(x, u, p, dt)` (the Jacobians `A`, `B` of the
+//!   interval, differentiated symbolically through the RK4 stages);
+//! - every named output ([`Ocp::output`]) as a function of `(x, p)` or `(x, u, p)`;
+//! - one Gauss-Newton cost term per [`StateCost`] kind the model defines ([`Ocp::state_cost`]),
+//!   `state_cost_<kind>(x, x_ref, w, p)`; the linear one, `r = x - x_ref`, is defined unless the
+//!   model defines its own;
+//! - every path constraint `h(x, u)` ([`Ocp::constraint`]) as `<name>(x, u, p)` and
+//!   `<name>_jacobian(x, u, p)`, with its dimension `<NAME>_DIM`;
+//! - the operation counts `<FUNCTION>_OPS` and `OP_COUNTS` (`mpc_runtime::OpCount`);
+//! - `Model<T>` (the parameter vector) and its `mpc_runtime::OcpModel` implementation.
+//!
+//! Include it with `mpc_runtime::include_model!("<name>")` inside a `mod`.
+//!
+//! Expressions ([`Ex`]) borrow the [`Ocp`] they belong to; combining expressions of two
+//! different problems is a programming error and panics with a message saying so.
+
+use std::cell::RefCell;
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+use proc_macro2::{Literal, TokenStream};
+use quote::{format_ident, quote};
+
+use crate::cost::gauss_newton;
+use crate::diff::{jacobian, DiffMode};
+use crate::emit::{
+    check_ident, emit_function, op_count_items, render, Arg, CodegenError, EmittedModule,
+    Function, FunctionReport, Output,
+};
+use crate::expr::{Graph, Id, Node, Symbol, SymbolKind};
+use crate::integrator::rk4;
+pub use mpc_runtime::StateCost;
+
+/// Default number of RK4 substeps per shooting interval.
+pub const DEFAULT_RK4_SUBSTEPS: usize = 1;
+
+/// The functions every module has; user functions may not take these names.
+const BUILT_IN: [&str; 5] = [
+    "dynamics",
+    "dynamics_jacobian",
+    "rk4",
+    "rk4_sensitivity",
+    "Model",
+];
+
+/// Every cost kind of the runtime, in the order their functions are emitted.
+const COST_KINDS: [StateCost; 3] = [StateCost::Linear, StateCost::Embedding, StateCost::Energy];
+
+/// The function name and the variant identifier of a cost kind.
+fn cost_kind_names(kind: StateCost) -> (&'static str, &'static str) {
+    match kind {
+        StateCost::Linear => ("state_cost_linear", "Linear"),
+        StateCost::Embedding => ("state_cost_embedding", "Embedding"),
+        StateCost::Energy => ("state_cost_energy", "Energy"),
+    }
+}
+
+/// A symbolic scalar of an [`Ocp`]: a state, input or parameter, a constant, or an expression
+/// built from them with `+ - * /`, unary `-` and the methods below (`a * b.sin() + c`). `f64`
+/// operands are constants.
+#[derive(Clone, Copy)]
+pub struct Ex<'a> {
+    ocp: &'a Ocp,
+    id: Id,
+}
+
+impl std::fmt::Debug for Ex<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Ex({:?})", self.ocp.graph.borrow().node(self.id))
+    }
+}
+
+impl<'a> Ex<'a> {
+    fn unary(self, op: impl FnOnce(&mut Graph, Id) -> Id) -> Self {
+        let id = op(&mut self.ocp.graph.borrow_mut(), self.id);
+        Ex { ocp: self.ocp, id }
+    }
+
+    fn binary(self, other: Ex<'a>, op: impl FnOnce(&mut Graph, Id, Id) -> Id) -> Self {
+        assert!(
+            std::ptr::eq(self.ocp, other.ocp),
+            "expressions of two different problems (`{}` and `{}`) combined",
+            self.ocp.name,
+            other.ocp.name
+        );
+        let id = op(&mut self.ocp.graph.borrow_mut(), self.id, other.id);
+        Ex { ocp: self.ocp, id }
+    }
+
+    /// The node in the problem's graph.
+    pub fn id(self) -> Id {
+        self.id
+    }
+
+    /// `sin self`.
+    pub fn sin(self) -> Self {
+        self.unary(Graph::sin)
+    }
+
+    /// `cos self`.
+    pub fn cos(self) -> Self {
+        self.unary(Graph::cos)
+    }
+
+    /// `atan self`.
+    pub fn atan(self) -> Self {
+        self.unary(Graph::atan)
+    }
+
+    /// `tanh self`.
+    pub fn tanh(self) -> Self {
+        self.unary(Graph::tanh)
+    }
+
+    /// `sqrt self`.
+    pub fn sqrt(self) -> Self {
+        self.unary(Graph::sqrt)
+    }
+
+    /// `self^n`.
+    pub fn powi(self, n: i32) -> Self {
+        self.unary(|g, a| g.powi(a, n))
+    }
+}
+
+macro_rules! binary_op {
+    ($trait:ident, $method:ident, $graph_fn:ident) => {
+        impl<'a> $trait for Ex<'a> {
+            type Output = Ex<'a>;
+            fn $method(self, rhs: Ex<'a>) -> Ex<'a> {
+                self.binary(rhs, Graph::$graph_fn)
+            }
+        }
+        impl<'a> $trait<f64> for Ex<'a> {
+            type Output = Ex<'a>;
+            fn $method(self, rhs: f64) -> Ex<'a> {
+                let c = self.ocp.constant(rhs);
+                self.binary(c, Graph::$graph_fn)
+            }
+        }
+        impl<'a> $trait<Ex<'a>> for f64 {
+            type Output = Ex<'a>;
+            fn $method(self, rhs: Ex<'a>) -> Ex<'a> {
+                let c = rhs.ocp.constant(self);
+                c.binary(rhs, Graph::$graph_fn)
+            }
+        }
+    };
+}
+
+binary_op!(Add, add, add);
+binary_op!(Sub, sub, sub);
+binary_op!(Mul, mul, mul);
+binary_op!(Div, div, div);
+
+impl<'a> Neg for Ex<'a> {
+    type Output = Ex<'a>;
+    fn neg(self) -> Ex<'a> {
+        self.unary(Graph::neg)
+    }
+}
+
+/// A named function of the model besides the dynamics (e.g. an energy or a position).
+#[derive(Clone, Debug)]
+pub enum Value {
+    /// A scalar.
+    Scalar(Id),
+    /// A vector.
+    Vector(Vec<Id>),
+    /// A row-major matrix.
+    Matrix(Vec<Vec<Id>>),
+}
+
+impl From<Ex<'_>> for Value {
+    fn from(e: Ex<'_>) -> Self {
+        Value::Scalar(e.id)
+    }
+}
+
+impl<const N: usize> From<[Ex<'_>; N]> for Value {
+    fn from(v: [Ex<'_>; N]) -> Self {
+        Value::Vector(v.iter().map(|e| e.id).collect())
+    }
+}
+
+impl<const R: usize, const C: usize> From<[[Ex<'_>; C]; R]> for Value {
+    fn from(m: [[Ex<'_>; C]; R]) -> Self {
+        Value::Matrix(m.iter().map(|r| r.iter().map(|e| e.id).collect()).collect())
+    }
+}
+
+impl Value {
+    fn ids(&self) -> Vec<Id> {
+        match self {
+            Value::Scalar(i) => vec![*i],
+            Value::Vector(v) => v.clone(),
+            Value::Matrix(m) => m.iter().flatten().copied().collect(),
+        }
+    }
+
+    /// The same shape over other nodes (`ids` in the order of [`Value::ids`]).
+    fn output(&self, ids: &[Id]) -> Output {
+        match self {
+            Value::Scalar(_) => Output::Scalar(ids[0]),
+            Value::Vector(_) => Output::vector(ids),
+            Value::Matrix(m) => {
+                let cols = m.first().map_or(0, Vec::len);
+                Output::matrix(&ids.chunks(cols.max(1)).map(<[Id]>::to_vec).collect::<Vec<_>>())
+            }
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Named {
+    name: String,
+    doc: String,
+}
+
+#[derive(Clone, Debug)]
+struct CostTerm {
+    kind: StateCost,
+    doc: String,
+    residuals: Vec<Id>,
+    weights: Vec<Id>,
+}
+
+#[derive(Clone, Debug, Default)]
+struct Spec {
+    states: Vec<String>,
+    inputs: Vec<String>,
+    params: Vec<String>,
+    dynamics: Option<Vec<Id>>,
+    outputs: Vec<(Named, Value)>,
+    costs: Vec<CostTerm>,
+    constraints: Vec<(Named, Vec<Id>)>,
+    errors: Vec<String>,
+}
+
+/// The definition of an optimal control problem's model: states, inputs, parameters, dynamics,
+/// cost residuals, constraints and named outputs. Every method takes `&self`, so that the
+/// expressions it hands out can be combined freely; [`Ocp::build`] turns it into an emittable
+/// [`OcpModule`].
+#[derive(Debug)]
+pub struct Ocp {
+    name: String,
+    graph: RefCell<Graph>,
+    spec: RefCell<Spec>,
+}
+
+impl Ocp {
+    /// A problem whose module is named `name` (a Rust identifier; the file is `<name>.rs`).
+    pub fn new(name: &str) -> Self {
+        Ocp {
+            name: name.to_string(),
+            graph: RefCell::new(Graph::new()),
+            spec: RefCell::new(Spec::default()),
+        }
+    }
+
+    fn ex(&self, id: Id) -> Ex<'_> {
+        Ex { ocp: self, id }
+    }
+
+    fn declare<const N: usize>(&self, kind: SymbolKind, names: [&str; N]) -> [Ex<'_>; N] {
+        let mut spec = self.spec.borrow_mut();
+        let list = match kind {
+            SymbolKind::State => &mut spec.states,
+            SymbolKind::Input => &mut spec.inputs,
+            _ => &mut spec.params,
+        };
+        let first = list.len();
+        list.extend(names.iter().map(|n| n.to_string()));
+        let mut g = self.graph.borrow_mut();
+        std::array::from_fn(|i| self.ex(g.symbol(kind, first + i)))
+    }
+
+    /// Declares states `x[k..k + N]` (after those declared before) with these names.
+    pub fn states<const N: usize>(&self, names: [&str; N]) -> [Ex<'_>; N] {
+        self.declare(SymbolKind::State, names)
+    }
+
+    /// Declares inputs `u[k..k + N]` with these names.
+    pub fn inputs<const N: usize>(&self, names: [&str; N]) -> [Ex<'_>; N] {
+        self.declare(SymbolKind::Input, names)
+    }
+
+    /// Declares model parameters `p[k..k + N]` (runtime data of `Model`) with these names.
+    pub fn params<const N: usize>(&self, names: [&str; N]) -> [Ex<'_>; N] {
+        self.declare(SymbolKind::Param, names)
+    }
+
+    /// A constant (it must be finite where it reaches emitted code).
+    pub fn constant(&self, value: f64) -> Ex<'_> {
+        let id = self.graph.borrow_mut().constant(value);
+        self.ex(id)
+    }
+
+    fn runtime_symbols(&self, kind: SymbolKind) -> Vec<Ex<'_>> {
+        let nx = self.spec.borrow().states.len();
+        let mut g = self.graph.borrow_mut();
+        (0..nx).map(|i| self.ex(g.symbol(kind, i))).collect()
+    }
+
+    /// The reference state `x_ref` of the cost terms (one per state declared so far).
+    pub fn reference(&self) -> Vec<Ex<'_>> {
+        self.runtime_symbols(SymbolKind::Reference)
+    }
+
+    /// The weights `w` of the cost terms (one per state declared so far).
+    pub fn weights(&self) -> Vec<Ex<'_>> {
+        self.runtime_symbols(SymbolKind::Weight)
+    }
+
+    /// The continuous dynamics `x_dot = f(x, u, p)`, one expression per state.
+    pub fn dynamics<const N: usize>(&self, f: [Ex<'_>; N]) {
+        let mut spec = self.spec.borrow_mut();
+        if spec.dynamics.is_some() {
+            spec.errors.push("the dynamics are defined twice".into());
+        }
+        spec.dynamics = Some(f.iter().map(|e| e.id).collect());
+    }
+
+    /// A named output `name(x, p)` (or `name(x, u, p)` if it reads an input), emitted as a
+    /// function with doc comment `doc`: a scalar, an array `[Ex; N]` or a matrix `[[Ex; C]; R]`.
+    pub fn output(&self, name: &str, doc: &str, value: impl Into<Value>) {
+        let named = Named {
+            name: name.to_string(),
+            doc: doc.to_string(),
+        };
+        self.spec.borrow_mut().outputs.push((named, value.into()));
+    }
+
+    /// The Gauss-Newton cost term of kind `kind`: `1/2 sum_i w_i r_i^2` over the pairs
+    /// `(r_i, w_i)` of residual and weight, expressions of the state, [`Ocp::reference`],
+    /// [`Ocp::weights`] and the parameters. Emitted as `state_cost_<kind>` with doc `doc`; the
+    /// model's `OcpModel::state_cost(kind, ..)` calls it.
+    pub fn state_cost<'a>(&'a self, kind: StateCost, doc: &str, terms: &[(Ex<'a>, Ex<'a>)]) {
+        let mut spec = self.spec.borrow_mut();
+        if spec.costs.iter().any(|c| c.kind == kind) {
+            spec.errors.push(format!("cost term {kind:?} is defined twice"));
+        }
+        spec.costs.push(CostTerm {
+            kind,
+            doc: doc.to_string(),
+            residuals: terms.iter().map(|t| t.0.id).collect(),
+            weights: terms.iter().map(|t| t.1.id).collect(),
+        });
+    }
+
+    /// A path constraint `lh <= h(x, u) <= uh` (the bounds are runtime data), emitted as
+    /// `name(x, u, p) -> [T; NH]` and `name_jacobian(x, u, p) -> (dh/dx, dh/du)`.
+    pub fn constraint<'a, const NH: usize>(&'a self, name: &str, doc: &str, h: [Ex<'a>; NH]) {
+        let named = Named {
+            name: name.to_string(),
+            doc: doc.to_string(),
+        };
+        self.spec
+            .borrow_mut()
+            .constraints
+            .push((named, h.iter().map(|e| e.id).collect()));
+    }
+
+    /// The finished definition, ready to emit.
+    pub fn build(self) -> OcpModule {
+        OcpModule {
+            name: self.name,
+            graph: self.graph.into_inner(),
+            spec: self.spec.into_inner(),
+            rk4_substeps: DEFAULT_RK4_SUBSTEPS,
+            diff_mode: DiffMode::Auto,
+        }
+    }
+}
+
+/// A finished problem definition and its integrator and differentiation settings; pass it to
+/// [`crate::Builder::module`] or call [`OcpModule::emit`].
+#[derive(Clone, Debug)]
+pub struct OcpModule {
+    name: String,
+    graph: Graph,
+    spec: Spec,
+    rk4_substeps: usize,
+    diff_mode: DiffMode,
+}
+
+/// The symbols of one emitted function's fresh graph, created in argument order.
+struct Symbols {
+    x: Vec<Id>,
+    u: Vec<Id>,
+    p: Vec<Id>,
+    dt: Id,
+    xr: Vec<Id>,
+    w: Vec<Id>,
+}
+
+impl From<Ocp> for OcpModule {
+    fn from(ocp: Ocp) -> Self {
+        ocp.build()
+    }
+}
+
+impl OcpModule {
+    /// The number of RK4 substeps per shooting interval (default [`DEFAULT_RK4_SUBSTEPS`]).
+    pub fn rk4_substeps(mut self, n: usize) -> Self {
+        self.rk4_substeps = n;
+        self
+    }
+
+    /// The differentiation mode of the Jacobians (default [`DiffMode::Auto`]).
+    pub fn diff_mode(mut self, mode: DiffMode) -> Self {
+        self.diff_mode = mode;
+        self
+    }
+
+    /// The module name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The continuous dynamics evaluated in `f64` (for checks against a hand-written formula).
+    pub fn dynamics_at(&self, x: &[f64], u: &[f64], p: &[f64]) -> Vec<f64> {
+        let f = self.spec.dynamics.clone().unwrap_or_default();
+        self.graph.eval(&f, |s| match s.kind {
+            SymbolKind::State => x[s.index],
+            SymbolKind::Input => u[s.index],
+            SymbolKind::Param => p[s.index],
+            _ => f64::NAN,
+        })
+    }
+
+    fn dims(&self) -> (usize, usize, usize) {
+        let s = &self.spec;
+        (s.states.len(), s.inputs.len(), s.params.len())
+    }
+
+    fn symbols(&self, g: &mut Graph) -> Symbols {
+        let (nx, nu, np) = self.dims();
+        Symbols {
+            x: g.symbols(SymbolKind::State, nx),
+            u: g.symbols(SymbolKind::Input, nu),
+            p: g.symbols(SymbolKind::Param, np),
+            dt: g.symbol(SymbolKind::TimeStep, 0),
+            xr: g.symbols(SymbolKind::Reference, nx),
+            w: g.symbols(SymbolKind::Weight, nx),
+        }
+    }
+
+    /// Rebuilds `outs` of the definition's graph in `g` (in the definition's order, through the
+    /// simplifying constructors), reading the states from `x` and the other symbols from `s`.
+    fn import(&self, g: &mut Graph, s: &Symbols, x: &[Id], outs: &[Id]) -> Vec<Id> {
+        let src = &self.graph;
+        let mask = src.reachable(outs);
+        let mut map: Vec<Option<Id>> = vec![None; src.len()];
+        for (i, &m) in mask.iter().enumerate() {
+            if !m {
+                continue;
+            }
+            let c = |a: Id| map[a.index()].expect("children are imported before their parents");
+            let new = match src.node(Id::from_index(i)) {
+                Node::Const(v) => g.constant(v.value()),
+                Node::Sym(Symbol { kind, index }) => match kind {
+                    SymbolKind::State => x[index],
+                    SymbolKind::Input => s.u[index],
+                    SymbolKind::Param => s.p[index],
+                    SymbolKind::TimeStep => s.dt,
+                    SymbolKind::Reference => s.xr[index],
+                    SymbolKind::Weight => s.w[index],
+                },
+                Node::Add(a, b) => g.add(c(a), c(b)),
+                Node::Sub(a, b) => g.sub(c(a), c(b)),
+                Node::Mul(a, b) => g.mul(c(a), c(b)),
+                Node::Div(a, b) => g.div(c(a), c(b)),
+                Node::Neg(a) => g.neg(c(a)),
+                Node::Sin(a) => g.sin(c(a)),
+                Node::Cos(a) => g.cos(c(a)),
+                Node::Atan(a) => g.atan(c(a)),
+                Node::Tanh(a) => g.tanh(c(a)),
+                Node::Sqrt(a) => g.sqrt(c(a)),
+                Node::Powi(a, n) => g.powi(c(a), n),
+            };
+            map[i] = Some(new);
+        }
+        outs.iter()
+            .map(|o| map[o.index()].expect("outputs are imported"))
+            .collect()
+    }
+
+    /// A fresh graph with the symbols and `outs` imported at the symbolic state.
+    fn fresh(&self, outs: &[Id]) -> (Graph, Symbols, Vec<Id>) {
+        let mut g = Graph::new();
+        let s = self.symbols(&mut g);
+        let x = s.x.clone();
+        let o = self.import(&mut g, &s, &x, outs);
+        (g, s, o)
+    }
+
+    fn check(&self) -> Result<Vec<Id>, CodegenError> {
+        let cfg = |m: String| Err(CodegenError::Config(format!("model `{}`: {m}", self.name)));
+        check_ident(&self.name)?;
+        let s = &self.spec;
+        if let Some(e) = s.errors.first() {
+            return cfg(e.clone());
+        }
+        if self.rk4_substeps == 0 {
+            return cfg("rk4_substeps must be at least 1".into());
+        }
+        if s.states.is_empty() || s.inputs.is_empty() {
+            return cfg("it needs at least one state and one input".into());
+        }
+        let Some(f) = s.dynamics.clone() else {
+            return cfg("the dynamics are not defined".into());
+        };
+        if f.len() != s.states.len() {
+            return cfg(format!(
+                "{} states but {} dynamics expressions",
+                s.states.len(),
+                f.len()
+            ));
+        }
+        let mut names: Vec<&str> = BUILT_IN.to_vec();
+        names.extend(COST_KINDS.map(|k| cost_kind_names(k).0));
+        for (n, _) in &s.outputs {
+            names.push(&n.name);
+        }
+        for (n, _) in &s.constraints {
+            names.push(&n.name);
+        }
+        for n in &names[BUILT_IN.len() + COST_KINDS.len()..] {
+            check_ident(n)?;
+        }
+        let mut sorted = names.clone();
+        sorted.sort_unstable();
+        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+            return cfg(format!("two functions are named `{}`", w[0]));
+        }
+        for list in [&s.states, &s.inputs, &s.params] {
+            let mut l: Vec<&String> = list.iter().collect();
+            l.sort_unstable();
+            if let Some(w) = l.windows(2).find(|w| w[0] == w[1]) {
+                return cfg(format!("two symbols are named `{}`", w[0]));
+            }
+        }
+        Ok(f)
+    }
+
+    /// Builds and emits every function; returns the source and the operation counts.
+    pub fn emit(&self) -> Result<EmittedModule, CodegenError> {
+        let f = self.check()?;
+        let (nx, nu, np) = self.dims();
+        let ax = || Arg::array("x", SymbolKind::State, nx);
+        let au = || Arg::array("u", SymbolKind::Input, nu);
+        let ap = || Arg::array("p", SymbolKind::Param, np);
+        let adt = || Arg::scalar("dt", SymbolKind::TimeStep);
+        let mut items = TokenStream::new();
+        let mut reports = Vec::new();
+        let mut push = |g: &Graph, f: Function| -> Result<(), CodegenError> {
+            let e = emit_function(g, &f)?;
+            items.extend(e.tokens);
+            reports.push(FunctionReport {
+                name: f.name,
+                ops: e.ops,
+            });
+            Ok(())
+        };
+        let split = |j: &[Vec<Id>]| -> (Vec<Vec<Id>>, Vec<Vec<Id>>) {
+            (
+                j.iter().map(|r| r[..nx].to_vec()).collect(),
+                j.iter().map(|r| r[nx..].to_vec()).collect(),
+            )
+        };
+        let wrt = |s: &Symbols| -> Vec<Id> { s.x.iter().chain(&s.u).copied().collect() };
+
+        let (g, _, fx) = self.fresh(&f);
+        push(
+            &g,
+            Function {
+                name: "dynamics".into(),
+                doc: "The continuous dynamics `x_dot = f(x, u, p)`.".into(),
+                args: vec![ax(), au(), ap()],
+                output: Output::vector(&fx),
+            },
+        )?;
+
+        let (mut g, s, fx) = self.fresh(&f);
+        let (ja, jb) = split(&jacobian(&mut g, &fx, &wrt(&s), self.diff_mode, &[]));
+        push(
+            &g,
+            Function {
+                name: "dynamics_jacobian".into(),
+                doc: "The linearisation of the continuous dynamics: `(d f / d x, d f / d u)`."
+                    .into(),
+                args: vec![ax(), au(), ap()],
+                output: Output::Tuple(vec![Output::matrix(&ja), Output::matrix(&jb)]),
+            },
+        )?;
+
+        let interval = |g: &mut Graph, s: &Symbols| -> Vec<Id> {
+            rk4(g, &s.x, s.dt, self.rk4_substeps, &mut |g, x| {
+                self.import(g, s, x, &f)
+            })
+        };
+        let mut g = Graph::new();
+        let s = self.symbols(&mut g);
+        let xn = interval(&mut g, &s);
+        push(
+            &g,
+            Function {
+                name: "rk4".into(),
+                doc: format!(
+                    "One shooting interval of length `dt`: {} explicit RK4 step(s) with `u` held.",
+                    self.rk4_substeps
+                ),
+                args: vec![ax(), au(), ap(), adt()],
+                output: Output::vector(&xn),
+            },
+        )?;
+
+        let mut g = Graph::new();
+        let s = self.symbols(&mut g);
+        let xn = interval(&mut g, &s);
+        let (a, b) = split(&jacobian(&mut g, &xn, &wrt(&s), self.diff_mode, &xn));
+        push(
+            &g,
+            Function {
+                name: "rk4_sensitivity".into(),
+                doc:
+                    "[`rk4`] with its sensitivities `A = d x_next / d x` and `B = d x_next / d u`."
+                        .into(),
+                args: vec![ax(), au(), ap(), adt()],
+                output: Output::Sensitivity { x_next: xn, a, b },
+            },
+        )?;
+
+        for (n, value) in &self.spec.outputs {
+            let (g, s, o) = self.fresh(&value.ids());
+            let mut args = vec![ax()];
+            if uses_input(&g, &o, &s) {
+                args.push(au());
+            }
+            args.push(ap());
+            push(
+                &g,
+                Function {
+                    name: n.name.clone(),
+                    doc: n.doc.clone(),
+                    args,
+                    output: value.output(&o),
+                },
+            )?;
+        }
+
+        let cost_args = || {
+            vec![
+                ax(),
+                Arg::array("x_ref", SymbolKind::Reference, nx),
+                Arg::array("w", SymbolKind::Weight, nx),
+                ap(),
+            ]
+        };
+        let mut defined = Vec::new();
+        for kind in COST_KINDS {
+            let (mut g, s, r, w, doc) = match self.spec.costs.iter().find(|c| c.kind == kind) {
+                Some(c) => {
+                    let mut all = c.residuals.clone();
+                    all.extend_from_slice(&c.weights);
+                    let (g, s, o) = self.fresh(&all);
+                    let (r, w) = o.split_at(c.residuals.len());
+                    (g, s, r.to_vec(), w.to_vec(), c.doc.clone())
+                }
+                None if kind == StateCost::Linear => {
+                    let mut g = Graph::new();
+                    let s = self.symbols(&mut g);
+                    let r = s.x.iter().zip(&s.xr).map(|(&a, &b)| g.sub(a, b)).collect();
+                    let w = s.w.clone();
+                    let doc = "Gauss-Newton model of `1/2 r^T W r`, `r = x - x_ref`, `W = diag(w)`.";
+                    (g, s, r, w, doc.to_string())
+                }
+                None => continue,
+            };
+            if uses_input(&g, &r, &s) || uses_input(&g, &w, &s) {
+                return Err(CodegenError::Config(format!(
+                    "model `{}`: cost term {kind:?} reads an input; state cost terms are \
+                     functions of x, x_ref, w and p",
+                    self.name
+                )));
+            }
+            let gn = gauss_newton(&mut g, &r, &w, &s.x, self.diff_mode);
+            push(
+                &g,
+                Function {
+                    name: cost_kind_names(kind).0.into(),
+                    doc,
+                    args: cost_args(),
+                    output: Output::StateQuadratic {
+                        value: gn.value,
+                        grad: gn.grad,
+                        hess: gn.hess,
+                    },
+                },
+            )?;
+            defined.push(kind);
+        }
+
+        for (n, h) in &self.spec.constraints {
+            let (g, _, o) = self.fresh(h);
+            push(
+                &g,
+                Function {
+                    name: n.name.clone(),
+                    doc: n.doc.clone(),
+                    args: vec![ax(), au(), ap()],
+                    output: Output::vector(&o),
+                },
+            )?;
+            let (mut g, s, o) = self.fresh(h);
+            let (jx, ju) = split(&jacobian(&mut g, &o, &wrt(&s), self.diff_mode, &[]));
+            push(
+                &g,
+                Function {
+                    name: format!("{}_jacobian", n.name),
+                    doc: format!("The Jacobians `(d h / d x, d h / d u)` of [`{}`].", n.name),
+                    args: vec![ax(), au(), ap()],
+                    output: Output::Tuple(vec![Output::matrix(&jx), Output::matrix(&ju)]),
+                },
+            )?;
+        }
+
+        let mut all = self.module_items(&reports);
+        all.extend(items);
+        all.extend(self.model_impl(&defined));
+        Ok(EmittedModule {
+            name: self.name.clone(),
+            source: render(all)?,
+            functions: reports,
+        })
+    }
+
+    fn module_items(&self, reports: &[FunctionReport]) -> TokenStream {
+        let (nx, nu, np) = self.dims();
+        let s = &self.spec;
+        let names = |l: &[String]| l.join(", ");
+        let nx_doc = format!(" Number of states `x = ({})`.", names(&s.states));
+        let nu_doc = format!(" Number of inputs `u = ({})`.", names(&s.inputs));
+        let np_doc = format!(" Number of parameters `p = [{}]`.", names(&s.params));
+        let [nx, nu, np, sub] =
+            [nx, nu, np, self.rk4_substeps].map(Literal::usize_unsuffixed);
+        let (xs, us, ps) = (&s.states, &s.inputs, &s.params);
+        let dims = s.constraints.iter().map(|(n, h)| {
+            let c = format_ident!("{}_DIM", n.name.to_uppercase());
+            let doc = format!(" Dimension of the constraint [`{}`].", n.name);
+            let d = Literal::usize_unsuffixed(h.len());
+            quote!(#[doc = #doc] pub const #c: usize = #d;)
+        });
+        let counts = op_count_items(reports);
+        quote! {
+            use mpc_runtime::{OcpModel, Real, Sensitivity, StateCost, StateQuadratic};
+            #[doc = #nx_doc]
+            pub const NX: usize = #nx;
+            #[doc = #nu_doc]
+            pub const NU: usize = #nu;
+            #[doc = #np_doc]
+            pub const NP: usize = #np;
+            /// RK4 substeps per shooting interval in [`rk4`] and [`rk4_sensitivity`].
+            pub const RK4_SUBSTEPS: usize = #sub;
+            /// The state names, in `x` order.
+            pub const STATE_NAMES: [&str; NX] = [#(#xs),*];
+            /// The input names, in `u` order.
+            pub const INPUT_NAMES: [&str; NU] = [#(#us),*];
+            /// The parameter names, in `p` order.
+            pub const PARAM_NAMES: [&str; NP] = [#(#ps),*];
+            #(#dims)*
+            #counts
+        }
+    }
+
+    fn model_impl(&self, defined: &[StateCost]) -> TokenStream {
+        let arms = COST_KINDS.map(|kind| {
+            let (f, v) = cost_kind_names(kind);
+            let (f, v) = (format_ident!("{f}"), format_ident!("{v}"));
+            if defined.contains(&kind) {
+                quote!(StateCost::#v => #f(x, x_ref, w, &self.p),)
+            } else {
+                quote!(StateCost::#v => undefined_cost(),)
+            }
+        });
+        let undefined = (defined.len() < COST_KINDS.len()).then(|| {
+            quote! {
+                /// The value of a cost kind the model does not define: NaN, which every solver
+                /// reports as `NlpStatus::NanDetected`.
+                fn undefined_cost<T: Real>() -> StateQuadratic<T, NX> {
+                    let nan = T::ZERO / T::ZERO;
+                    StateQuadratic { value: nan, grad: [nan; NX], hess: [[nan; NX]; NX] }
+                }
+            }
+        });
+        quote! {
+            #undefined
+
+            /// This model with its parameter vector, as an [`OcpModel`].
+            #[derive(Clone, Copy, Debug)]
+            pub struct Model<T> {
+                /// The parameters `p` (see [`NP`]).
+                pub p: [T; NP],
+            }
+
+            impl<T: Real> Model<T> {
+                /// A model with parameters `p`.
+                pub const fn new(p: [T; NP]) -> Self {
+                    Model { p }
+                }
+            }
+
+            impl<T: Real> OcpModel<T, NX, NU> for Model<T> {
+                fn continuous(&self, x: &[T; NX], u: &[T; NU]) -> [T; NX] {
+                    dynamics(x, u, &self.p)
+                }
+                fn discrete(&self, x: &[T; NX], u: &[T; NU], dt: T) -> [T; NX] {
+                    rk4(x, u, &self.p, dt)
+                }
+                fn discrete_sensitivity(&self, x: &[T; NX], u: &[T; NU], dt: T) -> Sensitivity<T, NX, NU> {
+                    rk4_sensitivity(x, u, &self.p, dt)
+                }
+                fn state_cost(
+                    &self,
+                    kind: StateCost,
+                    x: &[T; NX],
+                    x_ref: &[T; NX],
+                    w: &[T; NX],
+                ) -> StateQuadratic<T, NX> {
+                    match kind {
+                        #(#arms)*
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// True when any of `outs` reads an input symbol of `s`.
+fn uses_input(g: &Graph, outs: &[Id], s: &Symbols) -> bool {
+    let mask = g.reachable(outs);
+    s.u.iter().any(|u| mask[u.index()])
+}

@@ -1,0 +1,155 @@
+//! The model-agnostic `Ocp` API of `mpc-codegen`: the double pendulum defined through it
+//! (`generated/models/pendulum.rs`), and the errors a bad definition gets.
+
+#[allow(dead_code)]
+#[path = "../../generated/models/pendulum.rs"]
+mod pendulum;
+
+use mpc_codegen::{CodegenError, DiffMode, Ocp, OcpModule, StateCost};
+use pendulum::{Actuation, AngleSum, Pendulum, FRICTION_SLOPE};
+
+fn sens_total(m: OcpModule, mode: DiffMode) -> usize {
+    let e = m.diff_mode(mode).emit().unwrap();
+    e.functions
+        .iter()
+        .find(|f| f.name == "rk4_sensitivity")
+        .unwrap()
+        .ops
+        .total()
+}
+
+/// Reverse mode wins on the RK4 sensitivities of every variant, and `Auto` keeps the smaller.
+#[test]
+fn diff_mode_op_counts() {
+    for a in [Actuation::Acrobot, Actuation::Pendubot, Actuation::TwoInput] {
+        let m = || Pendulum::new(a).module("m");
+        let (f, r, auto) = (
+            sens_total(m(), DiffMode::Forward),
+            sens_total(m(), DiffMode::Reverse),
+            sens_total(m(), DiffMode::Auto),
+        );
+        println!("{a:?}: forward {f}, reverse {r}");
+        assert!(r < f, "{a:?}: reverse {r} vs forward {f}");
+        assert_eq!(auto, f.min(r), "Auto keeps the smaller one");
+    }
+}
+
+/// The symbolic dynamics agree with the formula of `docs/model.md` written out by hand, for both
+/// ways of computing `sin(q1 + q2)`.
+#[test]
+fn dynamics_graph_matches_direct_formula() {
+    // Model 1.0-like parameters with friction and motor inertia all non-zero.
+    let p = [
+        0.52, 0.63, 0.2, 0.3, 0.2, 0.26, 0.032, 0.051, 0.001, 0.002, 0.16, 0.12, 6.3e-5, 6.0, 9.81,
+    ];
+    let (x, u): ([f64; 4], [f64; 2]) = ([0.3, -0.7, 1.1, -2.0], [0.5, -1.2]);
+    let [m1, m2, l1, _l2, r1, r2, i1, i2, b1, b2, cf1, cf2, ir, gr, gg] = p;
+    let (s1, s2, c2, s12) = (x[0].sin(), x[1].sin(), x[1].cos(), (x[0] + x[1]).sin());
+    let m11 = i1 + i2 + m2 * l1 * l1 + 2.0 * m2 * l1 * r2 * c2 + gr * gr * ir + ir;
+    let m12 = i2 + m2 * l1 * r2 * c2 - gr * ir;
+    let m22 = i2 + gr * gr * ir;
+    let h = m2 * l1 * r2 * s2;
+    let c = [-2.0 * h * x[3] * x[2] - h * x[3] * x[3], h * x[2] * x[2]];
+    let gv = [
+        -m1 * gg * r1 * s1 - m2 * gg * (l1 * s1 + r2 * s12),
+        -m2 * gg * r2 * s12,
+    ];
+    let fr = [
+        b1 * x[2] + cf1 * (FRICTION_SLOPE * x[2]).atan(),
+        b2 * x[3] + cf2 * (FRICTION_SLOPE * x[3]).atan(),
+    ];
+    let rhs = [u[0] - c[0] + gv[0] - fr[0], u[1] - c[1] + gv[1] - fr[1]];
+    let det = m11 * m22 - m12 * m12;
+    let qdd = [
+        (m22 * rhs[0] - m12 * rhs[1]) / det,
+        (m11 * rhs[1] - m12 * rhs[0]) / det,
+    ];
+    for angle_sum in [AngleSum::Expand, AngleSum::Direct] {
+        let m = Pendulum {
+            angle_sum,
+            ..Pendulum::new(Actuation::TwoInput)
+        }
+        .module("m");
+        let v = m.dynamics_at(&x, &u, &p);
+        assert_eq!(&v[..2], &x[2..]);
+        for i in 0..2 {
+            let d = (v[2 + i] - qdd[i]).abs();
+            assert!(d < 1e-12 * qdd[i].abs(), "{angle_sum:?}: {} vs {}", v[2 + i], qdd[i]);
+        }
+    }
+}
+
+fn config_error(m: OcpModule) -> String {
+    match m.emit() {
+        Err(CodegenError::Config(msg)) => msg,
+        other => panic!("expected a definition error, got {other:?}"),
+    }
+}
+
+/// A bad definition is an error naming what is wrong, never bad code.
+#[test]
+fn bad_definitions_are_rejected_with_a_clear_error() {
+    let ocp = Ocp::new("m");
+    let [a, _b] = ocp.states(["a", "b"]);
+    let [u] = ocp.inputs(["u"]);
+    ocp.dynamics([a + u]);
+    assert!(config_error(ocp.build()).contains("2 states but 1 dynamics expressions"));
+
+    let ocp = Ocp::new("m");
+    ocp.states(["a"]);
+    ocp.inputs(["u"]);
+    assert!(config_error(ocp.build()).contains("the dynamics are not defined"));
+
+    let ocp = Ocp::new("m");
+    let [a, b] = ocp.states(["a", "a"]);
+    let [u] = ocp.inputs(["u"]);
+    ocp.dynamics([b, u * a]);
+    assert!(config_error(ocp.build()).contains("two symbols are named `a`"));
+
+    let ocp = Ocp::new("m");
+    let [a] = ocp.states(["a"]);
+    let [u] = ocp.inputs(["u"]);
+    ocp.dynamics([u]);
+    ocp.output("rk4", "Clashes.", a);
+    assert!(config_error(ocp.build()).contains("two functions are named `rk4`"));
+
+    let ocp = Ocp::new("m");
+    let [a] = ocp.states(["a"]);
+    let [u] = ocp.inputs(["u"]);
+    ocp.dynamics([u]);
+    let w = ocp.weights();
+    ocp.state_cost(StateCost::Energy, "Reads u.", &[(a * u, w[0])]);
+    assert!(config_error(ocp.build()).contains("cost term Energy reads an input"));
+
+    let ocp = Ocp::new("m");
+    let [a] = ocp.states(["a"]);
+    let [u] = ocp.inputs(["u"]);
+    ocp.dynamics([u + a / 0.0]);
+    assert!(matches!(
+        ocp.build().emit(),
+        Err(CodegenError::NonFiniteConstant { .. })
+    ));
+}
+
+#[test]
+#[should_panic(expected = "expressions of two different problems (`one` and `two`) combined")]
+fn expressions_of_two_problems_do_not_mix() {
+    let (one, two) = (Ocp::new("one"), Ocp::new("two"));
+    let [a] = one.states(["a"]);
+    let [b] = two.states(["b"]);
+    let _ = a + b;
+}
+
+/// Every kind the model does not define evaluates to NaN (reported by every solver as
+/// `NanDetected`), the defined ones to their functions.
+#[test]
+fn undefined_cost_kinds_are_nan_in_the_model() {
+    let ocp = Ocp::new("m");
+    let [a] = ocp.states(["a"]);
+    let [u] = ocp.inputs(["u"]);
+    ocp.dynamics([a.sin() * u]);
+    let src = ocp.build().emit().unwrap().source;
+    assert!(src.contains("StateCost::Linear => state_cost_linear(x, x_ref, w, &self.p)"));
+    assert!(src.contains("StateCost::Embedding => undefined_cost()"), "{src}");
+    assert!(src.contains("StateCost::Energy => undefined_cost()"), "{src}");
+}
