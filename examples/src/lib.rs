@@ -8,6 +8,7 @@ pub mod controller;
 pub mod model;
 pub mod mpc_glue;
 pub mod output;
+pub mod own_model;
 pub mod plots;
 pub mod report;
 pub mod robustness;

@@ -1,0 +1,228 @@
+//! Models of other shapes than the double pendulum, compiled from `models/` by `build.rs`
+//! through `mpc-codegen`'s public API (the README's "Your own model"), and what their examples
+//! share: an SQP-RTI closed loop and its plot.
+
+use std::path::Path;
+
+use mpc_runtime::nlp::sqp::{SqpSettings, SqpSolver};
+use mpc_runtime::nlp::{NlpStatus, NoClock, OcpDefinition, Trajectory};
+use mpc_runtime::{CondensingActiveSet, OcpModel, QpSettings};
+use plotters::prelude::*;
+
+use crate::plots::{ensure_font, fmt_tick};
+
+/// The cart-pole (`models/cartpole.rs`) and its swing-up task (`docs/own-models.md` §1).
+pub mod cartpole {
+    mpc_runtime::include_model!("cartpole");
+
+    use mpc_runtime::nlp::OcpDefinition;
+
+    /// `p = [m_cart, m_pole, l, g]` (kg, kg, m, m/s^2).
+    pub const PARAMS: [f64; NP] = [1.0, 0.1, 0.8, 9.81];
+    /// Control interval and shooting interval (s).
+    pub const CONTROL_DT: f64 = 0.05;
+    /// Largest force on the cart (N).
+    pub const FORCE_LIMIT: f64 = 80.0;
+    /// The track: `|p|` at most this (m), a hard state bound.
+    pub const TRACK_LIMIT: f64 = 1.0;
+    /// Stage weights on `(p, theta, v, omega)`.
+    pub const STAGE_WEIGHTS: [f64; NX] = [10.0, 10.0, 0.1, 0.1];
+    /// Terminal weights.
+    pub const TERMINAL_WEIGHTS: [f64; NX] = [100.0, 100.0, 1.0, 1.0];
+    /// Input weight.
+    pub const INPUT_WEIGHT: f64 = 1e-3;
+
+    /// The swing-up problem over `N` intervals of [`CONTROL_DT`]: upright at the track's
+    /// centre, force and track bounds.
+    pub fn swing_up<const N: usize>() -> OcpDefinition<f64, NX, NU, N> {
+        let mut def = OcpDefinition::new(CONTROL_DT * N as f64);
+        def.q = STAGE_WEIGHTS;
+        def.q_terminal = TERMINAL_WEIGHTS;
+        def.r = [INPUT_WEIGHT];
+        def.lbu = [-FORCE_LIMIT];
+        def.ubu = [FORCE_LIMIT];
+        def.lbx[0] = -TRACK_LIMIT;
+        def.ubx[0] = TRACK_LIMIT;
+        def.lbx_n[0] = -TRACK_LIMIT;
+        def.ubx_n[0] = TRACK_LIMIT;
+        def
+    }
+}
+
+/// The unicycle with a round obstacle (`models/unicycle.rs`) and its parking task
+/// (`docs/own-models.md` §2).
+pub mod unicycle {
+    mpc_runtime::include_model!("unicycle");
+
+    use mpc_runtime::nlp::OcpDefinition;
+
+    /// The obstacle's centre `p = [ox, oy]` (m).
+    pub const PARAMS: [f64; NP] = [-1.0, 0.0];
+    /// The obstacle's radius (m).
+    pub const OBSTACLE_RADIUS: f64 = 0.25;
+    /// Control interval and shooting interval (s).
+    pub const CONTROL_DT: f64 = 0.1;
+    /// Largest speed (m/s) and turn rate (rad/s).
+    pub const INPUT_LIMITS: [f64; NU] = [1.0, 2.0];
+    /// The corridor: `py` between these (m), a hard state bound.
+    pub const CORRIDOR: [f64; 2] = [-0.5, 1.2];
+    /// Stage weights on `(px, py, heading)`.
+    pub const STAGE_WEIGHTS: [f64; NX] = [10.0, 10.0, 1.0];
+    /// Terminal weights.
+    pub const TERMINAL_WEIGHTS: [f64; NX] = [100.0, 100.0, 10.0];
+    /// Input weights.
+    pub const INPUT_WEIGHTS: [f64; NU] = [0.1, 0.1];
+
+    /// Parking at the origin, heading along `+x`, over `N` intervals of [`CONTROL_DT`].
+    pub fn parking<const N: usize>() -> OcpDefinition<f64, NX, NU, N> {
+        let mut def = OcpDefinition::new(CONTROL_DT * N as f64);
+        def.q = STAGE_WEIGHTS;
+        def.q_terminal = TERMINAL_WEIGHTS;
+        def.r = INPUT_WEIGHTS;
+        def.lbu = INPUT_LIMITS.map(|l| -l);
+        def.ubu = INPUT_LIMITS;
+        for (lb, ub) in [(&mut def.lbx, &mut def.ubx), (&mut def.lbx_n, &mut def.ubx_n)] {
+            lb[1] = CORRIDOR[0];
+            ub[1] = CORRIDOR[1];
+        }
+        def
+    }
+}
+
+/// Plant integration steps per control interval (the plant is the model itself, integrated
+/// finer than the controller's shooting intervals).
+const PLANT_SUBSTEPS: usize = 10;
+
+/// SQP iterations of the warm start before the first control interval.
+const WARM_START_ITERATIONS: u32 = 50;
+
+/// One closed-loop run: the time, state and applied input of every control interval.
+#[derive(Clone, Debug)]
+pub struct ClosedLoop<const NX: usize, const NU: usize> {
+    /// Time at the start of each interval (s), and at the end of the last one.
+    pub t: Vec<f64>,
+    /// The state at each time in `t`.
+    pub x: Vec<[f64; NX]>,
+    /// The input applied over each interval.
+    pub u: Vec<[f64; NU]>,
+    /// Control intervals whose solve did not give a usable step (the previous input was held).
+    pub failed: usize,
+}
+
+/// Runs `steps` control intervals of length `dt` from `x0`: a full SQP solve first (warm start),
+/// then one SQP-RTI iteration per interval. Preparation moves the iterate one interval ahead
+/// (the time shift is inside the solver's `prepare`), feedback embeds the measured state.
+/// `NZ` is the dense QP's size, at least `N * NU`.
+pub fn rti_closed_loop<M, const NX: usize, const NU: usize, const N: usize, const NZ: usize>(
+    model: &M,
+    def: &OcpDefinition<f64, NX, NU, N>,
+    x0: [f64; NX],
+    dt: f64,
+    steps: usize,
+) -> ClosedLoop<NX, NU>
+where
+    M: OcpModel<f64, NX, NU>,
+{
+    let settings = SqpSettings {
+        nlp_max_iter: WARM_START_ITERATIONS,
+        ..SqpSettings::default()
+    };
+    let qp = CondensingActiveSet::<f64, NX, NU, N, NZ>::new(QpSettings::default());
+    let mut solver = SqpSolver::new(settings, qp);
+    let mut guess = Trajectory::constant(&x0);
+    guess.roll_out(model, &x0, &def.interval);
+    solver.set_guess(&guess);
+    let mut run = ClosedLoop {
+        t: vec![0.0],
+        x: vec![x0],
+        u: Vec::with_capacity(steps),
+        failed: 0,
+    };
+    let mut x = x0;
+    let mut u = [0.0; NU];
+    for k in 0..steps {
+        let status = if k == 0 {
+            solver.solve(model, def, &x, &NoClock)
+        } else {
+            match solver.prepare(model, def, dt) {
+                NlpStatus::Success => solver.feedback(&x),
+                failed => failed,
+            }
+        };
+        if status.is_usable() {
+            u = solver.w.u[0];
+            for i in 0..NU {
+                u[i] = u[i].clamp(def.lbu[i], def.ubu[i]);
+            }
+        } else {
+            run.failed += 1;
+        }
+        let h = dt / PLANT_SUBSTEPS as f64;
+        for _ in 0..PLANT_SUBSTEPS {
+            x = model.discrete(&x, &u, h);
+        }
+        run.t.push((k + 1) as f64 * dt);
+        run.x.push(x);
+        run.u.push(u);
+    }
+    run
+}
+
+const COLOURS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+];
+
+/// Plots every state and input of `run` over time, one panel each, into a PNG at `path`.
+pub fn plot_closed_loop<const NX: usize, const NU: usize>(
+    path: &Path,
+    title: &str,
+    state_names: &[&str; NX],
+    input_names: &[&str; NU],
+    run: &ClosedLoop<NX, NU>,
+) -> Result<(), String> {
+    ensure_font()?;
+    let err = |e: &dyn std::fmt::Display| e.to_string();
+    let root = BitMapBackend::new(path, (1000, 220 * (NX + NU) as u32 + 40)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let root = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| err(&e))?;
+    let panels = root.split_evenly((NX + NU, 1));
+    let t_end = run.t.last().copied().unwrap_or(1.0);
+    for (j, area) in panels.iter().enumerate() {
+        let (name, pts): (&str, Vec<(f64, f64)>) = if j < NX {
+            let p = run.t.iter().zip(&run.x).map(|(&t, x)| (t, x[j])).collect();
+            (state_names[j], p)
+        } else {
+            let i = j - NX;
+            let p = run.t.iter().zip(&run.u).map(|(&t, u)| (t, u[i])).collect();
+            (input_names[i], p)
+        };
+        let (lo, hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+            (l.min(p.1), h.max(p.1))
+        });
+        let pad = ((hi - lo) * 0.05).max(0.05);
+        let mut chart = ChartBuilder::on(area)
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))
+            .map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .y_desc(name)
+            .x_label_formatter(&fmt_tick)
+            .y_label_formatter(&fmt_tick)
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(|e| err(&e))?;
+        let colour = COLOURS[j % COLOURS.len()];
+        chart
+            .draw_series(LineSeries::new(pts, colour.stroke_width(2)))
+            .map_err(|e| err(&e))?;
+    }
+    root.present().map_err(|e| err(&e))
+}

@@ -1,0 +1,181 @@
+//! Models of other shapes than the double pendulum, compiled by this crate's `build.rs` from
+//! `examples/models/` through the public API: their sensitivities and constraint Jacobians
+//! against finite differences, and their SQP-RTI closed loops reaching the target.
+
+use examples::own_model::{self, rti_closed_loop};
+use mpc_runtime::OcpModel;
+
+/// The cart-pole as compiled in this crate (the tests use part of it).
+#[allow(dead_code)]
+mod cartpole {
+    mpc_runtime::include_model!("cartpole");
+}
+
+/// The unicycle as compiled in this crate (the tests use part of it).
+#[allow(dead_code)]
+mod unicycle {
+    mpc_runtime::include_model!("unicycle");
+}
+
+/// Central-difference step.
+const FD_STEP: f64 = 1e-6;
+/// Allowed difference between an exact derivative and its central difference, relative to
+/// `1 + |derivative|` (the truncation and rounding error of the difference is about 1e-9 here).
+const FD_TOLERANCE: f64 = 1e-6;
+
+/// Pseudo-random points in `[-scale, scale]`, deterministic.
+fn points<const N: usize>(seed: u64, scale: f64, count: usize) -> Vec<[f64; N]> {
+    let mut s = seed;
+    let mut next = move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) * scale
+    };
+    (0..count).map(|_| std::array::from_fn(|_| next())).collect()
+}
+
+/// `rk4_sensitivity`'s `A` and `B` against central differences of `rk4` (through the model's
+/// `OcpModel` implementation), and its `x_next` equal to `rk4`.
+fn check_sensitivities<M: OcpModel<f64, NX, NU>, const NX: usize, const NU: usize>(
+    model: &M,
+    dt: f64,
+    seed: u64,
+) {
+    let xs = points::<NX>(seed, 2.0, 16);
+    let us = points::<NU>(seed + 1, 3.0, 16);
+    for (x, u) in xs.iter().zip(&us) {
+        let s = model.discrete_sensitivity(x, u, dt);
+        assert_eq!(s.x_next, model.discrete(x, u, dt));
+        for j in 0..NX + NU {
+            let (mut xp, mut xm, mut up, mut um) = (*x, *x, *u, *u);
+            if j < NX {
+                xp[j] += FD_STEP;
+                xm[j] -= FD_STEP;
+            } else {
+                up[j - NX] += FD_STEP;
+                um[j - NX] -= FD_STEP;
+            }
+            let (fp, fm) = (model.discrete(&xp, &up, dt), model.discrete(&xm, &um, dt));
+            for i in 0..NX {
+                let fd = (fp[i] - fm[i]) / (2.0 * FD_STEP);
+                let exact = if j < NX { s.a[i][j] } else { s.b[i][j - NX] };
+                assert!(
+                    (exact - fd).abs() <= FD_TOLERANCE * (1.0 + exact.abs()),
+                    "d x_next[{i}] / d (x, u)[{j}] at x = {x:?}, u = {u:?}: {exact} vs {fd}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn cartpole_sensitivities_match_finite_differences() {
+    let model = cartpole::Model::new(own_model::cartpole::PARAMS);
+    check_sensitivities(&model, own_model::cartpole::CONTROL_DT, 7);
+}
+
+#[test]
+fn unicycle_sensitivities_match_finite_differences() {
+    let model = unicycle::Model::new(own_model::unicycle::PARAMS);
+    check_sensitivities(&model, own_model::unicycle::CONTROL_DT, 11);
+}
+
+#[test]
+fn unicycle_obstacle_jacobian_matches_finite_differences() {
+    let p = own_model::unicycle::PARAMS;
+    for x in points::<3>(5, 2.0, 16) {
+        let u = [0.3, -0.2];
+        let (jx, ju) = unicycle::obstacle_jacobian(&x, &u, &p);
+        assert_eq!(ju, [[0.0; 2]]);
+        for j in 0..3 {
+            let (mut xp, mut xm) = (x, x);
+            xp[j] += FD_STEP;
+            xm[j] -= FD_STEP;
+            let fd = (unicycle::obstacle(&xp, &u, &p)[0] - unicycle::obstacle(&xm, &u, &p)[0])
+                / (2.0 * FD_STEP);
+            assert!(
+                (jx[0][j] - fd).abs() <= FD_TOLERANCE * (1.0 + fd.abs()),
+                "d h / d x[{j}] at {x:?}: {} vs {fd}",
+                jx[0][j]
+            );
+        }
+        let h = (x[0] - p[0]).powi(2) + (x[1] - p[1]).powi(2);
+        assert!((unicycle::obstacle(&x, &u, &p)[0] - h).abs() < 1e-12);
+    }
+}
+
+/// The modules this crate compiled are the ones the examples use (same definition, same text).
+#[test]
+fn modules_match_the_examples_and_name_their_symbols() {
+    assert_eq!(cartpole::STATE_NAMES, ["p", "theta", "v", "omega"]);
+    assert_eq!(cartpole::INPUT_NAMES, ["force"]);
+    assert_eq!(unicycle::INPUT_NAMES, own_model::unicycle::INPUT_NAMES);
+    assert_eq!(cartpole::OP_COUNTS, own_model::cartpole::OP_COUNTS);
+    assert_eq!(unicycle::OP_COUNTS, own_model::unicycle::OP_COUNTS);
+    assert_eq!(unicycle::OBSTACLE_DIM, 1);
+}
+
+/// Shooting intervals of the cart-pole's horizon (as in the example).
+const CARTPOLE_N: usize = 20;
+/// Closed-loop duration of the cart-pole (control intervals).
+const CARTPOLE_STEPS: usize = 100;
+/// Largest distance from upright at the centre of the track at the end: angle (rad), position (m).
+const CARTPOLE_TOLERANCE: [f64; 2] = [0.02, 0.02];
+/// How far past the track limit the plant may go between the controller's nodes (m).
+const TRACK_SLACK: f64 = 0.01;
+
+#[test]
+fn cartpole_swings_up_in_closed_loop_within_the_track() {
+    use own_model::cartpole::{swing_up, CONTROL_DT, PARAMS, TRACK_LIMIT};
+    let model = cartpole::Model::new(PARAMS);
+    let x0 = [0.0, std::f64::consts::PI, 0.0, 0.0];
+    let def = swing_up::<CARTPOLE_N>();
+    let run = rti_closed_loop::<_, 4, 1, CARTPOLE_N, CARTPOLE_N>(
+        &model,
+        &def,
+        x0,
+        CONTROL_DT,
+        CARTPOLE_STEPS,
+    );
+    let end = run.x.last().unwrap();
+    assert_eq!(run.failed, 0);
+    assert!(
+        end[1].abs() < CARTPOLE_TOLERANCE[0] && end[0].abs() < CARTPOLE_TOLERANCE[1],
+        "not upright at the centre: {end:?}"
+    );
+    let widest = run.x.iter().map(|x| x[0].abs()).fold(0.0, f64::max);
+    assert!(widest <= TRACK_LIMIT + TRACK_SLACK, "left the track: {widest}");
+    let force = run.u.iter().map(|u| u[0].abs()).fold(0.0, f64::max);
+    assert!(force <= own_model::cartpole::FORCE_LIMIT);
+}
+
+/// Shooting intervals of the unicycle's horizon (as in the example).
+const UNICYCLE_N: usize = 30;
+/// Closed-loop duration of the unicycle (control intervals).
+const UNICYCLE_STEPS: usize = 150;
+/// Largest distance from the parking pose at the end: position (m), heading (rad).
+const UNICYCLE_TOLERANCE: [f64; 2] = [0.05, 0.05];
+
+#[test]
+fn unicycle_parks_in_closed_loop_within_the_corridor() {
+    use own_model::unicycle::{parking, CONTROL_DT, CORRIDOR, PARAMS};
+    let model = unicycle::Model::new(PARAMS);
+    let def = parking::<UNICYCLE_N>();
+    let run = rti_closed_loop::<_, 3, 2, UNICYCLE_N, { 2 * UNICYCLE_N }>(
+        &model,
+        &def,
+        [-2.0, 1.0, 0.0],
+        CONTROL_DT,
+        UNICYCLE_STEPS,
+    );
+    let end = run.x.last().unwrap();
+    assert_eq!(run.failed, 0);
+    assert!(
+        end[0].hypot(end[1]) < UNICYCLE_TOLERANCE[0] && end[2].abs() < UNICYCLE_TOLERANCE[1],
+        "not parked: {end:?}"
+    );
+    for x in &run.x {
+        assert!(x[1] >= CORRIDOR[0] - 1e-3 && x[1] <= CORRIDOR[1] + 1e-3, "left the corridor: {x:?}");
+    }
+}
