@@ -29,7 +29,7 @@ fn main() {
         friction_slope: ROBOT_FRICTION_SLOPE,
         ..Pendulum::new(a)
     };
-    let result = Builder::new()
+    Builder::new()
         .module(
             Pendulum::new(Actuation::Acrobot)
                 .module("acrobot")
@@ -55,9 +55,5 @@ fn main() {
                 .module("two_input")
                 .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
         )
-        .compile();
-    if let Err(e) = result {
-        eprintln!("mpc-codegen failed: {e}");
-        std::process::exit(1);
-    }
+        .compile_or_exit();
 }

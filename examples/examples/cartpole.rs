@@ -1,19 +1,17 @@
 //! The cart-pole swung up from hanging with SQP-RTI, on a track of limited length:
 //! `cargo run --release --example cartpole` (plot in `out/cartpole.png`).
 
-use std::path::Path;
-
-use examples::own_model::{cartpole, plot_closed_loop, rti_closed_loop};
+use examples::own_model::{cartpole, plot_to_out, rti_closed_loop};
 use mpc_runtime::nlp::OcpDefinition;
 
-/// Shooting intervals over the horizon.
-const N: usize = 20;
+const N: usize = cartpole::INTERVALS;
 
 fn main() -> Result<(), String> {
     let model = cartpole::Model::new(cartpole::PARAMS);
     let def: OcpDefinition<f64, { cartpole::NX }, { cartpole::NU }, N> = cartpole::swing_up();
-    let x0 = [0.0, std::f64::consts::PI, 0.0, 0.0];
-    let run = rti_closed_loop::<_, 4, 1, N, N>(&model, &def, x0, cartpole::CONTROL_DT, 200);
+    let x0 = cartpole::START;
+    let run =
+        rti_closed_loop::<_, 4, 1, N, N>(&model, &def, x0, cartpole::CONTROL_DT, cartpole::STEPS);
     let last = run.x.last().copied().unwrap_or(x0);
     let track = run.x.iter().map(|x| x[0].abs()).fold(0.0, f64::max);
     println!(
@@ -23,10 +21,8 @@ fn main() -> Result<(), String> {
         cartpole::TRACK_LIMIT,
         run.failed
     );
-    std::fs::create_dir_all("out").map_err(|e| e.to_string())?;
-    let path = Path::new("out/cartpole.png");
-    plot_closed_loop(
-        path,
+    let path = plot_to_out(
+        "cartpole",
         "cart-pole swing-up, SQP-RTI",
         &cartpole::STATE_NAMES,
         &cartpole::INPUT_NAMES,

@@ -1,19 +1,22 @@
 //! A unicycle (two inputs: speed and turn rate) parked at the origin with SQP-RTI inside a
 //! corridor: `cargo run --release --example unicycle` (plot in `out/unicycle.png`).
 
-use std::path::Path;
-
-use examples::own_model::{plot_closed_loop, rti_closed_loop, unicycle};
+use examples::own_model::{plot_to_out, rti_closed_loop, unicycle};
 use mpc_runtime::nlp::OcpDefinition;
 
-/// Shooting intervals over the horizon.
-const N: usize = 30;
+const N: usize = unicycle::INTERVALS;
 
 fn main() -> Result<(), String> {
     let model = unicycle::Model::new(unicycle::PARAMS);
     let def: OcpDefinition<f64, { unicycle::NX }, { unicycle::NU }, N> = unicycle::parking();
-    let x0 = [-2.0, 1.0, 0.0];
-    let run = rti_closed_loop::<_, 3, 2, N, { 2 * N }>(&model, &def, x0, unicycle::CONTROL_DT, 150);
+    let x0 = unicycle::START;
+    let run = rti_closed_loop::<_, 3, 2, N, { 2 * N }>(
+        &model,
+        &def,
+        x0,
+        unicycle::CONTROL_DT,
+        unicycle::STEPS,
+    );
     let last = run.x.last().copied().unwrap_or(x0);
     let clearance = run
         .x
@@ -27,10 +30,8 @@ fn main() -> Result<(), String> {
         unicycle::OBSTACLE_RADIUS,
         run.failed
     );
-    std::fs::create_dir_all("out").map_err(|e| e.to_string())?;
-    let path = Path::new("out/unicycle.png");
-    plot_closed_loop(
-        path,
+    let path = plot_to_out(
+        "unicycle",
         "unicycle parking, SQP-RTI",
         &unicycle::STATE_NAMES,
         &unicycle::INPUT_NAMES,

@@ -23,6 +23,10 @@ pub fn cartpole() -> OcpModule {
     let alpha = (g * s - c * acc) / l;
     ocp.dynamics([v, omega, acc, alpha]);
     // The pole tip's height above the hinge, for plots.
-    ocp.output("tip_height", "The pole tip's height above the hinge.", l * c);
+    ocp.output(
+        "tip_height",
+        "The pole tip's height above the hinge.",
+        l * c,
+    );
     ocp.build().rk4_substeps(RK4_SUBSTEPS)
 }

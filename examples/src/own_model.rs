@@ -2,7 +2,7 @@
 //! through `mpc-codegen`'s public API (the README's "Your own model"), and what their examples
 //! share: an SQP-RTI closed loop and its plot.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use mpc_runtime::nlp::sqp::{SqpSettings, SqpSolver};
 use mpc_runtime::nlp::{NlpStatus, NoClock, OcpDefinition, Trajectory};
@@ -21,6 +21,12 @@ pub mod cartpole {
     pub const PARAMS: [f64; NP] = [1.0, 0.1, 0.8, 9.81];
     /// Control interval and shooting interval (s).
     pub const CONTROL_DT: f64 = 0.05;
+    /// Shooting intervals over the horizon (1 s).
+    pub const INTERVALS: usize = 20;
+    /// The start: hanging at rest at the track's centre.
+    pub const START: [f64; NX] = [0.0, core::f64::consts::PI, 0.0, 0.0];
+    /// Control intervals of the example's closed loop (10 s).
+    pub const STEPS: usize = 200;
     /// Largest force on the cart (N).
     pub const FORCE_LIMIT: f64 = 80.0;
     /// The track: `|p|` at most this (m), a hard state bound.
@@ -62,6 +68,12 @@ pub mod unicycle {
     pub const OBSTACLE_RADIUS: f64 = 0.25;
     /// Control interval and shooting interval (s).
     pub const CONTROL_DT: f64 = 0.1;
+    /// Shooting intervals over the horizon (3 s).
+    pub const INTERVALS: usize = 30;
+    /// The start: 2 m behind and 1 m beside the parking pose, heading along `+x`.
+    pub const START: [f64; NX] = [-2.0, 1.0, 0.0];
+    /// Control intervals of the example's closed loop (15 s).
+    pub const STEPS: usize = 150;
     /// Largest speed (m/s) and turn rate (rad/s).
     pub const INPUT_LIMITS: [f64; NU] = [1.0, 2.0];
     /// The corridor: `py` between these (m), a hard state bound.
@@ -81,7 +93,10 @@ pub mod unicycle {
         def.r = INPUT_WEIGHTS;
         def.lbu = INPUT_LIMITS.map(|l| -l);
         def.ubu = INPUT_LIMITS;
-        for (lb, ub) in [(&mut def.lbx, &mut def.ubx), (&mut def.lbx_n, &mut def.ubx_n)] {
+        for (lb, ub) in [
+            (&mut def.lbx, &mut def.ubx),
+            (&mut def.lbx_n, &mut def.ubx_n),
+        ] {
             lb[1] = CORRIDOR[0];
             ub[1] = CORRIDOR[1];
         }
@@ -175,6 +190,23 @@ const COLOURS: [RGBColor; 4] = [
     RGBColor(148, 103, 189),
 ];
 
+/// Where the examples write their plots.
+pub const OUT_DIR: &str = "out";
+
+/// [`plot_closed_loop`] into `out/<name>.png`; returns the path.
+pub fn plot_to_out<const NX: usize, const NU: usize>(
+    name: &str,
+    title: &str,
+    state_names: &[&str; NX],
+    input_names: &[&str; NU],
+    run: &ClosedLoop<NX, NU>,
+) -> Result<PathBuf, String> {
+    std::fs::create_dir_all(OUT_DIR).map_err(|e| format!("creating {OUT_DIR}/: {e}"))?;
+    let path = Path::new(OUT_DIR).join(format!("{name}.png"));
+    plot_closed_loop(&path, title, state_names, input_names, run)?;
+    Ok(path)
+}
+
 /// Plots every state and input of `run` over time, one panel each, into a PNG at `path`.
 pub fn plot_closed_loop<const NX: usize, const NU: usize>(
     path: &Path,
@@ -201,9 +233,11 @@ pub fn plot_closed_loop<const NX: usize, const NU: usize>(
             let p = run.t.iter().zip(&run.u).map(|(&t, u)| (t, u[i])).collect();
             (input_names[i], p)
         };
-        let (lo, hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
-            (l.min(p.1), h.max(p.1))
-        });
+        let (lo, hi) = pts
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+                (l.min(p.1), h.max(p.1))
+            });
         let pad = ((hi - lo) * 0.05).max(0.05);
         let mut chart = ChartBuilder::on(area)
             .margin(8)

@@ -55,7 +55,7 @@ fn samples<T: Real>() -> Vec<([T; 4], T)> {
 /// (median, min) ns per call over the batches of `f` and of `g`, their batches alternating so
 /// that both see the same load.
 fn paired_ns(mut f: impl FnMut(usize), mut g: impl FnMut(usize)) -> [(f64, f64); 2] {
-    let mut batch = |h: &mut dyn FnMut(usize)| {
+    let batch = |h: &mut dyn FnMut(usize)| {
         let start = Instant::now();
         for i in 0..CALLS {
             h(i);
@@ -91,17 +91,31 @@ macro_rules! bench_pair {
             },
             |i| {
                 let (x, u) = &xs[i % STATES];
-                black_box($base::dynamics(black_box(x), black_box(&[*u]), black_box(&p)));
+                black_box($base::dynamics(
+                    black_box(x),
+                    black_box(&[*u]),
+                    black_box(&p),
+                ));
             },
         );
         let r = paired_ns(
             |i| {
                 let (x, u) = &xs[i % STATES];
-                black_box($m::rk4(black_box(x), black_box(&[*u]), black_box(&p), black_box(dt)));
+                black_box($m::rk4(
+                    black_box(x),
+                    black_box(&[*u]),
+                    black_box(&p),
+                    black_box(dt),
+                ));
             },
             |i| {
                 let (x, u) = &xs[i % STATES];
-                black_box($base::rk4(black_box(x), black_box(&[*u]), black_box(&p), black_box(dt)));
+                black_box($base::rk4(
+                    black_box(x),
+                    black_box(&[*u]),
+                    black_box(&p),
+                    black_box(dt),
+                ));
             },
         );
         let s = paired_ns(
@@ -174,8 +188,14 @@ fn main() {
     let pairs = [
         ("acrobot f64", bench_pair!(acrobot, baseline_acrobot, f64)),
         ("acrobot f32", bench_pair!(acrobot, baseline_acrobot, f32)),
-        ("pendubot f64", bench_pair!(pendubot, baseline_pendubot, f64)),
-        ("pendubot f32", bench_pair!(pendubot, baseline_pendubot, f32)),
+        (
+            "pendubot f64",
+            bench_pair!(pendubot, baseline_pendubot, f64),
+        ),
+        (
+            "pendubot f32",
+            bench_pair!(pendubot, baseline_pendubot, f32),
+        ),
     ];
     println!("\nratio of medians, today / baseline");
     for (name, [f, r, s]) in pairs {

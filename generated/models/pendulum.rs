@@ -64,24 +64,28 @@ pub struct Pendulum {
     pub angle_sum: AngleSum,
 }
 
-/// The parameters by name.
-struct Params<'a> {
-    m1: Ex<'a>,
-    m2: Ex<'a>,
-    l1: Ex<'a>,
-    l2: Ex<'a>,
-    r1: Ex<'a>,
-    r2: Ex<'a>,
-    i1: Ex<'a>,
-    i2: Ex<'a>,
-    b1: Ex<'a>,
-    b2: Ex<'a>,
-    cf1: Ex<'a>,
-    cf2: Ex<'a>,
-    ir: Ex<'a>,
-    gr: Ex<'a>,
-    g: Ex<'a>,
+/// The index of each parameter in `p` (the order of [`PARAM_NAMES`]).
+mod param {
+    pub const M1: usize = 0;
+    pub const M2: usize = 1;
+    pub const L1: usize = 2;
+    pub const L2: usize = 3;
+    pub const R1: usize = 4;
+    pub const R2: usize = 5;
+    pub const I1: usize = 6;
+    pub const I2: usize = 7;
+    pub const B1: usize = 8;
+    pub const B2: usize = 9;
+    pub const CF1: usize = 10;
+    pub const CF2: usize = 11;
+    pub const IR: usize = 12;
+    pub const GR: usize = 13;
+    pub const G: usize = 14;
 }
+use param::*;
+
+/// The parameter symbols, indexed by [`param`].
+type Params<'a> = [Ex<'a>; 15];
 
 impl Pendulum {
     /// The given actuation with the default friction slope and angle addition.
@@ -111,14 +115,14 @@ impl Pendulum {
     /// The mass matrix `M(q)`.
     fn mass_matrix<'a>(x: &[Ex<'a>; 4], p: &Params<'a>) -> [[Ex<'a>; 2]; 2] {
         let c2 = x[1].cos();
-        let coup = p.m2 * (p.l1 * p.r2) * c2;
-        let gr2ir = p.gr.powi(2) * p.ir;
-        let m2l1sq = p.m2 * p.l1.powi(2);
+        let coup = p[M2] * (p[L1] * p[R2]) * c2;
+        let gr2ir = p[GR].powi(2) * p[IR];
+        let m2l1sq = p[M2] * p[L1].powi(2);
         let coup2 = 2.0 * coup;
-        let m11 = p.i1 + p.i2 + m2l1sq + coup2 + gr2ir + p.ir;
-        let grir = p.gr * p.ir;
-        let m12 = p.i2 + coup - grir;
-        let m22 = p.i2 + gr2ir;
+        let m11 = p[I1] + p[I2] + m2l1sq + coup2 + gr2ir + p[IR];
+        let grir = p[GR] * p[IR];
+        let m12 = p[I2] + coup - grir;
+        let m22 = p[I2] + gr2ir;
         [[m11, m12], [m12, m22]]
     }
 
@@ -135,22 +139,22 @@ impl Pendulum {
         let (s1, s2) = (q1.sin(), q2.sin());
         let (s12, _) = self.sin_cos_sum(q1, q2);
         // Coriolis and centrifugal terms C(q, dq) dq.
-        let h = p.m2 * (p.l1 * p.r2) * s2;
+        let h = p[M2] * (p[L1] * p[R2]) * s2;
         let cdq1 = -(h * (2.0 * (dq1 * dq2) + dq2.powi(2)));
         let cdq2 = h * dq1.powi(2);
         // Gravity G(q).
-        let g1a = p.m1 * p.r1 * p.g * s1;
-        let l1s1 = p.l1 * s1;
-        let r2s12 = p.r2 * s12;
+        let g1a = p[M1] * p[R1] * p[G] * s1;
+        let l1s1 = p[L1] * s1;
+        let r2s12 = p[R2] * s12;
         let arm = l1s1 + r2s12;
-        let m2g = p.m2 * p.g;
+        let m2g = p[M2] * p[G];
         let g1 = -(g1a + m2g * arm);
         let g2 = -(m2g * r2s12);
         // Viscous and smooth Coulomb friction F(dq).
         let k = ocp.constant(self.friction_slope);
         let fric = |b: Ex<'a>, cf: Ex<'a>, dq: Ex<'a>| b * dq + cf * (k * dq).atan();
-        let f1 = fric(p.b1, p.cf1, dq1);
-        let f2 = fric(p.b2, p.cf2, dq2);
+        let f1 = fric(p[B1], p[CF1], dq1);
+        let f2 = fric(p[B2], p[CF2], dq2);
         let rhs1 = bu[0] - cdq1 + g1 - f1;
         let rhs2 = bu[1] - cdq2 + g2 - f2;
         // Closed-form inverse of the symmetric 2x2 mass matrix.
@@ -169,9 +173,9 @@ impl Pendulum {
         let kin = 0.5 * (a + b + c);
         let c1 = x[0].cos();
         let (_, c12) = self.sin_cos_sum(x[0], x[1]);
-        let p1 = p.m1 * p.r1 * p.g * c1;
-        let arm = p.l1 * c1 + p.r2 * c12;
-        let pot = p1 + p.m2 * p.g * arm;
+        let p1 = p[M1] * p[R1] * p[G] * c1;
+        let arm = p[L1] * c1 + p[R2] * c12;
+        let pot = p1 + p[M2] * p[G] * arm;
         kin - pot
     }
 
@@ -179,8 +183,8 @@ impl Pendulum {
     fn end_effector<'a>(&self, x: &[Ex<'a>; 4], p: &Params<'a>) -> [Ex<'a>; 2] {
         let (s1, c1) = (x[0].sin(), x[0].cos());
         let (s12, c12) = self.sin_cos_sum(x[0], x[1]);
-        let ex = p.l1 * s1 + p.l2 * s12;
-        let s = p.l1 * c1 + p.l2 * c12;
+        let ex = p[L1] * s1 + p[L2] * s12;
+        let s = p[L1] * c1 + p[L2] * c12;
         [ex, -s]
     }
 
@@ -201,25 +205,7 @@ impl Pendulum {
             }
             Actuation::TwoInput => ocp.inputs(["tau1", "tau2"]),
         };
-        let [m1, m2, l1, l2, r1, r2, i1, i2, b1, b2, cf1, cf2, ir, gr, g] =
-            ocp.params(PARAM_NAMES);
-        let p = Params {
-            m1,
-            m2,
-            l1,
-            l2,
-            r1,
-            r2,
-            i1,
-            i2,
-            b1,
-            b2,
-            cf1,
-            cf2,
-            ir,
-            gr,
-            g,
-        };
+        let p: Params = ocp.params(PARAM_NAMES);
         ocp.dynamics(self.dynamics(&ocp, &x, bu, &p));
         ocp.output(
             "mass_matrix",

@@ -21,11 +21,10 @@
 //!     let alpha = (g * s - c * acc) / l;
 //!     ocp.dynamics([v, omega, acc, alpha]);
 //!     // The stage and terminal costs default to `1/2 sum w_i (x_i - x_ref_i)^2`.
-//!     if let Err(e) = Builder::new().module(ocp.build().rk4_substeps(2)).compile() {
-//!         // A definition error (e.g. a non-finite constant) fails the build with its message.
-//!         eprintln!("mpc-codegen: {e}");
-//!         std::process::exit(1);
-//!     }
+//!     // A definition error (e.g. a non-finite constant) fails the build with its message.
+//!     Builder::new()
+//!         .module(ocp.build().rk4_substeps(2))
+//!         .compile_or_exit();
 //! }
 //! ```
 //!
@@ -76,7 +75,7 @@ pub use ocp::{Ex, Ocp, OcpModule, StateCost};
 #[derive(Clone, Debug)]
 pub enum ModuleSpec {
     /// A model defined with [`Ocp`].
-    Ocp(OcpModule),
+    Ocp(Box<OcpModule>),
     /// User-defined functions.
     Functions(FunctionModule),
 }
@@ -98,13 +97,13 @@ impl ModuleSpec {
 
 impl From<OcpModule> for ModuleSpec {
     fn from(m: OcpModule) -> Self {
-        ModuleSpec::Ocp(m)
+        ModuleSpec::Ocp(Box::new(m))
     }
 }
 
 impl From<Ocp> for ModuleSpec {
     fn from(ocp: Ocp) -> Self {
-        ModuleSpec::Ocp(ocp.build())
+        ModuleSpec::Ocp(Box::new(ocp.build()))
     }
 }
 
@@ -167,6 +166,15 @@ impl Builder {
             write_if_changed(&dir.join(format!("{}.rs", e.name)), &e.source)?;
         }
         Ok(emitted)
+    }
+
+    /// [`Builder::compile`] for `build.rs`: a definition or write error fails the build with
+    /// its message on stderr (exit status 1).
+    pub fn compile_or_exit(&self) {
+        if let Err(e) = self.compile() {
+            eprintln!("mpc-codegen failed: {e}");
+            std::process::exit(1);
+        }
     }
 }
 

@@ -46,8 +46,8 @@ use quote::{format_ident, quote};
 use crate::cost::gauss_newton;
 use crate::diff::{jacobian, DiffMode};
 use crate::emit::{
-    check_ident, emit_function, op_count_items, render, Arg, CodegenError, EmittedModule,
-    Function, FunctionReport, Output,
+    check_ident, emit_function, op_count_items, render, Arg, CodegenError, EmittedModule, Function,
+    FunctionReport, Output,
 };
 use crate::expr::{Graph, Id, Node, Symbol, SymbolKind};
 use crate::integrator::rk4;
@@ -227,7 +227,11 @@ impl Value {
             Value::Vector(_) => Output::vector(ids),
             Value::Matrix(m) => {
                 let cols = m.first().map_or(0, Vec::len);
-                Output::matrix(&ids.chunks(cols.max(1)).map(<[Id]>::to_vec).collect::<Vec<_>>())
+                Output::matrix(
+                    &ids.chunks(cols.max(1))
+                        .map(<[Id]>::to_vec)
+                        .collect::<Vec<_>>(),
+                )
             }
         }
     }
@@ -360,7 +364,8 @@ impl Ocp {
     pub fn state_cost<'a>(&'a self, kind: StateCost, doc: &str, terms: &[(Ex<'a>, Ex<'a>)]) {
         let mut spec = self.spec.borrow_mut();
         if spec.costs.iter().any(|c| c.kind == kind) {
-            spec.errors.push(format!("cost term {kind:?} is defined twice"));
+            spec.errors
+                .push(format!("cost term {kind:?} is defined twice"));
         }
         spec.costs.push(CostTerm {
             kind,
@@ -695,7 +700,8 @@ impl OcpModule {
                     let s = self.symbols(&mut g);
                     let r = s.x.iter().zip(&s.xr).map(|(&a, &b)| g.sub(a, b)).collect();
                     let w = s.w.clone();
-                    let doc = "Gauss-Newton model of `1/2 r^T W r`, `r = x - x_ref`, `W = diag(w)`.";
+                    let doc =
+                        "Gauss-Newton model of `1/2 r^T W r`, `r = x - x_ref`, `W = diag(w)`.";
                     (g, s, r, w, doc.to_string())
                 }
                 None => continue,
@@ -765,8 +771,7 @@ impl OcpModule {
         let nx_doc = format!(" Number of states `x = ({})`.", names(&s.states));
         let nu_doc = format!(" Number of inputs `u = ({})`.", names(&s.inputs));
         let np_doc = format!(" Number of parameters `p = [{}]`.", names(&s.params));
-        let [nx, nu, np, sub] =
-            [nx, nu, np, self.rk4_substeps].map(Literal::usize_unsuffixed);
+        let [nx, nu, np, sub] = [nx, nu, np, self.rk4_substeps].map(Literal::usize_unsuffixed);
         let (xs, us, ps) = (&s.states, &s.inputs, &s.params);
         let dims = s.constraints.iter().map(|(n, h)| {
             let c = format_ident!("{}_DIM", n.name.to_uppercase());
@@ -811,7 +816,7 @@ impl OcpModule {
                 /// The value of a cost kind the model does not define: NaN, which every solver
                 /// reports as `NlpStatus::NanDetected`.
                 fn undefined_cost<T: Real>() -> StateQuadratic<T, NX> {
-                    let nan = T::ZERO / T::ZERO;
+                    let nan = T::lit(f64::NAN);
                     StateQuadratic { value: nan, grad: [nan; NX], hess: [[nan; NX]; NX] }
                 }
             }

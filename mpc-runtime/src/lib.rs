@@ -1,5 +1,33 @@
 //! A `no_std`, allocation-free runtime for nonlinear model predictive control.
 //!
+//! # Your own model
+//!
+//! `mpc-codegen` compiles a model defined in `build.rs` (see its crate docs for the cart-pole)
+//! into a module with a `Model<T>` implementing [`OcpModel`]; include it with
+//! [`include_model!`] and hand it to a solver. The cart-pole swing-up with SQP-RTI
+//! (`cargo run --release --example cartpole`):
+//!
+//! ```ignore
+//! pub mod cartpole {
+//!     mpc_runtime::include_model!("cartpole");
+//! }
+//!
+//! let model = cartpole::Model::new([1.0, 0.1, 0.8, 9.81]); // m_cart, m_pole, l, g
+//! let mut def = OcpDefinition::<f64, 4, 1, 20>::new(1.0); // 1 s in 20 intervals
+//! def.q = [10.0, 10.0, 0.1, 0.1];
+//! def.r = [1e-3];
+//! (def.lbu, def.ubu) = ([-80.0], [80.0]);
+//! (def.lbx[0], def.ubx[0]) = (-1.0, 1.0); // the track
+//! let qp = CondensingActiveSet::<f64, 4, 1, 20, 20>::new(QpSettings::default());
+//! let mut solver = SqpSolver::new(SqpSettings::default(), qp);
+//! solver.solve(&model, &def, &x, &NoClock); // a full SQP solve first
+//! loop {
+//!     let u = solver.w.u[0]; // apply, measure x
+//!     solver.prepare(&model, &def, dt); // shifts the iterate by dt, linearises
+//!     solver.feedback(&x);
+//! }
+//! ```
+//!
 //! All memory is sized at compile time from the problem's dimensions (const generics), built
 //! once and reused by every solve. Solvers return statuses and never panic.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]

@@ -74,7 +74,12 @@ fn dynamics_graph_matches_direct_formula() {
         assert_eq!(&v[..2], &x[2..]);
         for i in 0..2 {
             let d = (v[2 + i] - qdd[i]).abs();
-            assert!(d < 1e-12 * qdd[i].abs(), "{angle_sum:?}: {} vs {}", v[2 + i], qdd[i]);
+            assert!(
+                d < 1e-12 * qdd[i].abs(),
+                "{angle_sum:?}: {} vs {}",
+                v[2 + i],
+                qdd[i]
+            );
         }
     }
 }
@@ -150,6 +155,12 @@ fn undefined_cost_kinds_are_nan_in_the_model() {
     ocp.dynamics([a.sin() * u]);
     let src = ocp.build().emit().unwrap().source;
     assert!(src.contains("StateCost::Linear => state_cost_linear(x, x_ref, w, &self.p)"));
-    assert!(src.contains("StateCost::Embedding => undefined_cost()"), "{src}");
-    assert!(src.contains("StateCost::Energy => undefined_cost()"), "{src}");
+    assert!(
+        src.contains("StateCost::Embedding => undefined_cost()"),
+        "{src}"
+    );
+    assert!(
+        src.contains("StateCost::Energy => undefined_cost()"),
+        "{src}"
+    );
 }

@@ -115,7 +115,7 @@ fn non_finite_constants_are_rejected_with_a_clear_error() {
         }
         .module("acrobot")
         .emit()
-            .expect_err("a non-finite constant must not be emitted");
+        .expect_err("a non-finite constant must not be emitted");
         match &err {
             CodegenError::NonFiniteConstant { function, value } => {
                 assert_eq!(function, "dynamics", "the first function using it is named");

@@ -32,7 +32,9 @@ fn points<const N: usize>(seed: u64, scale: f64, count: usize) -> Vec<[f64; N]> 
             .wrapping_add(1442695040888963407);
         ((s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) * scale
     };
-    (0..count).map(|_| std::array::from_fn(|_| next())).collect()
+    (0..count)
+        .map(|_| std::array::from_fn(|_| next()))
+        .collect()
 }
 
 /// `rk4_sensitivity`'s `A` and `B` against central differences of `rk4` (through the model's
@@ -117,8 +119,8 @@ fn modules_match_the_examples_and_name_their_symbols() {
 }
 
 /// Shooting intervals of the cart-pole's horizon (as in the example).
-const CARTPOLE_N: usize = 20;
-/// Closed-loop duration of the cart-pole (control intervals).
+const CARTPOLE_N: usize = own_model::cartpole::INTERVALS;
+/// Closed-loop duration of the cart-pole (control intervals, 5 s).
 const CARTPOLE_STEPS: usize = 100;
 /// Largest distance from upright at the centre of the track at the end: angle (rad), position (m).
 const CARTPOLE_TOLERANCE: [f64; 2] = [0.02, 0.02];
@@ -129,7 +131,7 @@ const TRACK_SLACK: f64 = 0.01;
 fn cartpole_swings_up_in_closed_loop_within_the_track() {
     use own_model::cartpole::{swing_up, CONTROL_DT, PARAMS, TRACK_LIMIT};
     let model = cartpole::Model::new(PARAMS);
-    let x0 = [0.0, std::f64::consts::PI, 0.0, 0.0];
+    let x0 = own_model::cartpole::START;
     let def = swing_up::<CARTPOLE_N>();
     let run = rti_closed_loop::<_, 4, 1, CARTPOLE_N, CARTPOLE_N>(
         &model,
@@ -145,15 +147,18 @@ fn cartpole_swings_up_in_closed_loop_within_the_track() {
         "not upright at the centre: {end:?}"
     );
     let widest = run.x.iter().map(|x| x[0].abs()).fold(0.0, f64::max);
-    assert!(widest <= TRACK_LIMIT + TRACK_SLACK, "left the track: {widest}");
+    assert!(
+        widest <= TRACK_LIMIT + TRACK_SLACK,
+        "left the track: {widest}"
+    );
     let force = run.u.iter().map(|u| u[0].abs()).fold(0.0, f64::max);
     assert!(force <= own_model::cartpole::FORCE_LIMIT);
 }
 
 /// Shooting intervals of the unicycle's horizon (as in the example).
-const UNICYCLE_N: usize = 30;
-/// Closed-loop duration of the unicycle (control intervals).
-const UNICYCLE_STEPS: usize = 150;
+const UNICYCLE_N: usize = own_model::unicycle::INTERVALS;
+/// Closed-loop duration of the unicycle (control intervals, as in the example).
+const UNICYCLE_STEPS: usize = own_model::unicycle::STEPS;
 /// Largest distance from the parking pose at the end: position (m), heading (rad).
 const UNICYCLE_TOLERANCE: [f64; 2] = [0.05, 0.05];
 
@@ -165,7 +170,7 @@ fn unicycle_parks_in_closed_loop_within_the_corridor() {
     let run = rti_closed_loop::<_, 3, 2, UNICYCLE_N, { 2 * UNICYCLE_N }>(
         &model,
         &def,
-        [-2.0, 1.0, 0.0],
+        own_model::unicycle::START,
         CONTROL_DT,
         UNICYCLE_STEPS,
     );
@@ -176,6 +181,9 @@ fn unicycle_parks_in_closed_loop_within_the_corridor() {
         "not parked: {end:?}"
     );
     for x in &run.x {
-        assert!(x[1] >= CORRIDOR[0] - 1e-3 && x[1] <= CORRIDOR[1] + 1e-3, "left the corridor: {x:?}");
+        assert!(
+            x[1] >= CORRIDOR[0] - 1e-3 && x[1] <= CORRIDOR[1] + 1e-3,
+            "left the corridor: {x:?}"
+        );
     }
 }
