@@ -62,8 +62,8 @@ pub mod unicycle {
 
     use mpc_runtime::nlp::OcpDefinition;
 
-    /// The obstacle's centre `p = [ox, oy]` (m).
-    pub const PARAMS: [f64; NP] = [-1.0, 0.0];
+    /// The obstacle's centre (m) and the input weights: `p = [ox, oy, r_speed, r_turn]`.
+    pub const PARAMS: [f64; NP] = [-1.0, 0.0, INPUT_WEIGHTS[0], INPUT_WEIGHTS[1]];
     /// The obstacle's radius (m).
     pub const OBSTACLE_RADIUS: f64 = 0.25;
     /// Control interval and shooting interval (s).

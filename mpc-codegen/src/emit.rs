@@ -136,6 +136,21 @@ pub enum Output {
         /// `d x_next / d u`, row-major.
         b: Vec<Vec<Id>>,
     },
+    /// An `mpc_runtime::StageQuadratic` (dimensions from the gradients).
+    StageQuadratic {
+        /// The cost value.
+        value: Id,
+        /// Its gradient in the state.
+        grad_x: Vec<Id>,
+        /// Its gradient in the input.
+        grad_u: Vec<Id>,
+        /// The state-state Hessian block.
+        hess_xx: Vec<Vec<Id>>,
+        /// The state-input Hessian block.
+        hess_xu: Vec<Vec<Id>>,
+        /// The input-input Hessian block.
+        hess_uu: Vec<Vec<Id>>,
+    },
     /// An `mpc_runtime::StateQuadratic` (dimension from the gradient).
     StateQuadratic {
         /// The cost value.
@@ -160,9 +175,9 @@ impl Output {
         match self {
             Output::Scalar(i) => out.push(*i),
             Output::Array(v) | Output::Tuple(v) => v.iter().for_each(|o| o.ids(out)),
-            Output::Sensitivity { .. } | Output::StateQuadratic { .. } => {
-                self.fields().iter().for_each(|(_, o)| o.ids(out))
-            }
+            Output::Sensitivity { .. }
+            | Output::StageQuadratic { .. }
+            | Output::StateQuadratic { .. } => self.fields().iter().for_each(|(_, o)| o.ids(out)),
         }
     }
     /// The fields of a runtime struct output, in order.
@@ -172,6 +187,21 @@ impl Output {
                 ("x_next", Output::vector(x_next)),
                 ("a", Output::matrix(a)),
                 ("b", Output::matrix(b)),
+            ],
+            Output::StageQuadratic {
+                value,
+                grad_x,
+                grad_u,
+                hess_xx,
+                hess_xu,
+                hess_uu,
+            } => vec![
+                ("value", Output::Scalar(*value)),
+                ("grad_x", Output::vector(grad_x)),
+                ("grad_u", Output::vector(grad_u)),
+                ("hess_xx", Output::matrix(hess_xx)),
+                ("hess_xu", Output::matrix(hess_xu)),
+                ("hess_uu", Output::matrix(hess_uu)),
             ],
             Output::StateQuadratic { value, grad, hess } => vec![
                 ("value", Output::Scalar(*value)),
@@ -516,6 +546,11 @@ fn output_type(o: &Output) -> Result<TokenStream, CodegenError> {
             let nx = Literal::usize_unsuffixed(grad.len());
             quote!(mpc_runtime::StateQuadratic<T, #nx>)
         }
+        Output::StageQuadratic { grad_x, grad_u, .. } => {
+            let nx = Literal::usize_unsuffixed(grad_x.len());
+            let nu = Literal::usize_unsuffixed(grad_u.len());
+            quote!(mpc_runtime::StageQuadratic<T, #nx, #nu>)
+        }
     })
 }
 
@@ -541,11 +576,13 @@ fn output_expr(o: &Output, exprs: &[Option<Expr>]) -> Result<TokenStream, Codege
                 .collect::<Result<Vec<_>, _>>()?;
             quote!((#(#items),*))
         }
-        Output::Sensitivity { .. } | Output::StateQuadratic { .. } => {
-            let path = if matches!(o, Output::Sensitivity { .. }) {
-                quote!(mpc_runtime::Sensitivity)
-            } else {
-                quote!(mpc_runtime::StateQuadratic)
+        Output::Sensitivity { .. }
+        | Output::StageQuadratic { .. }
+        | Output::StateQuadratic { .. } => {
+            let path = match o {
+                Output::Sensitivity { .. } => quote!(mpc_runtime::Sensitivity),
+                Output::StageQuadratic { .. } => quote!(mpc_runtime::StageQuadratic),
+                _ => quote!(mpc_runtime::StateQuadratic),
             };
             let fs = o
                 .fields()

@@ -27,6 +27,8 @@
 //! - one Gauss-Newton cost term per [`StateCost`] kind the model defines ([`Ocp::state_cost`]),
 //!   `state_cost_<kind>(x, x_ref, w, p)`; the linear one, `r = x - x_ref`, is defined unless the
 //!   model defines its own;
+//! - every stage cost term in `(x, u)` ([`Ocp::stage_cost`]) as `<name>(x, u, x_ref, w, p)`
+//!   returning an `mpc_runtime::StageQuadratic`;
 //! - every path constraint `h(x, u)` ([`Ocp::constraint`]) as `<name>(x, u, p)` and
 //!   `<name>_jacobian(x, u, p)`, with its dimension `<NAME>_DIM`;
 //! - the operation counts `<FUNCTION>_OPS` and `OP_COUNTS` (`mpc_runtime::OpCount`);
@@ -259,6 +261,7 @@ struct Spec {
     dynamics: Option<Vec<Id>>,
     outputs: Vec<(Named, Value)>,
     costs: Vec<CostTerm>,
+    stage_costs: Vec<(Named, Vec<Id>, Vec<Id>)>,
     constraints: Vec<(Named, Vec<Id>)>,
     errors: Vec<String>,
 }
@@ -373,6 +376,23 @@ impl Ocp {
             residuals: terms.iter().map(|t| t.0.id).collect(),
             weights: terms.iter().map(|t| t.1.id).collect(),
         });
+    }
+
+    /// A Gauss-Newton stage cost term in state and input, `1/2 sum_i w_i r_i^2` over the pairs
+    /// `(r_i, w_i)`, expressions of `x`, `u`, [`Ocp::reference`], [`Ocp::weights`] and the
+    /// parameters. Emitted as `name(x, u, x_ref, w, p) -> mpc_runtime::StageQuadratic` (value,
+    /// gradients and Hessian blocks in `(x, u)`). The runtime's solvers do not call it yet: their
+    /// stage cost is `state_cost` plus `1/2 u' diag(r) u`.
+    pub fn stage_cost<'a>(&'a self, name: &str, doc: &str, terms: &[(Ex<'a>, Ex<'a>)]) {
+        let named = Named {
+            name: name.to_string(),
+            doc: doc.to_string(),
+        };
+        self.spec.borrow_mut().stage_costs.push((
+            named,
+            terms.iter().map(|t| t.0.id).collect(),
+            terms.iter().map(|t| t.1.id).collect(),
+        ));
     }
 
     /// A path constraint `lh <= h(x, u) <= uh` (the bounds are runtime data), emitted as
@@ -553,6 +573,9 @@ impl OcpModule {
         for (n, _) in &s.constraints {
             names.push(&n.name);
         }
+        for (n, ..) in &s.stage_costs {
+            names.push(&n.name);
+        }
         for n in &names[BUILT_IN.len() + COST_KINDS.len()..] {
             check_ident(n)?;
         }
@@ -728,6 +751,35 @@ impl OcpModule {
                 },
             )?;
             defined.push(kind);
+        }
+
+        for (n, r, w) in &self.spec.stage_costs {
+            let all: Vec<Id> = r.iter().chain(w).copied().collect();
+            let (mut g, s, o) = self.fresh(&all);
+            let (r, w) = o.split_at(r.len());
+            let gn = gauss_newton(&mut g, r, w, &wrt(&s), self.diff_mode);
+            let (grad_x, grad_u) = gn.grad.split_at(nx);
+            let (hess_x, hess_u) = gn.hess.split_at(nx);
+            let (hess_xx, hess_xu) = split(hess_x);
+            let (_, hess_uu) = split(hess_u);
+            let mut args = cost_args();
+            args.insert(1, au());
+            push(
+                &g,
+                Function {
+                    name: n.name.clone(),
+                    doc: n.doc.clone(),
+                    args,
+                    output: Output::StageQuadratic {
+                        value: gn.value,
+                        grad_x: grad_x.to_vec(),
+                        grad_u: grad_u.to_vec(),
+                        hess_xx,
+                        hess_xu,
+                        hess_uu,
+                    },
+                },
+            )?;
         }
 
         for (n, h) in &self.spec.constraints {

@@ -29,6 +29,25 @@ pub struct StateQuadratic<T, const NX: usize> {
     pub hess: [[T; NX]; NX],
 }
 
+/// A Gauss-Newton quadratic model of a stage cost term `1/2 r(x, u)^T W r(x, u)` in state and
+/// input (emitted by `mpc-codegen` for `Ocp::stage_cost`): `value = 1/2 r^T W r`, gradients
+/// `J^T W r` and Hessian blocks of `J^T W J`, `J = (d r / d x, d r / d u)`.
+#[derive(Clone, Copy, Debug)]
+pub struct StageQuadratic<T, const NX: usize, const NU: usize> {
+    /// Cost value.
+    pub value: T,
+    /// Gradient with respect to the state.
+    pub grad_x: [T; NX],
+    /// Gradient with respect to the input.
+    pub grad_u: [T; NU],
+    /// State-state block of the Gauss-Newton Hessian.
+    pub hess_xx: [[T; NX]; NX],
+    /// State-input block: `hess_xu[i][j] = d^2 / d x_i d u_j`.
+    pub hess_xu: [[T; NU]; NX],
+    /// Input-input block.
+    pub hess_uu: [[T; NU]; NU],
+}
+
 /// Which residual a state cost term is built on (the seed's cost options).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum StateCost {

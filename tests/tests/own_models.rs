@@ -187,3 +187,42 @@ fn unicycle_parks_in_closed_loop_within_the_corridor() {
         );
     }
 }
+
+/// The unicycle's stage cost in `(x, u)`: its value is the state cost plus the input term, its
+/// gradients match central differences of the value, its Hessian is `J^T W J`.
+#[test]
+fn unicycle_stage_cost_in_state_and_input() {
+    let p = own_model::unicycle::PARAMS;
+    let r = own_model::unicycle::INPUT_WEIGHTS;
+    let w = [3.0, 2.0, 0.5];
+    let x_ref = [0.4, -0.3, 0.2];
+    let xs = points::<3>(21, 2.0, 8);
+    let us = points::<2>(22, 1.0, 8);
+    for (x, u) in xs.iter().zip(&us) {
+        let q = unicycle::tracking_cost(x, u, &x_ref, &w, &p);
+        let state = unicycle::state_cost_linear(x, &x_ref, &w, &p);
+        let input = 0.5 * (r[0] * u[0] * u[0] + r[1] * u[1] * u[1]);
+        assert!((q.value - (state.value + input)).abs() < 1e-12);
+        let value =
+            |x: &[f64; 3], u: &[f64; 2]| unicycle::tracking_cost(x, u, &x_ref, &w, &p).value;
+        for j in 0..5 {
+            let (mut xp, mut xm, mut up, mut um) = (*x, *x, *u, *u);
+            if j < 3 {
+                xp[j] += FD_STEP;
+                xm[j] -= FD_STEP;
+            } else {
+                up[j - 3] += FD_STEP;
+                um[j - 3] -= FD_STEP;
+            }
+            let fd = (value(&xp, &up) - value(&xm, &um)) / (2.0 * FD_STEP);
+            let exact = if j < 3 { q.grad_x[j] } else { q.grad_u[j - 3] };
+            assert!(
+                (exact - fd).abs() <= FD_TOLERANCE * (1.0 + fd.abs()),
+                "gradient {j}: {exact} vs {fd}"
+            );
+        }
+        assert_eq!(q.hess_xx, state.hess);
+        assert_eq!(q.hess_xu, [[0.0; 2]; 3]);
+        assert_eq!(q.hess_uu, [[r[0], 0.0], [0.0, r[1]]]);
+    }
+}
