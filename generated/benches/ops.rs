@@ -3,28 +3,12 @@
 //! `cargo bench -p generated`. Each figure is the median over `BATCHES` batches of `CALLS` calls
 //! cycling through `STATES` pseudo-random states (inputs behind `black_box`), with the fastest
 //! batch in parentheses (the least disturbed by other load on the machine).
-//!
-//! `baseline_*` is the code emitted before the pendulum was defined through the public `Ocp`
-//! API (`benches/baseline/`, verbatim), timed in the same run, alternating with today's, so
-//! that the two can be compared on a loaded machine; the ratio column is today / baseline.
 
 use std::hint::black_box;
 use std::time::Instant;
 
 use generated::{acrobot, pendubot, OpCount, PendulumParams};
 use mpc_runtime::Real;
-
-/// The acrobot module as emitted before issue 11.
-#[allow(dead_code, clippy::all)]
-mod baseline_acrobot {
-    include!("baseline/acrobot.rs");
-}
-
-/// The pendubot module as emitted before issue 11.
-#[allow(dead_code, clippy::all)]
-mod baseline_pendubot {
-    include!("baseline/pendubot.rs");
-}
 
 /// Batches per figure (the median is reported).
 const BATCHES: usize = 21;
@@ -52,103 +36,60 @@ fn samples<T: Real>() -> Vec<([T; 4], T)> {
         .collect()
 }
 
-/// (median, min) ns per call over the batches of `f` and of `g`, their batches alternating so
-/// that both see the same load.
-fn paired_ns(mut f: impl FnMut(usize), mut g: impl FnMut(usize)) -> [(f64, f64); 2] {
-    let batch = |h: &mut dyn FnMut(usize)| {
-        let start = Instant::now();
-        for i in 0..CALLS {
-            h(i);
-        }
-        start.elapsed().as_nanos() as f64 / CALLS as f64
-    };
-    let (mut tf, mut tg) = (Vec::new(), Vec::new());
-    for _ in 0..BATCHES {
-        tf.push(batch(&mut f));
-        tg.push(batch(&mut g));
-    }
-    [tf, tg].map(|mut t| {
-        t.sort_by(f64::total_cmp);
-        (t[BATCHES / 2], t[0])
-    })
+/// (median, min) ns per call over the batches.
+fn median_ns(mut f: impl FnMut(usize)) -> (f64, f64) {
+    let mut t: Vec<f64> = (0..BATCHES)
+        .map(|_| {
+            let start = Instant::now();
+            for i in 0..CALLS {
+                f(i);
+            }
+            start.elapsed().as_nanos() as f64 / CALLS as f64
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    (t[BATCHES / 2], t[0])
 }
 
 fn cell((median, min): (f64, f64)) -> String {
     format!("{median:.1} ({min:.1})")
 }
 
-/// Times `dynamics`, `rk4` and `rk4_sensitivity` of module `$m` against `$base`, prints both
-/// rows and returns the ratios of the medians, `$m / $base`.
-macro_rules! bench_pair {
-    ($m:ident, $base:ident, $t:ty) => {{
+macro_rules! bench_robot {
+    ($m:ident, $t:ty) => {{
         let p = PendulumParams::<$t>::model_1_0().to_array();
         let xs = samples::<$t>();
         let dt = <$t>::lit(DT);
-        let f = paired_ns(
-            |i| {
-                let (x, u) = &xs[i % STATES];
-                black_box($m::dynamics(black_box(x), black_box(&[*u]), black_box(&p)));
-            },
-            |i| {
-                let (x, u) = &xs[i % STATES];
-                black_box($base::dynamics(
-                    black_box(x),
-                    black_box(&[*u]),
-                    black_box(&p),
-                ));
-            },
+        let f = median_ns(|i| {
+            let (x, u) = &xs[i % STATES];
+            black_box($m::dynamics(black_box(x), black_box(&[*u]), black_box(&p)));
+        });
+        let r = median_ns(|i| {
+            let (x, u) = &xs[i % STATES];
+            black_box($m::rk4(
+                black_box(x),
+                black_box(&[*u]),
+                black_box(&p),
+                black_box(dt),
+            ));
+        });
+        let s = median_ns(|i| {
+            let (x, u) = &xs[i % STATES];
+            black_box($m::rk4_sensitivity(
+                black_box(x),
+                black_box(&[*u]),
+                black_box(&p),
+                black_box(dt),
+            ));
+        });
+        println!(
+            "{:<9} {:<4} {:>16} {:>16} {:>18}",
+            stringify!($m),
+            stringify!($t),
+            cell(f),
+            cell(r),
+            cell(s)
         );
-        let r = paired_ns(
-            |i| {
-                let (x, u) = &xs[i % STATES];
-                black_box($m::rk4(
-                    black_box(x),
-                    black_box(&[*u]),
-                    black_box(&p),
-                    black_box(dt),
-                ));
-            },
-            |i| {
-                let (x, u) = &xs[i % STATES];
-                black_box($base::rk4(
-                    black_box(x),
-                    black_box(&[*u]),
-                    black_box(&p),
-                    black_box(dt),
-                ));
-            },
-        );
-        let s = paired_ns(
-            |i| {
-                let (x, u) = &xs[i % STATES];
-                black_box($m::rk4_sensitivity(
-                    black_box(x),
-                    black_box(&[*u]),
-                    black_box(&p),
-                    black_box(dt),
-                ));
-            },
-            |i| {
-                let (x, u) = &xs[i % STATES];
-                black_box($base::rk4_sensitivity(
-                    black_box(x),
-                    black_box(&[*u]),
-                    black_box(&p),
-                    black_box(dt),
-                ));
-            },
-        );
-        for (k, name) in [stringify!($m), stringify!($base)].into_iter().enumerate() {
-            println!(
-                "{:<17} {:<4} {:>16} {:>16} {:>18}",
-                name,
-                stringify!($t),
-                cell(f[k]),
-                cell(r[k]),
-                cell(s[k])
-            );
-        }
-        [f, r, s].map(|[now, base]| now.0 / base.0)
     }};
 }
 
@@ -182,25 +123,13 @@ fn main() {
         pendubot::RK4_SUBSTEPS
     );
     println!(
-        "{:<17} {:<4} {:>16} {:>16} {:>18}",
+        "{:<9} {:<4} {:>16} {:>16} {:>18}",
         "robot", "type", "f", "rk4", "rk4_sensitivity"
     );
-    let pairs = [
-        ("acrobot f64", bench_pair!(acrobot, baseline_acrobot, f64)),
-        ("acrobot f32", bench_pair!(acrobot, baseline_acrobot, f32)),
-        (
-            "pendubot f64",
-            bench_pair!(pendubot, baseline_pendubot, f64),
-        ),
-        (
-            "pendubot f32",
-            bench_pair!(pendubot, baseline_pendubot, f32),
-        ),
-    ];
-    println!("\nratio of medians, today / baseline");
-    for (name, [f, r, s]) in pairs {
-        println!("{name:<22} {f:>16.3} {r:>16.3} {s:>18.3}");
-    }
+    bench_robot!(acrobot, f64);
+    bench_robot!(acrobot, f32);
+    bench_robot!(pendubot, f64);
+    bench_robot!(pendubot, f32);
     print_ops("acrobot", &acrobot::OP_COUNTS);
     print_ops("pendubot", &pendubot::OP_COUNTS);
 }
