@@ -1,7 +1,7 @@
 //! The cart-pole swung up from hanging with SQP-RTI, on a track of limited length:
 //! `cargo run --release --example cartpole` (plot in `out/cartpole.png`).
 
-use examples::own_model::{cartpole, plot_to_out, rti_closed_loop};
+use examples::own_model::{cartpole, out_path, plot_closed_loop, rti_closed_loop};
 use mpc_runtime::nlp::OcpDefinition;
 
 const N: usize = cartpole::INTERVALS;
@@ -21,8 +21,9 @@ fn main() -> Result<(), String> {
         cartpole::TRACK_LIMIT,
         run.failed
     );
-    let path = plot_to_out(
-        "cartpole",
+    let path = out_path("cartpole")?;
+    plot_closed_loop(
+        &path,
         "cart-pole swing-up, SQP-RTI",
         &cartpole::STATE_NAMES,
         &cartpole::INPUT_NAMES,

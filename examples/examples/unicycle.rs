@@ -1,7 +1,7 @@
 //! A unicycle (two inputs: speed and turn rate) parked at the origin with SQP-RTI inside a
 //! corridor: `cargo run --release --example unicycle` (plot in `out/unicycle.png`).
 
-use examples::own_model::{plot_to_out, rti_closed_loop, unicycle};
+use examples::own_model::{out_path, plot_closed_loop, rti_closed_loop, unicycle};
 use mpc_runtime::nlp::OcpDefinition;
 
 const N: usize = unicycle::INTERVALS;
@@ -30,8 +30,9 @@ fn main() -> Result<(), String> {
         unicycle::OBSTACLE_RADIUS,
         run.failed
     );
-    let path = plot_to_out(
-        "unicycle",
+    let path = out_path("unicycle")?;
+    plot_closed_loop(
+        &path,
         "unicycle parking, SQP-RTI",
         &unicycle::STATE_NAMES,
         &unicycle::INPUT_NAMES,

@@ -193,18 +193,10 @@ const COLOURS: [RGBColor; 4] = [
 /// Where the examples write their plots.
 pub const OUT_DIR: &str = "out";
 
-/// [`plot_closed_loop`] into `out/<name>.png`; returns the path.
-pub fn plot_to_out<const NX: usize, const NU: usize>(
-    name: &str,
-    title: &str,
-    state_names: &[&str; NX],
-    input_names: &[&str; NU],
-    run: &ClosedLoop<NX, NU>,
-) -> Result<PathBuf, String> {
+/// `out/<name>.png`, the directory created.
+pub fn out_path(name: &str) -> Result<PathBuf, String> {
     std::fs::create_dir_all(OUT_DIR).map_err(|e| format!("creating {OUT_DIR}/: {e}"))?;
-    let path = Path::new(OUT_DIR).join(format!("{name}.png"));
-    plot_closed_loop(&path, title, state_names, input_names, run)?;
-    Ok(path)
+    Ok(Path::new(OUT_DIR).join(format!("{name}.png")))
 }
 
 /// Plots every state and input of `run` over time, one panel each, into a PNG at `path`.

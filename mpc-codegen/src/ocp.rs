@@ -245,6 +245,18 @@ struct Named {
     doc: String,
 }
 
+impl Named {
+    /// The function of this name and doc.
+    fn function(&self, args: Vec<Arg>, output: Output) -> Function {
+        Function {
+            name: self.name.clone(),
+            doc: self.doc.clone(),
+            args,
+            output,
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 struct CostTerm {
     kind: StateCost,
@@ -689,15 +701,7 @@ impl OcpModule {
                 args.push(au());
             }
             args.push(ap());
-            push(
-                &g,
-                Function {
-                    name: n.name.clone(),
-                    doc: n.doc.clone(),
-                    args,
-                    output: value.output(&o),
-                },
-            )?;
+            push(&g, n.function(args, value.output(&o)))?;
         }
 
         let cost_args = || {
@@ -764,35 +768,20 @@ impl OcpModule {
             let (_, hess_uu) = split(hess_u);
             let mut args = cost_args();
             args.insert(1, au());
-            push(
-                &g,
-                Function {
-                    name: n.name.clone(),
-                    doc: n.doc.clone(),
-                    args,
-                    output: Output::StageQuadratic {
-                        value: gn.value,
-                        grad_x: grad_x.to_vec(),
-                        grad_u: grad_u.to_vec(),
-                        hess_xx,
-                        hess_xu,
-                        hess_uu,
-                    },
-                },
-            )?;
+            let output = Output::StageQuadratic {
+                value: gn.value,
+                grad_x: grad_x.to_vec(),
+                grad_u: grad_u.to_vec(),
+                hess_xx,
+                hess_xu,
+                hess_uu,
+            };
+            push(&g, n.function(args, output))?;
         }
 
         for (n, h) in &self.spec.constraints {
             let (g, _, o) = self.fresh(h);
-            push(
-                &g,
-                Function {
-                    name: n.name.clone(),
-                    doc: n.doc.clone(),
-                    args: vec![ax(), au(), ap()],
-                    output: Output::vector(&o),
-                },
-            )?;
+            push(&g, n.function(vec![ax(), au(), ap()], Output::vector(&o)))?;
             let (mut g, s, o) = self.fresh(h);
             let (jx, ju) = split(&jacobian(&mut g, &o, &wrt(&s), self.diff_mode, &[]));
             push(
