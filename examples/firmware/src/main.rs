@@ -91,6 +91,35 @@ struct Case {
     within_limits: bool,
 }
 
+impl Case {
+    /// A preset as the firmware runs it: a seed preset ([`swing_up::options`]) on the
+    /// simulation's model 1.1, or a hardware preset ([`swing_up::hardware_options`]) on the
+    /// robot's model 1.0, inside the real-system stage's limits.
+    fn new(
+        name: &'static str,
+        preset: ControllerOptions<f32, 1, { swing_up::N }>,
+        model: Robot,
+        hardware: bool,
+    ) -> Self {
+        let (options, plant) = if hardware {
+            (
+                swing_up::hardware_options(preset),
+                PendulumParams::model_1_0(),
+            )
+        } else {
+            (swing_up::options(preset), PendulumParams::model_1_1())
+        };
+        Self {
+            name,
+            passive: 1 - options.actuation.active_joint(),
+            options,
+            model,
+            plant,
+            within_limits: hardware,
+        }
+    }
+}
+
 /// The real-system stage's limit checks (`docs/protocols.md` §5): raw angle, rad, and speed,
 /// rad/s.
 const ANGLE_LIMIT: f32 = 3.5 * core::f32::consts::PI;
@@ -308,43 +337,33 @@ fn main() -> ! {
         counted,
         board::COUNT_UNIT
     );
-    let sim = PendulumParams::<f32>::model_1_1();
-    let real = PendulumParams::<f32>::model_1_0();
-    let p = sim.to_array();
-    let p_real = real.to_array();
+    let p = PendulumParams::<f32>::model_1_1().to_array();
+    let p_real = PendulumParams::<f32>::model_1_0().to_array();
     let cases = [
-        Case {
-            name: "pendubot",
-            options: swing_up::options(ControllerOptions::pendubot()),
-            model: Robot::Pendubot(generated::pendubot::Model::new(p)),
-            plant: sim,
-            passive: 1,
-            within_limits: false,
-        },
-        Case {
-            name: "acrobot",
-            options: swing_up::options(swing_up::acrobot_options()),
-            model: Robot::Acrobot(generated::acrobot::Model::new(p)),
-            plant: sim,
-            passive: 0,
-            within_limits: false,
-        },
-        Case {
-            name: "pendubot, hardware preset, model 1.0 plant",
-            options: swing_up::hardware_options(ControllerOptions::hardware_pendubot()),
-            model: Robot::PendubotHardware(generated::pendubot_robot::Model::new(p_real)),
-            plant: real,
-            passive: 1,
-            within_limits: true,
-        },
-        Case {
-            name: "acrobot, hardware preset, model 1.0 plant",
-            options: swing_up::hardware_options(ControllerOptions::hardware_acrobot()),
-            model: Robot::AcrobotHardware(generated::acrobot_robot::Model::new(p_real)),
-            plant: real,
-            passive: 0,
-            within_limits: true,
-        },
+        Case::new(
+            "pendubot",
+            ControllerOptions::pendubot(),
+            Robot::Pendubot(generated::pendubot::Model::new(p)),
+            false,
+        ),
+        Case::new(
+            "acrobot",
+            swing_up::acrobot_options(),
+            Robot::Acrobot(generated::acrobot::Model::new(p)),
+            false,
+        ),
+        Case::new(
+            "pendubot, hardware preset, model 1.0 plant",
+            ControllerOptions::hardware_pendubot(),
+            Robot::PendubotHardware(generated::pendubot_robot::Model::new(p_real)),
+            true,
+        ),
+        Case::new(
+            "acrobot, hardware preset, model 1.0 plant",
+            ControllerOptions::hardware_acrobot(),
+            Robot::AcrobotHardware(generated::acrobot_robot::Model::new(p_real)),
+            true,
+        ),
     ];
     let mut ok = true;
     for case in cases {
