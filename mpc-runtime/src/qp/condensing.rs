@@ -17,8 +17,21 @@
 //! (equal to the two-slack formulation of [`OcpQp`] whenever `lb <= ub`). The slacks are extra
 //! dense variables: `NZ` (a const parameter the user picks, checked `NZ >= N * NU` at compile
 //! time) is the number of dense variables, so `NZ - N * NU` slacks fit. A problem with more soft
-//! rows than that is refused by `prepare` with [`QpStatus::NumericalFailure`]. The method needs a
-//! strictly convex slack cost; a zero `soft_quadratic` is replaced by [`MIN_SLACK_CURVATURE`].
+//! rows than that, or with a negative `soft_linear`, is refused by `prepare` with
+//! [`QpStatus::NumericalFailure`]. The method needs a strictly convex slack cost; a zero
+//! `soft_quadratic` is replaced by [`MIN_SLACK_CURVATURE`].
+//!
+//! The slacks' non-negativity rows never enter the working set. Minimising over the slack, a
+//! soft row is an exact L1 + L2 penalty on the violation, and its multiplier `lam` (for the
+//! row's violated side) decides its *mode*: while `0 <= lam <= soft_linear` the slack is zero
+//! and the row is a hard row (`hard` mode: the slack's non-negativity row is implicitly active
+//! with multiplier `soft_linear - lam`); above, the slack is `(lam - soft_linear) /
+//! soft_quadratic > 0` and the row carries its slack coordinate (`elastic` mode: the Gram
+//! diagonal grows by `1 / soft_quadratic`, the bound moves by `soft_linear / soft_quadratic`).
+//! The dual steps treat a multiplier reaching `soft_linear` like one reaching zero (a ratio
+//! test), switching the row's mode instead of dropping it; at the switch both modes give the
+//! same point, so the path stays continuous. A working set of soft rows is then as small as one
+//! of hard rows, and the feedback costs about the same with soft bounds as with hard ones.
 //!
 //! # The active-set method
 //!
@@ -52,6 +65,11 @@ const DEPENDENCE_EPSILONS: f64 = 1e4;
 
 /// Marks a row without a slack.
 const NO_SLACK: usize = usize::MAX;
+
+/// Rounds per stored row a warm start may take before it gives up and the solve starts cold.
+/// Each round removes a row or turns hard rows elastic, so two per row suffice in exact
+/// arithmetic; the margin only guards against rounding.
+const WARM_START_ROUNDS: usize = 4;
 
 /// Position of `u_k[c]` in the condensed vector `v`. The inputs are stored last stage first, so
 /// that the rows of `Gamma_{k+1}` (which depend on `u_0..u_k`) and of `L^{-1}` are nonzero only
@@ -101,23 +119,41 @@ struct Condensed<T, const NX: usize, const NU: usize, const N: usize, const NZ: 
     has_row: [[bool; NX]; N],
     /// Slack index (a coordinate of `y`) of row `(k + 1, i)`, or [`NO_SLACK`].
     slack: [[usize; NX]; N],
+    /// `1 / sqrt(soft_quadratic)`: the slack coordinate of an elastic row.
     inv_sqrt_q: T,
+    /// `soft_linear / soft_quadratic`: how far an elastic row's bound moves.
     l_over_q: T,
-    /// `y`-space bounds of input rows (`< nv`) and slack rows (`nv..nv + ns`, upper only).
+    /// `soft_linear`: the multiplier at which a soft row switches mode.
+    cap: T,
+    /// `y`-space bounds of input rows.
     bu: [T; NZ],
     bl: [T; NZ],
-    /// `y`-space bounds of state rows.
+    /// `y`-space bounds of state rows in hard mode.
     sbu: [[T; NX]; N],
     sbl: [[T; NX]; N],
 }
 
-/// A constraint row of the least-distance problem: `id < NZ` is an input bound (`id < nv`) or a
-/// slack's non-negativity (`nv <= id`); `id >= NZ` is state row `id - NZ = k * NX + i` (node
-/// `k + 1`). `upper` picks the side.
+/// A constraint row of the least-distance problem: `id < nv` is an input bound, `nv <= id < NZ`
+/// the non-negativity of slack coordinate `id` (it only ever enters the working set to turn its
+/// elastic row back to hard), `id >= NZ` state row `id - NZ = k * NX + i` (node `k + 1`).
+/// `upper` picks the side; `elastic` is the mode of a soft state row (see the module
+/// documentation; always false for other rows).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct Entry {
     id: usize,
     upper: bool,
+    elastic: bool,
+}
+
+impl Entry {
+    /// A row in hard mode.
+    const fn hard(id: usize, upper: bool) -> Self {
+        Self {
+            id,
+            upper,
+            elastic: false,
+        }
+    }
 }
 
 impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
@@ -140,6 +176,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
             slack: [[NO_SLACK; NX]; N],
             inv_sqrt_q: z,
             l_over_q: z,
+            cap: z,
             bu: [z; NZ],
             bl: [z; NZ],
             sbu: [[z; NX]; N],
@@ -147,19 +184,47 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         }
     }
 
-    /// The unsigned `v`-part of a row (as a slice starting at coordinate `lo`) and its slack.
+    /// The unsigned `v`-part of a row (as a slice starting at coordinate `lo`) and its slack
+    /// coordinate ([`NO_SLACK`] unless the row is elastic).
     #[inline(always)]
-    fn row(&self, id: usize) -> (&[T], usize, usize) {
-        if id < self.nv {
-            (&self.linv[id][id..self.nv], id, NO_SLACK)
-        } else if id < NZ {
-            (&[], 0, id)
+    fn row(&self, e: Entry) -> (&[T], usize, usize) {
+        if e.id < self.nv {
+            (&self.linv[e.id][e.id..self.nv], e.id, NO_SLACK)
+        } else if e.id < NZ {
+            (&[], 0, e.id)
         } else {
-            let sr = id - NZ;
+            let sr = e.id - NZ;
             let (k, i) = (sr / NX, sr % NX);
             let lo = row_start::<NU, N>(k);
-            (&self.srow[k][i][lo..self.nv], lo, self.slack[k][i])
+            let s = if e.elastic {
+                self.slack[k][i]
+            } else {
+                NO_SLACK
+            };
+            (&self.srow[k][i][lo..self.nv], lo, s)
         }
+    }
+
+    /// Whether `e` is a soft state row (one that has a mode).
+    #[inline(always)]
+    fn is_soft(&self, e: Entry) -> bool {
+        e.id >= NZ && {
+            let sr = e.id - NZ;
+            self.slack[sr / NX][sr % NX] != NO_SLACK
+        }
+    }
+
+    /// The slack coordinate of soft row `e` (whatever its mode).
+    #[inline(always)]
+    fn slack_of(&self, e: Entry) -> usize {
+        let sr = e.id - NZ;
+        self.slack[sr / NX][sr % NX]
+    }
+
+    /// The Gram diagonal term of an elastic row's slack coordinate.
+    #[inline(always)]
+    fn elastic_curvature(&self) -> T {
+        self.inv_sqrt_q * self.inv_sqrt_q
     }
 
     #[inline(always)]
@@ -172,8 +237,8 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
     }
 
     fn dot_entries(&self, a: Entry, b: Entry) -> T {
-        let (va, la, sa) = self.row(a.id);
-        let (vb, lb, sb) = self.row(b.id);
+        let (va, la, sa) = self.row(a);
+        let (vb, lb, sb) = self.row(b);
         let lo = la.max(lb);
         let hi = (la + va.len()).min(lb + vb.len());
         let mut d = if hi > lo {
@@ -183,14 +248,14 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         };
         d *= Self::sign(a) * Self::sign(b);
         if sa != NO_SLACK && sa == sb {
-            d += self.inv_sqrt_q * self.inv_sqrt_q;
+            d += self.elastic_curvature();
         }
         d
     }
 
     #[inline(always)]
     fn row_dot(&self, e: Entry, y: &[T]) -> T {
-        let (v, lo, s) = self.row(e.id);
+        let (v, lo, s) = self.row(e);
         let mut d = Self::sign(e) * dot(v, &y[lo..lo + v.len()]);
         if s != NO_SLACK {
             d -= self.inv_sqrt_q * y[s];
@@ -200,7 +265,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
 
     #[inline(always)]
     fn row_axpy(&self, alpha: T, e: Entry, y: &mut [T]) {
-        let (v, lo, s) = self.row(e.id);
+        let (v, lo, s) = self.row(e);
         axpy(alpha * Self::sign(e), v, &mut y[lo..lo + v.len()]);
         if s != NO_SLACK {
             y[s] -= alpha * self.inv_sqrt_q;
@@ -208,7 +273,9 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
     }
 
     fn bound(&self, e: Entry) -> T {
-        if e.id < NZ {
+        if self.nv <= e.id && e.id < NZ {
+            -self.l_over_q
+        } else if e.id < NZ {
             if e.upper {
                 self.bu[e.id]
             } else {
@@ -217,10 +284,15 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         } else {
             let sr = e.id - NZ;
             let (k, i) = (sr / NX, sr % NX);
-            if e.upper {
+            let b = if e.upper {
                 self.sbu[k][i]
             } else {
                 self.sbl[k][i]
+            };
+            if e.elastic {
+                b - self.l_over_q
+            } else {
+                b
             }
         }
     }
@@ -258,7 +330,7 @@ impl<T: Real, const NX: usize, const N: usize, const NZ: usize> Work<T, NX, N, N
             r: [z; NZ],
             p: [z; NZ],
             lam: [z; NZ],
-            ids: [Entry { id: 0, upper: true }; NZ],
+            ids: [Entry::hard(0, true); NZ],
             nw: 0,
             gram: [[z; NZ]; NZ],
             lw: [[z; NZ]; NZ],
@@ -588,9 +660,14 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
             }
         }
         d.ns = ns;
+        if ns > 0 && qp.soft_linear < T::ZERO {
+            // A negative L1 penalty has no hard mode (see the module documentation).
+            return Err(QpStatus::NumericalFailure);
+        }
         let q = qp.soft_quadratic.max(T::lit(MIN_SLACK_CURVATURE));
         d.inv_sqrt_q = T::ONE / q.sqrt();
         d.l_over_q = qp.soft_linear / q;
+        d.cap = qp.soft_linear;
         d.prepared = true;
         Ok(())
     }
@@ -603,12 +680,6 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         let inf = T::INFINITY;
         for r in 0..nv {
             w.f[r] = d.f0[r] + dot(&d.fx[r], x0);
-        }
-        let fs = qp.soft_linear * d.inv_sqrt_q;
-        for r in nv..nv + d.ns {
-            w.f[r] = fs;
-            d.bu[r] = -d.l_over_q;
-            d.bl[r] = inf;
         }
         for id in 0..nv {
             let mf = dot(&d.linv[id][id..nv], &w.f[id..nv]);
@@ -628,18 +699,13 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                 let off = dot(&d.phi[k][i], x0) + d.phi_c[k][i];
                 let lo = row_start::<NU, N>(k);
                 let mf = dot(&d.srow[k][i][lo..nv], &w.f[lo..nv]);
-                let adj = if d.slack[k][i] != NO_SLACK {
-                    -d.l_over_q
-                } else {
-                    T::ZERO
-                };
                 d.sbu[k][i] = if ub[i].is_finite() {
-                    ub[i] - off + mf + adj
+                    ub[i] - off + mf
                 } else {
                     inf
                 };
                 d.sbl[k][i] = if lb[i].is_finite() {
-                    off - lb[i] - mf + adj
+                    off - lb[i] - mf
                 } else {
                     inf
                 };
@@ -647,13 +713,13 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         }
     }
 
-    /// The most violated row outside the working set.
+    /// The most violated row outside the working set (in hard mode: its slack is zero).
     fn most_violated(&self) -> (Entry, T) {
         let d = &self.d;
         let w = &self.w;
         let y = &w.y;
         let nv = d.nv;
-        let mut best = Entry { id: 0, upper: true };
+        let mut best = Entry::hard(0, true);
         let mut worst = -T::INFINITY;
         for id in 0..nv {
             if w.in_v[id] {
@@ -664,21 +730,11 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
             let vl = -val - d.bl[id];
             if vu > worst {
                 worst = vu;
-                best = Entry { id, upper: true };
+                best = Entry::hard(id, true);
             }
             if vl > worst {
                 worst = vl;
-                best = Entry { id, upper: false };
-            }
-        }
-        for id in nv..nv + d.ns {
-            if w.in_v[id] {
-                continue;
-            }
-            let v = -d.inv_sqrt_q * y[id] - d.bu[id];
-            if v > worst {
-                worst = v;
-                best = Entry { id, upper: true };
+                best = Entry::hard(id, false);
             }
         }
         for k in 0..N {
@@ -688,21 +744,27 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                     continue;
                 }
                 let val = dot(&d.srow[k][i][lo..nv], &y[lo..nv]);
-                let sp = if d.slack[k][i] != NO_SLACK {
-                    -d.inv_sqrt_q * y[d.slack[k][i]]
-                } else {
-                    T::ZERO
-                };
-                let vu = val + sp - d.sbu[k][i];
-                let vl = -val + sp - d.sbl[k][i];
+                let vu = val - d.sbu[k][i];
+                let vl = -val - d.sbl[k][i];
                 let id = NZ + k * NX + i;
                 if vu > worst {
                     worst = vu;
-                    best = Entry { id, upper: true };
+                    best = Entry::hard(id, true);
                 }
                 if vl > worst {
                     worst = vl;
-                    best = Entry { id, upper: false };
+                    best = Entry::hard(id, false);
+                }
+            }
+        }
+        // Negative slacks of elastic rows (multiplier below `cap`).
+        for e in &w.ids[..w.nw] {
+            if e.elastic {
+                let s = d.slack_of(*e);
+                let v = d.l_over_q - d.inv_sqrt_q * y[s];
+                if v > worst {
+                    worst = v;
+                    best = Entry::hard(s, true);
                 }
             }
         }
@@ -737,6 +799,25 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         self.w.nw = nw + 1;
     }
 
+    /// Appends `e` (see [`Self::append`]); a slack's non-negativity row is then merged into its
+    /// elastic row, which turns hard (same span, the row keeps its multiplier: the implicit
+    /// non-negativity row has `cap - lam`), or dropped if that row has left the working set
+    /// meanwhile. False when the refactorisation fails.
+    fn enter(&mut self, e: Entry, dd: T, lam: T) -> bool {
+        self.append(e, dd, lam);
+        if e.id < self.d.nv || e.id >= NZ {
+            return true;
+        }
+        let nw = self.w.nw - 1;
+        self.w.set_member(e.id, false);
+        self.w.nw = nw;
+        match (0..nw).find(|&j| self.w.ids[j].elastic && self.d.slack_of(self.w.ids[j]) == e.id) {
+            Some(j) => self.toggle_mode(j),
+            // The elastic row left during the step: the slack is implicit again.
+            None => true,
+        }
+    }
+
     /// Solves `G_W lam = -b_W` and sets `y = -A_W' lam`.
     fn resolve_multipliers(&mut self) {
         let nw = self.w.nw;
@@ -760,31 +841,77 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         }
     }
 
-    /// Re-enters the stored working set, keeping it dual feasible.
+    /// Dimension of the space the working set and `e` live in: the inputs and the slack
+    /// coordinates of the elastic rows among them.
+    fn space_dimension(&self, e: Entry) -> usize {
+        let w = &self.w.ids[..self.w.nw];
+        let elastic = w.iter().filter(|x| x.elastic).count();
+        // A slack's non-negativity row whose elastic row has left brings its own coordinate.
+        let is_slack_row = self.d.nv <= e.id && e.id < NZ;
+        let orphan = is_slack_row && !w.iter().any(|x| x.elastic && self.d.slack_of(*x) == e.id);
+        self.d.nv + elastic + usize::from(e.elastic || orphan)
+    }
+
+    /// Switches the mode of the soft row at working-set position `j` and refactors from there.
+    fn toggle_mode(&mut self, j: usize) -> bool {
+        let e = &mut self.w.ids[j];
+        e.elastic = !e.elastic;
+        let e = *e;
+        if e.elastic {
+            // Continuity: the slack coordinate starts where the hard row's multiplier is.
+            self.w.y[self.d.slack_of(e)] = self.w.lam[j] * self.d.inv_sqrt_q;
+        }
+        self.w.gram[j][j] = self.d.dot_entries(e, e);
+        self.w.refactor_from(j)
+    }
+
+    /// Re-enters the stored working set, keeping it dual feasible (multipliers non-negative,
+    /// hard soft rows at most `cap`).
     fn warm_start_set(&mut self) -> bool {
         let old_n = self.w.nw;
         let old = self.w.ids;
         self.reset_working_set();
-        for &e in old.iter().take(old_n) {
-            let valid = if e.id < self.d.nv {
-                true
-            } else if e.id < NZ {
-                e.id < self.d.nv + self.d.ns
+        let dep = T::EPSILON * T::lit(DEPENDENCE_EPSILONS);
+        for &stored in old.iter().take(old_n) {
+            let mut e = stored;
+            let valid = if e.id < NZ {
+                e.id < self.d.nv
             } else {
                 let sr = e.id - NZ;
                 sr < N * NX && self.d.has_row[sr / NX][sr % NX]
             };
-            if !valid || !self.d.bound(e).is_finite() {
+            if !valid {
+                continue;
+            }
+            // The soft flags may have changed since the working set was stored.
+            e.elastic = e.elastic && self.d.is_soft(e);
+            if !self.d.bound(e).is_finite() {
                 continue;
             }
             let (dd, ee) = self.project(e);
-            let n = self.d.nv + self.d.ns;
-            if self.w.nw < n && dd > T::EPSILON * T::lit(DEPENDENCE_EPSILONS) * ee {
+            if self.w.nw < self.space_dimension(e) && dd > dep * ee {
                 self.append(e, dd, T::ZERO);
             }
         }
-        loop {
+        for _ in 0..WARM_START_ROUNDS * (old_n + 1) {
             self.resolve_multipliers();
+            // First the implicit non-negativity rows with negative multipliers (hard rows past
+            // `cap` turn elastic), then the most negative multiplier. (An elastic row below
+            // `cap` is dual feasible: its negative slack is a primal violation.)
+            let cap = self.d.cap;
+            let mut switched = false;
+            for j in 0..self.w.nw {
+                let (e, l) = (self.w.ids[j], self.w.lam[j]);
+                if self.d.is_soft(e) && !e.elastic && l > cap {
+                    if !self.toggle_mode(j) {
+                        return false;
+                    }
+                    switched = true;
+                }
+            }
+            if switched {
+                continue;
+            }
             let mut jmin = usize::MAX;
             let mut most = T::ZERO;
             for j in 0..self.w.nw {
@@ -800,15 +927,27 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                 return false;
             }
         }
+        false
     }
 
     fn iterate(&mut self) -> (QpStatus, u32) {
+        /// What ends a dual step short of the full step.
+        #[derive(Clone, Copy)]
+        enum Block {
+            /// Working-set row `j`'s multiplier reaches zero: it leaves.
+            Drop(usize),
+            /// Hard soft working-set row `j`'s multiplier reaches `cap`: it turns elastic.
+            Switch(usize),
+            /// The entering soft row's multiplier reaches `cap`: it enters elastic.
+            Entering,
+        }
         let tol = self.settings.tolerance;
         let dep = T::EPSILON * T::lit(DEPENDENCE_EPSILONS);
         let n = self.d.nv + self.d.ns;
+        let cap = self.d.cap;
         let mut iters = 0u32;
         loop {
-            let (e, viol) = self.most_violated();
+            let (mut e, viol) = self.most_violated();
             // (`viol` is finite or -inf: the data were checked.)
             if viol <= tol {
                 return (QpStatus::Solved, iters);
@@ -832,27 +971,39 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                     self.d.row_axpy(-pj, ej, &mut self.w.z);
                 }
                 let mut t_p = T::INFINITY;
-                let mut jmin = usize::MAX;
+                let mut block = None;
                 for j in 0..nw {
-                    let pj = self.w.p[j];
-                    if pj > T::ZERO {
-                        let ratio = self.w.lam[j] / pj;
-                        if ratio < t_p {
-                            t_p = ratio;
-                            jmin = j;
-                        }
+                    let (ej, pj, lj) = (self.w.ids[j], self.w.p[j], self.w.lam[j]);
+                    // The multiplier moves by `-t * pj`.
+                    // (An elastic row leaves at zero like a hard one; below `cap` its slack
+                    // is negative, which `most_violated` finds later.)
+                    let (ratio, kind) = if pj > T::ZERO {
+                        (lj / pj, Block::Drop(j))
+                    } else if pj < T::ZERO && self.d.is_soft(ej) && !ej.elastic {
+                        ((cap - lj) / -pj, Block::Switch(j))
+                    } else {
+                        continue;
+                    };
+                    if ratio < t_p {
+                        t_p = ratio;
+                        block = Some(kind);
                     }
                 }
-                // A full working set (n rows) spans the space: every further row is dependent.
-                let independent = nw < n && dd > dep * ee;
+                if self.d.is_soft(e) && !e.elastic && cap - lam_e < t_p {
+                    t_p = cap - lam_e;
+                    block = Some(Block::Entering);
+                }
+                let independent = nw < self.space_dimension(e) && dd > dep * ee;
                 let t_f = if independent {
                     (self.d.row_dot(e, &self.w.y) - self.d.bound(e)) / dd
                 } else {
                     T::INFINITY
                 };
-                if jmin == usize::MAX && !independent {
+                if block.is_none() && !independent {
                     return (QpStatus::Infeasible, iters);
                 }
+                // Rounding may leave a multiplier a hair past its limit: never step backwards.
+                let t_p = t_p.max(T::ZERO);
                 let t = if t_f <= t_p { t_f } else { t_p };
                 if !t.is_finite() {
                     return (QpStatus::NumericalFailure, iters);
@@ -864,10 +1015,22 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                 }
                 lam_e += t;
                 if t_f <= t_p {
-                    self.append(e, dd, lam_e);
+                    if !self.enter(e, dd, lam_e) {
+                        return (QpStatus::NumericalFailure, iters);
+                    }
                     break;
                 }
-                if !self.w.remove(jmin) {
+                let ok = match block {
+                    Some(Block::Drop(j)) => self.w.remove(j),
+                    Some(Block::Switch(j)) => self.toggle_mode(j),
+                    Some(Block::Entering) => {
+                        e.elastic = true;
+                        self.w.y[self.d.slack_of(e)] = lam_e * self.d.inv_sqrt_q;
+                        true
+                    }
+                    None => false,
+                };
+                if !ok {
                     return (QpStatus::NumericalFailure, iters);
                 }
             }
