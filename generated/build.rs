@@ -1,6 +1,6 @@
 //! Emits the double-pendulum modules into `OUT_DIR` with `mpc-codegen`.
 
-use mpc_codegen::{Actuation, Builder, PendulumModule};
+use mpc_codegen::{Actuation, Builder, Param, PendulumModule};
 
 /// RK4 substeps per shooting interval of the controller modules. One RK4 step per 25 ms interval
 /// is accurate to well below the model error (see `tests/tests/codegen_rk4_accuracy.rs`).
@@ -15,6 +15,18 @@ const ROBOT_FRICTION_SLOPE: f64 = 2.0;
 
 /// RK4 substeps per shooting interval of the robot's prediction modules.
 const ROBOT_RK4_SUBSTEPS: usize = 1;
+
+/// The parameters that are zero in model 1.1, the competition simulation's plant
+/// (`docs/model.md` §6): viscous and Coulomb friction and the motor inertia. The `*_sim` modules
+/// fold them, so that their friction terms (an `atan` each) and motor-inertia terms vanish.
+const MODEL_1_1_ZEROS: [Param; 5] = [Param::B1, Param::B2, Param::Cf1, Param::Cf2, Param::Ir];
+
+/// `module` with the parameters model 1.1 has zero folded.
+fn model_1_1_folded(module: PendulumModule) -> PendulumModule {
+    MODEL_1_1_ZEROS
+        .iter()
+        .fold(module, |m, &k| m.fold_param(k, 0.0))
+}
 
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
@@ -37,6 +49,14 @@ fn main() {
                 .rk4_substeps(ROBOT_RK4_SUBSTEPS)
                 .friction_slope(ROBOT_FRICTION_SLOPE),
         )
+        .module(model_1_1_folded(
+            PendulumModule::new("acrobot_sim", Actuation::Acrobot)
+                .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
+        ))
+        .module(model_1_1_folded(
+            PendulumModule::new("pendubot_sim", Actuation::Pendubot)
+                .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
+        ))
         .module(
             PendulumModule::new("two_input", Actuation::TwoInput)
                 .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),

@@ -420,12 +420,19 @@ pub fn build_mpc_with(
         }
         let (o, c, m) = (options, clock, prediction_model);
         match (robot, prediction_model) {
-            (Robot::Acrobot, PredictionModel::Model11) => {
-                boxed::<_, 1, DENSE_VARIABLES_1>(o, generated::acrobot::Model { p: params }, c, m)
-            }
-            (Robot::Pendubot, PredictionModel::Model11) => {
-                boxed::<_, 1, DENSE_VARIABLES_1>(o, generated::pendubot::Model { p: params }, c, m)
-            }
+            // Model 1.1's zero friction and motor inertia are folded into the `*_sim` modules.
+            (Robot::Acrobot, PredictionModel::Model11) => boxed::<_, 1, DENSE_VARIABLES_1>(
+                o,
+                generated::acrobot_sim::Model { p: params },
+                c,
+                m,
+            ),
+            (Robot::Pendubot, PredictionModel::Model11) => boxed::<_, 1, DENSE_VARIABLES_1>(
+                o,
+                generated::pendubot_sim::Model { p: params },
+                c,
+                m,
+            ),
             (Robot::Acrobot, PredictionModel::Model10) => boxed::<_, 1, DENSE_VARIABLES_1>(
                 o,
                 generated::acrobot_robot::Model { p: params },

@@ -7,7 +7,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use generated::{acrobot, pendubot, OpCount, PendulumParams};
+use generated::{acrobot, acrobot_sim, pendubot, pendubot_sim, OpCount, PendulumParams};
 use mpc_runtime::Real;
 
 /// Batches per figure (the median is reported).
@@ -16,6 +16,8 @@ const BATCHES: usize = 21;
 const CALLS: usize = 20_000;
 /// Distinct states cycled through.
 const STATES: usize = 64;
+/// Rounds of the interleaved model 1.1 comparison (runtime against folded parameters).
+const ROUNDS_1_1: usize = 3;
 /// Shooting interval of the controller (s).
 const DT: f64 = 0.025;
 
@@ -56,8 +58,11 @@ fn cell((median, min): (f64, f64)) -> String {
 }
 
 macro_rules! bench_robot {
-    ($m:ident, $t:ty) => {{
-        let p = PendulumParams::<$t>::model_1_0().to_array();
+    ($m:ident, $t:ty) => {
+        bench_robot!($m, $t, model_1_0)
+    };
+    ($m:ident, $t:ty, $params:ident) => {{
+        let p = PendulumParams::<$t>::$params().to_array();
         let xs = samples::<$t>();
         let dt = <$t>::lit(DT);
         let f = median_ns(|i| {
@@ -83,9 +88,10 @@ macro_rules! bench_robot {
             ));
         });
         println!(
-            "{:<9} {:<4} {:>16} {:>16} {:>18}",
+            "{:<12} {:<4} {:<9} {:>16} {:>16} {:>18}",
             stringify!($m),
             stringify!($t),
+            stringify!($params),
             cell(f),
             cell(r),
             cell(s)
@@ -117,19 +123,31 @@ fn print_ops(name: &str, counts: &[(&str, OpCount)]) {
 
 fn main() {
     println!(
-        "ns per call, median (min) of {BATCHES} batches x {CALLS} calls, model 1.0, dt = {DT} s, \
+        "ns per call, median (min) of {BATCHES} batches x {CALLS} calls, parameters as listed, dt = {DT} s, \
          RK4 substeps {} / {}",
         acrobot::RK4_SUBSTEPS,
         pendubot::RK4_SUBSTEPS
     );
     println!(
-        "{:<9} {:<4} {:>16} {:>16} {:>18}",
-        "robot", "type", "f", "rk4", "rk4_sensitivity"
+        "{:<12} {:<4} {:<9} {:>16} {:>16} {:>18}",
+        "module", "type", "params", "f", "rk4", "rk4_sensitivity"
     );
     bench_robot!(acrobot, f64);
     bench_robot!(acrobot, f32);
     bench_robot!(pendubot, f64);
     bench_robot!(pendubot, f32);
+    // Model 1.1 (the simulation stage's prediction model): runtime parameters against the
+    // modules with its zero parameters folded, interleaved in the same run.
+    for _ in 0..ROUNDS_1_1 {
+        bench_robot!(acrobot, f64, model_1_1);
+        bench_robot!(acrobot_sim, f64, model_1_1);
+        bench_robot!(pendubot, f64, model_1_1);
+        bench_robot!(pendubot_sim, f64, model_1_1);
+    }
+    bench_robot!(acrobot_sim, f32, model_1_1);
+    bench_robot!(pendubot_sim, f32, model_1_1);
     print_ops("acrobot", &acrobot::OP_COUNTS);
+    print_ops("acrobot_sim (model 1.1 folded)", &acrobot_sim::OP_COUNTS);
     print_ops("pendubot", &pendubot::OP_COUNTS);
+    print_ops("pendubot_sim (model 1.1 folded)", &pendubot_sim::OP_COUNTS);
 }

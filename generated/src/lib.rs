@@ -1,8 +1,10 @@
 //! The double-pendulum code emitted by `mpc-codegen` at build time.
 //!
-//! Three modules share one interface (state `x = (q1, q2, dq1, dq2)`, parameters
-//! `p = PendulumParams::to_array()`): [`acrobot`] (elbow driven), [`pendubot`] (shoulder driven) and
-//! [`two_input`] (both driven, `B = I`). Each has free functions generic over
+//! The modules share one interface (state `x = (q1, q2, dq1, dq2)`, parameters
+//! `p = PendulumParams::to_array()`): [`acrobot`] (elbow driven), [`pendubot`] (shoulder driven),
+//! their variants for the real robot ([`acrobot_robot`], [`pendubot_robot`]) and for model 1.1
+//! with its zero parameters folded ([`acrobot_sim`], [`pendubot_sim`]), and [`two_input`] (both
+//! driven, `B = I`). Each has free functions generic over
 //! `T: mpc_runtime::Real` (`dynamics`, `dynamics_jacobian`, `mass_matrix`, `rk4`,
 //! `rk4_sensitivity`, `energy`, `end_effector`, `state_cost_linear`, `state_cost_embedding`,
 //! `state_cost_energy`), their operation counts (`*_OPS`, `OP_COUNTS`) and a `Model<T>`
@@ -35,6 +37,18 @@ pub mod pendubot_robot {
     include!(concat!(env!("OUT_DIR"), "/pendubot_robot.rs"));
 }
 
+/// The acrobot with model 1.1's zero friction and motor inertia folded in at build time (the
+/// simulation stage's prediction model): the same functions as [`acrobot`], exact for parameter
+/// vectors with those entries zero (`FOLDED_PARAMS`), which they ignore.
+pub mod acrobot_sim {
+    include!(concat!(env!("OUT_DIR"), "/acrobot_sim.rs"));
+}
+
+/// The pendubot with model 1.1's zero friction and motor inertia folded in (see [`acrobot_sim`]).
+pub mod pendubot_sim {
+    include!(concat!(env!("OUT_DIR"), "/pendubot_sim.rs"));
+}
+
 /// Both joints driven (`B = I`): friction compensation on the passive joint, and the test vectors.
 pub mod two_input {
     include!(concat!(env!("OUT_DIR"), "/two_input.rs"));
@@ -50,6 +64,10 @@ pub mod source {
     pub const ACROBOT_ROBOT: &str = include_str!(concat!(env!("OUT_DIR"), "/acrobot_robot.rs"));
     /// `pendubot_robot.rs`.
     pub const PENDUBOT_ROBOT: &str = include_str!(concat!(env!("OUT_DIR"), "/pendubot_robot.rs"));
+    /// `acrobot_sim.rs`.
+    pub const ACROBOT_SIM: &str = include_str!(concat!(env!("OUT_DIR"), "/acrobot_sim.rs"));
+    /// `pendubot_sim.rs`.
+    pub const PENDUBOT_SIM: &str = include_str!(concat!(env!("OUT_DIR"), "/pendubot_sim.rs"));
     /// `two_input.rs`.
     pub const TWO_INPUT: &str = include_str!(concat!(env!("OUT_DIR"), "/two_input.rs"));
     /// `op_count.rs`.

@@ -4,7 +4,8 @@
 //! symbolic expression graph ([`expr`]), differentiated symbolically ([`diff`]), discretised with
 //! RK4 ([`integrator`]), turned into Gauss-Newton cost terms ([`cost`]) and emitted as
 //! straight-line Rust over fixed-size arrays, generic over `T: mpc_runtime::Real` ([`emit`]).
-//! Model parameters, the interval length, weights and references are runtime arguments.
+//! Model parameters, the interval length, weights and references are runtime arguments (a module
+//! may fold parameters known at build time: [`PendulumModule::fold_param`]).
 //!
 //! # Use from `build.rs`
 //!
@@ -54,7 +55,7 @@ use std::path::{Path, PathBuf};
 pub use diff::DiffMode;
 pub use emit::EmittedModule;
 pub use emit::{CodegenError, FunctionModule, OpCount};
-pub use pendulum::{Actuation, AngleSum, PendulumModule};
+pub use pendulum::{Actuation, AngleSum, Param, PendulumModule};
 
 /// One module for [`Builder::module`]: the double pendulum or a set of user-defined functions.
 #[derive(Clone, Debug)]

@@ -339,6 +339,7 @@ pub struct PendulumModule {
     friction_slope: f64,
     angle_sum: AngleSum,
     diff_mode: DiffMode,
+    folded: Vec<(Param, f64)>,
 }
 
 struct Symbols {
@@ -360,7 +361,19 @@ impl PendulumModule {
             friction_slope: FRICTION_SLOPE,
             angle_sum: AngleSum::default(),
             diff_mode: DiffMode::Auto,
+            folded: Vec::new(),
         }
+    }
+
+    /// Folds parameter `k` to the value `v`, known at build time: the emitted functions compute
+    /// with the constant `v` (terms it zeroes vanish, e.g. the friction of a model without
+    /// friction) and ignore `p[k]`; the emitted `FOLDED_PARAMS` lists the folded entries. By
+    /// default every parameter is a runtime argument. Folding `k` again replaces the value.
+    pub fn fold_param(mut self, k: Param, v: f64) -> Self {
+        self.folded.retain(|(f, _)| *f != k);
+        self.folded.push((k, v));
+        self.folded.sort_by_key(|(f, _)| *f as usize);
+        self
     }
 
     /// The number of RK4 substeps per shooting interval (default [`DEFAULT_RK4_SUBSTEPS`]).
@@ -400,11 +413,19 @@ impl PendulumModule {
         }
     }
 
-    fn symbols(g: &mut Graph, nu: usize) -> Symbols {
+    fn symbols(&self, g: &mut Graph, nu: usize) -> Symbols {
+        // (Created in this order, so that node numbering, and with it the emitted operand
+        // order, does not depend on the folding.)
+        let x = g.symbols(SymbolKind::State, NX);
+        let u = g.symbols(SymbolKind::Input, nu);
+        let mut p = g.symbols(SymbolKind::Param, NP);
+        for &(k, v) in &self.folded {
+            p[k as usize] = g.constant(v);
+        }
         Symbols {
-            x: g.symbols(SymbolKind::State, NX),
-            u: g.symbols(SymbolKind::Input, nu),
-            p: g.symbols(SymbolKind::Param, NP),
+            x,
+            u,
+            p,
             dt: g.symbol(SymbolKind::TimeStep, 0),
             xr: g.symbols(SymbolKind::Reference, NX),
             w: g.symbols(SymbolKind::Weight, NX),
@@ -426,6 +447,11 @@ impl PendulumModule {
             return Err(CodegenError::Config(
                 "rk4_substeps must be at least 1".into(),
             ));
+        }
+        if let Some((k, v)) = self.folded.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(CodegenError::Config(format!(
+                "folded parameter {k:?} has the non-finite value {v}"
+            )));
         }
         let nu = self.actuation.nu();
         let m = self.model();
@@ -455,7 +481,7 @@ impl PendulumModule {
 
         // Continuous dynamics.
         let mut g = Graph::new();
-        let s = Self::symbols(&mut g, nu);
+        let s = self.symbols(&mut g, nu);
         let f = m.dynamics(&mut g, &s.x, &s.u, &s.p);
         push(
             &g,
@@ -469,7 +495,7 @@ impl PendulumModule {
 
         // Its Jacobians (the linearisation).
         let mut g = Graph::new();
-        let s = Self::symbols(&mut g, nu);
+        let s = self.symbols(&mut g, nu);
         let f = m.dynamics(&mut g, &s.x, &s.u, &s.p);
         let mut wrt = s.x.clone();
         wrt.extend_from_slice(&s.u);
@@ -489,7 +515,7 @@ impl PendulumModule {
 
         // Mass matrix.
         let mut g = Graph::new();
-        let s = Self::symbols(&mut g, nu);
+        let s = self.symbols(&mut g, nu);
         let mm = m.mass_matrix(&mut g, &s.x, &s.p);
         push(
             &g,
@@ -503,7 +529,7 @@ impl PendulumModule {
 
         // RK4 interval.
         let mut g = Graph::new();
-        let s = Self::symbols(&mut g, nu);
+        let s = self.symbols(&mut g, nu);
         let xn = self.rk4_graph(&mut g, &s);
         push(
             &g,
@@ -520,7 +546,7 @@ impl PendulumModule {
 
         // RK4 interval with sensitivities.
         let mut g = Graph::new();
-        let s = Self::symbols(&mut g, nu);
+        let s = self.symbols(&mut g, nu);
         let xn = self.rk4_graph(&mut g, &s);
         let j = jacobian(&mut g, &xn, &wrt_of(&s), self.diff_mode, &xn);
         let ja: Vec<Vec<Id>> = j.iter().map(|r| r[..NX].to_vec()).collect();
@@ -547,7 +573,7 @@ impl PendulumModule {
 
         // Energy and end effector.
         let mut g = Graph::new();
-        let s = Self::symbols(&mut g, nu);
+        let s = self.symbols(&mut g, nu);
         let e = m.energy(&mut g, &s.x, &s.p);
         push(
             &g,
@@ -559,7 +585,7 @@ impl PendulumModule {
             },
         )?;
         let mut g = Graph::new();
-        let s = Self::symbols(&mut g, nu);
+        let s = self.symbols(&mut g, nu);
         let ee = m.end_effector(&mut g, &s.x, &s.p);
         push(
             &g,
@@ -575,7 +601,7 @@ impl PendulumModule {
         // Cost terms.
         for kind in [CostKind::Linear, CostKind::Embedding, CostKind::Energy] {
             let mut g = Graph::new();
-            let s = Self::symbols(&mut g, nu);
+            let s = self.symbols(&mut g, nu);
             let (r, w) = kind.residual(&mut g, &m, &s);
             let gn = gauss_newton(&mut g, &r, &w, &s.x, self.diff_mode);
             push(
@@ -620,6 +646,15 @@ impl PendulumModule {
         };
         let nu_doc = format!(" Number of inputs ({act}).");
         let counts = crate::emit::op_count_items(reports);
+        let folded = self.folded.iter().map(|&(k, v)| {
+            let i = Literal::usize_unsuffixed(k as usize);
+            let a = Literal::f64_unsuffixed(v.abs());
+            if v < 0.0 {
+                quote! { (#i, -#a) }
+            } else {
+                quote! { (#i, #a) }
+            }
+        });
         quote! {
             use mpc_runtime::{OcpModel, Real, Sensitivity, StateCost, StateQuadratic};
             /// Number of states `(q1, q2, dq1, dq2)`.
@@ -630,6 +665,9 @@ impl PendulumModule {
             pub const NP: usize = #np;
             /// RK4 substeps per shooting interval in [`rk4`] and [`rk4_sensitivity`].
             pub const RK4_SUBSTEPS: usize = #sub;
+            /// Parameters folded at build time, as `(index into p, value)`: every function
+            /// computes with these values and ignores those entries of `p`.
+            pub const FOLDED_PARAMS: &[(usize, f64)] = &[#(#folded),*];
             #counts
         }
     }

@@ -6,7 +6,7 @@
 
 use mpc_codegen::emit::HEADER;
 use mpc_codegen::pendulum::FRICTION_SLOPE;
-use mpc_codegen::{Actuation, AngleSum, Builder, CodegenError, DiffMode, PendulumModule};
+use mpc_codegen::{Actuation, AngleSum, Builder, CodegenError, DiffMode, Param, PendulumModule};
 
 fn emit(m: PendulumModule) -> String {
     m.emit().expect("emission succeeds").source
@@ -20,6 +20,16 @@ fn snapshot_acrobot() {
 #[test]
 fn snapshot_pendubot() {
     insta::assert_snapshot!("pendubot", generated::source::PENDUBOT);
+}
+
+#[test]
+fn snapshot_acrobot_sim() {
+    insta::assert_snapshot!("acrobot_sim", generated::source::ACROBOT_SIM);
+}
+
+#[test]
+fn snapshot_pendubot_sim() {
+    insta::assert_snapshot!("pendubot_sim", generated::source::PENDUBOT_SIM);
 }
 
 #[test]
@@ -55,6 +65,26 @@ fn compiled_source_is_the_api_output() {
             "{name} starts with the do-not-edit header"
         );
     }
+    // The `*_sim` modules fold model 1.1's zero friction and motor inertia.
+    for (name, a, src) in [
+        (
+            "acrobot_sim",
+            Actuation::Acrobot,
+            generated::source::ACROBOT_SIM,
+        ),
+        (
+            "pendubot_sim",
+            Actuation::Pendubot,
+            generated::source::PENDUBOT_SIM,
+        ),
+    ] {
+        let m = [Param::B1, Param::B2, Param::Cf1, Param::Cf2, Param::Ir]
+            .into_iter()
+            .fold(PendulumModule::new(name, a).rk4_substeps(sub), |m, k| {
+                m.fold_param(k, 0.0)
+            });
+        assert_eq!(emit(m), src, "{name}");
+    }
 }
 
 /// Every option and the model itself reach the emitted text (the snapshots are not shells).
@@ -80,6 +110,7 @@ fn model_and_option_changes_change_the_source() {
             "actuation",
             emit(PendulumModule::new("acrobot", Actuation::Pendubot)),
         ),
+        ("fold_param", emit(base().fold_param(Param::Cf1, 0.0))),
     ];
     for (what, src) in &variants {
         assert_ne!(src, &reference, "{what} must change the emitted source");

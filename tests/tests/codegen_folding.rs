@@ -1,0 +1,141 @@
+//! Build-time parameter folding (`PendulumModule::fold_param`): the `*_sim` modules, with model
+//! 1.1's zero friction and motor inertia folded, compute what the runtime-parameter modules compute
+//! with model 1.1, ignore the folded entries of `p`, and do less work.
+
+use generated::{acrobot, acrobot_sim, pendubot, pendubot_sim, PendulumParams};
+use mpc_codegen::{Actuation, CodegenError, Param, PendulumModule};
+
+/// Agreement of folded and runtime parameters (rounding only: folding may reorder sums).
+const TOL: f64 = 1e-12;
+/// Shooting interval of the controller (s).
+const DT: f64 = 0.025;
+
+/// States over a swing-up's range and the same input for both robots.
+const STATES: [[f64; 4]; 4] = [
+    [0.3, -0.7, 1.1, -2.0],
+    [3.0, 0.2, -6.0, 7.5],
+    [-2.5, 3.1, 0.0, 0.0],
+    [0.0, 0.0, 12.0, -15.0],
+];
+const U: [f64; 1] = [1.7];
+
+fn close_all(got: &[f64], want: &[f64], what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}");
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!(
+            (g - w).abs() <= TOL * w.abs().max(1.0),
+            "{what}[{i}]: folded {g:.17}, runtime {w:.17}"
+        );
+    }
+}
+
+/// The folded entries are those model 1.1 has zero (and nothing else).
+#[test]
+fn folded_entries_are_model_1_1_zeros() {
+    let p = PendulumParams::<f64>::model_1_1().to_array();
+    for folded in [acrobot_sim::FOLDED_PARAMS, pendubot_sim::FOLDED_PARAMS] {
+        let idx: Vec<usize> = folded.iter().map(|&(i, _)| i).collect();
+        assert_eq!(idx, [8, 9, 10, 11, 12], "b1, b2, cf1, cf2, Ir");
+        for &(i, v) in folded {
+            assert_eq!(p[i], v, "p[{i}]");
+        }
+    }
+    assert!(acrobot::FOLDED_PARAMS.is_empty() && pendubot::FOLDED_PARAMS.is_empty());
+}
+
+macro_rules! agree {
+    ($full:ident, $sim:ident) => {{
+        let p = PendulumParams::<f64>::model_1_1().to_array();
+        // Model 1.0's friction and motor inertia: the folded module must ignore them.
+        let mut q = p;
+        let p10 = PendulumParams::<f64>::model_1_0().to_array();
+        for &(i, _) in $sim::FOLDED_PARAMS {
+            q[i] = p10[i];
+        }
+        let name = stringify!($sim);
+        for x in &STATES {
+            let a = $sim::rk4_sensitivity(x, &U, &q, DT);
+            let b = $full::rk4_sensitivity(x, &U, &p, DT);
+            close_all(&a.x_next, &b.x_next, &format!("{name} x_next"));
+            close_all(a.a.as_flattened(), b.a.as_flattened(), &format!("{name} A"));
+            close_all(a.b.as_flattened(), b.b.as_flattened(), &format!("{name} B"));
+            close_all(
+                &$sim::rk4(x, &U, &q, DT),
+                &$full::rk4(x, &U, &p, DT),
+                &format!("{name} rk4"),
+            );
+            close_all(
+                &$sim::dynamics(x, &U, &q),
+                &$full::dynamics(x, &U, &p),
+                &format!("{name} f"),
+            );
+            let (xr, w) = ([core::f64::consts::PI, 0.0, 0.0, 0.0], [1.0, 2.0, 3.0, 4.0]);
+            let (c, d) = (
+                $sim::state_cost_energy(x, &xr, &w, &q),
+                $full::state_cost_energy(x, &xr, &w, &p),
+            );
+            close_all(&c.grad, &d.grad, &format!("{name} energy cost gradient"));
+            close_all(
+                c.hess.as_flattened(),
+                d.hess.as_flattened(),
+                &format!("{name} energy cost Hessian"),
+            );
+            // With model 1.0's friction the runtime module differs: folding is real.
+            let e = $full::rk4(x, &U, &q, DT);
+            assert!(
+                (0..4).any(|i| (e[i] - b.x_next[i]).abs() > 1e3 * TOL),
+                "{name}: friction changes the runtime module's step at {x:?}"
+            );
+        }
+        // Folding removes the friction's atan calls and some arithmetic.
+        let ops = |c: &[(&str, generated::OpCount)]| {
+            c.iter()
+                .find(|(f, _)| *f == "rk4_sensitivity")
+                .map(|(_, o)| (o.trig, o.total()))
+                .unwrap()
+        };
+        let (trig_sim, total_sim) = ops(&$sim::OP_COUNTS);
+        let (trig_full, total_full) = ops(&$full::OP_COUNTS);
+        assert!(
+            trig_sim < trig_full && total_sim < total_full,
+            "{name}: {trig_sim}/{total_sim} calls/ops against {trig_full}/{total_full}"
+        );
+    }};
+}
+
+#[test]
+fn folded_modules_agree_with_runtime_parameters() {
+    agree!(acrobot, acrobot_sim);
+    agree!(pendubot, pendubot_sim);
+}
+
+#[test]
+fn non_finite_folded_value_is_refused() {
+    for v in [f64::NAN, f64::INFINITY] {
+        let r = PendulumModule::new("m", Actuation::Acrobot)
+            .fold_param(Param::Cf1, v)
+            .emit();
+        match r {
+            Err(CodegenError::Config(m)) => assert!(m.contains("Cf1"), "{m}"),
+            other => panic!("expected a config error, got {:?}", other.map(|e| e.name)),
+        }
+    }
+}
+
+/// Folding a parameter twice keeps the last value; a negative value is emitted as such.
+#[test]
+fn fold_param_replaces_and_lists_values() {
+    let src = PendulumModule::new("m", Actuation::Pendubot)
+        .fold_param(Param::G, 1.0)
+        .fold_param(Param::G, -9.5)
+        .emit()
+        .expect("emission succeeds")
+        .source;
+    let line = src
+        .lines()
+        .skip_while(|l| !l.contains("FOLDED_PARAMS"))
+        .take(3)
+        .collect::<String>();
+    assert!(line.contains("(14, -9.5)"), "{line}");
+    assert!(!line.contains("1.0"), "{line}");
+}
