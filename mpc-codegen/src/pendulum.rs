@@ -853,7 +853,7 @@ mod tests {
         ];
         let (x, u) = ([0.3, -0.7, 1.1, -2.0], [0.5, -1.2]);
         let mut g = Graph::new();
-        let s = PendulumModule::symbols(&mut g, 2);
+        let s = PendulumModule::new("m", Actuation::TwoInput).symbols(&mut g, 2);
         let mut outs = Vec::new();
         for angle_sum in [AngleSum::Expand, AngleSum::Direct] {
             let m = DoublePendulum {

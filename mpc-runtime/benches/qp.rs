@@ -1,5 +1,6 @@
 //! Time per solve of each QP solver on a representative N = 20, NX = 4, NU = 1 OCP-QP.
-//! Run: `cargo bench -p mpc-runtime --features clarabel --bench qp`.
+//! Run: `cargo bench -p mpc-runtime --features clarabel --bench qp` (`-- --active-set-only`: only
+//! the active-set solver, hard and soft bounds).
 
 #[path = "../tests/qp_common/mod.rs"]
 mod qp_common;
@@ -123,11 +124,43 @@ fn bench_solver<S: OcpQpSolver<f64, NX, NU, N>>(
     );
 }
 
+/// L1 and L2 penalties of the soft variant's slacks (the order of the tuned presets' penalties).
+const SOFT_LINEAR: f64 = 10.0;
+const SOFT_QUADRATIC: f64 = 100.0;
+
+/// How far the soft variant shifts its state bounds up, in units of `STATE_MARGIN`.
+const SOFT_SHIFT: f64 = 1.5;
+
+/// [`problem`] with its state bounds soft and shifted up by `SOFT_SHIFT * STATE_MARGIN`, so that
+/// the zero-input trajectory violates them (slacks active, as in a fast swing-up).
+fn soft_problem() -> OcpQp<f64, NX, NU, N> {
+    let mut qp = problem();
+    let shift = SOFT_SHIFT * STATE_MARGIN;
+    for i in BOUNDED_STATES {
+        qp.soft[i] = true;
+        for k in 1..N {
+            qp.lbx[k][i] += shift;
+            qp.ubx[k][i] += shift;
+        }
+        qp.lbx_n[i] += shift;
+        qp.ubx_n[i] += shift;
+    }
+    qp.soft_linear = SOFT_LINEAR;
+    qp.soft_quadratic = SOFT_QUADRATIC;
+    qp
+}
+
 fn main() {
     let qp = problem();
     let settings = QpSettings::default();
     let mut warm = CondensingActiveSet::<f64, NX, NU, N, { N * NU }>::new(settings);
     bench_solver("active set (warm)", &mut warm, &qp);
+    let soft = soft_problem();
+    let mut warm_soft = CondensingActiveSet::<f64, NX, NU, N, { N * NU + 2 * N }>::new(settings);
+    bench_solver("active set (warm, soft bounds)", &mut warm_soft, &soft);
+    if std::env::args().any(|a| a == "--active-set-only") {
+        return;
+    }
     let mut cold = CondensingActiveSet::<f64, NX, NU, N, { N * NU }>::new(settings);
     cold.warm_start = false;
     bench_solver("active set (cold)", &mut cold, &qp);
