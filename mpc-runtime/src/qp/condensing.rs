@@ -21,17 +21,21 @@
 //! [`QpStatus::NumericalFailure`]. The method needs a strictly convex slack cost; a zero
 //! `soft_quadratic` is replaced by [`MIN_SLACK_CURVATURE`].
 //!
-//! The slacks' non-negativity rows never enter the working set. Minimising over the slack, a
-//! soft row is an exact L1 + L2 penalty on the violation, and its multiplier `lam` (for the
+//! The slacks' non-negativity rows are kept out of the working set. Minimising over the slack,
+//! a soft row is an exact L1 + L2 penalty on the violation, and its multiplier `lam` (for the
 //! row's violated side) decides its *mode*: while `0 <= lam <= soft_linear` the slack is zero
 //! and the row is a hard row (`hard` mode: the slack's non-negativity row is implicitly active
 //! with multiplier `soft_linear - lam`); above, the slack is `(lam - soft_linear) /
 //! soft_quadratic > 0` and the row carries its slack coordinate (`elastic` mode: the Gram
 //! diagonal grows by `1 / soft_quadratic`, the bound moves by `soft_linear / soft_quadratic`).
-//! The dual steps treat a multiplier reaching `soft_linear` like one reaching zero (a ratio
-//! test), switching the row's mode instead of dropping it; at the switch both modes give the
-//! same point, so the path stays continuous. A working set of soft rows is then as small as one
-//! of hard rows, and the feedback costs about the same with soft bounds as with hard ones.
+//! The dual steps treat a hard soft row's multiplier reaching `soft_linear` like one reaching
+//! zero (a ratio test: the implicit non-negativity row leaves), turning the row elastic; at the
+//! switch both modes give the same point. An elastic row whose multiplier falls below
+//! `soft_linear` has a negative slack, a violated row like any other: its non-negativity row
+//! enters and is merged at once into its row, which turns hard again. This is Goldfarb-Idnani on
+//! the two-slack problem, step for step, with the non-negativity rows held implicitly. A working
+//! set of soft rows is then as small as one of hard rows, and the feedback costs about the same
+//! with soft bounds as with hard ones.
 //!
 //! # The active-set method
 //!
