@@ -6,7 +6,7 @@
 mod pendulum;
 
 use mpc_codegen::Builder;
-use pendulum::{Actuation, Pendulum};
+use pendulum::{model_1_1_folded, Actuation, Pendulum};
 
 /// RK4 substeps per shooting interval of the controller modules. One RK4 step per 25 ms interval
 /// is accurate to well below the model error (see `tests/tests/codegen_rk4_accuracy.rs`).
@@ -50,6 +50,16 @@ fn main() {
                 .module("pendubot_robot")
                 .rk4_substeps(ROBOT_RK4_SUBSTEPS),
         )
+        .module(model_1_1_folded(
+            Pendulum::new(Actuation::Acrobot)
+                .module("acrobot_sim")
+                .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
+        ))
+        .module(model_1_1_folded(
+            Pendulum::new(Actuation::Pendubot)
+                .module("pendubot_sim")
+                .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
+        ))
         .module(
             Pendulum::new(Actuation::TwoInput)
                 .module("two_input")

@@ -31,6 +31,18 @@ pub const PARAM_NAMES: [&str; 15] = [
     "m1", "m2", "l1", "l2", "r1", "r2", "i1", "i2", "b1", "b2", "cf1", "cf2", "ir", "gr", "g",
 ];
 
+/// The parameters that are zero in model 1.1, the competition simulation's plant
+/// (`docs/model.md` §6): viscous and Coulomb friction and the motor inertia.
+pub const MODEL_1_1_ZEROS: [&str; 5] = ["b1", "b2", "cf1", "cf2", "ir"];
+
+/// `module` with the parameters model 1.1 has zero folded at build time (the `*_sim` modules):
+/// their friction terms (an `atan` each) and motor-inertia terms vanish.
+pub fn model_1_1_folded(module: OcpModule) -> OcpModule {
+    MODEL_1_1_ZEROS
+        .iter()
+        .fold(module, |m, name| m.fold_param(name, 0.0))
+}
+
 /// Which joints are driven.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Actuation {

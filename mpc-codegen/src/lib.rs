@@ -49,7 +49,8 @@
 //! straight-line Rust over fixed-size arrays, generic over `T: mpc_runtime::Real` ([`emit`]): a
 //! value used more than once gets a `let`, a sine and a cosine of one argument become one
 //! `sin_cos` call. Parameters, the interval length, weights and references are runtime
-//! arguments. Lower level: build an [`expr::Graph`], describe functions with [`emit::Function`]
+//! arguments (a module may fold parameters known at build time: [`OcpModule::fold_param`]).
+//! Lower level: build an [`expr::Graph`], describe functions with [`emit::Function`]
 //! and pass a [`FunctionModule`] to [`Builder::module`].
 //!
 //! Files are written to `OUT_DIR` only (or to [`Builder::out_dir`]). Each module file starts with

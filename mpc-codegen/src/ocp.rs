@@ -428,6 +428,7 @@ impl Ocp {
             spec: self.spec.into_inner(),
             rk4_substeps: DEFAULT_RK4_SUBSTEPS,
             diff_mode: DiffMode::Auto,
+            folded: Vec::new(),
         }
     }
 }
@@ -441,6 +442,8 @@ pub struct OcpModule {
     spec: Spec,
     rk4_substeps: usize,
     diff_mode: DiffMode,
+    /// Parameters folded at build time, `(name, value)` in the order given.
+    folded: Vec<(String, f64)>,
 }
 
 /// The symbols of one emitted function's fresh graph, created in argument order.
@@ -472,6 +475,31 @@ impl OcpModule {
         self
     }
 
+    /// Folds the parameter named `name` to `value`, known at build time: every emitted function
+    /// computes with the constant (terms it zeroes vanish, for example the friction of a model
+    /// without friction) and ignores that entry of `p`; the module's `FOLDED_PARAMS` lists the
+    /// folded entries. By default every parameter is a runtime argument. Folding a parameter
+    /// again replaces its value; an unknown name or a non-finite value is an error of `emit`.
+    pub fn fold_param(mut self, name: &str, value: f64) -> Self {
+        self.folded.retain(|(n, _)| n != name);
+        self.folded.push((name.to_string(), value));
+        self
+    }
+
+    /// The folded parameters as `(index into p, value)`, in `p` order.
+    fn folded_indices(&self) -> Vec<(usize, f64)> {
+        let mut f: Vec<(usize, f64)> = self
+            .folded
+            .iter()
+            .filter_map(|(n, v)| {
+                let i = self.spec.params.iter().position(|p| p == n)?;
+                Some((i, *v))
+            })
+            .collect();
+        f.sort_by_key(|&(i, _)| i);
+        f
+    }
+
     /// The module name.
     pub fn name(&self) -> &str {
         &self.name
@@ -480,10 +508,17 @@ impl OcpModule {
     /// The continuous dynamics evaluated in `f64` (for checks against a hand-written formula).
     pub fn dynamics_at(&self, x: &[f64], u: &[f64], p: &[f64]) -> Vec<f64> {
         let f = self.spec.dynamics.clone().unwrap_or_default();
+        let folded = self.folded_indices();
+        let param = |i: usize| {
+            folded
+                .iter()
+                .find(|(k, _)| *k == i)
+                .map_or(p[i], |(_, v)| *v)
+        };
         self.graph.eval(&f, |s| match s.kind {
             SymbolKind::State => x[s.index],
             SymbolKind::Input => u[s.index],
-            SymbolKind::Param => p[s.index],
+            SymbolKind::Param => param(s.index),
             _ => f64::NAN,
         })
     }
@@ -495,10 +530,18 @@ impl OcpModule {
 
     fn symbols(&self, g: &mut Graph) -> Symbols {
         let (nx, nu, np) = self.dims();
+        // Every symbol is created, folded or not, so that the node numbering (and with it the
+        // emitted operand order) does not depend on the folding.
+        let x = g.symbols(SymbolKind::State, nx);
+        let u = g.symbols(SymbolKind::Input, nu);
+        let mut p = g.symbols(SymbolKind::Param, np);
+        for (i, v) in self.folded_indices() {
+            p[i] = g.constant(v);
+        }
         Symbols {
-            x: g.symbols(SymbolKind::State, nx),
-            u: g.symbols(SymbolKind::Input, nu),
-            p: g.symbols(SymbolKind::Param, np),
+            x,
+            u,
+            p,
             dt: g.symbol(SymbolKind::TimeStep, 0),
             xr: g.symbols(SymbolKind::Reference, nx),
             w: g.symbols(SymbolKind::Weight, nx),
@@ -563,6 +606,14 @@ impl OcpModule {
         }
         if self.rk4_substeps == 0 {
             return cfg("rk4_substeps must be at least 1".into());
+        }
+        for (n, v) in &self.folded {
+            if !s.params.contains(n) {
+                return cfg(format!("folds `{n}`, which is not one of its parameters"));
+            }
+            if !v.is_finite() {
+                return cfg(format!("folds parameter `{n}` to the non-finite value {v}"));
+            }
         }
         if s.states.is_empty() || s.inputs.is_empty() {
             return cfg("it needs at least one state and one input".into());
@@ -821,6 +872,15 @@ impl OcpModule {
             quote!(#[doc = #doc] pub const #c: usize = #d;)
         });
         let counts = op_count_items(reports);
+        let folded = self.folded_indices().into_iter().map(|(i, v)| {
+            let i = Literal::usize_unsuffixed(i);
+            let a = Literal::f64_unsuffixed(v.abs());
+            if v < 0.0 {
+                quote! { (#i, -#a) }
+            } else {
+                quote! { (#i, #a) }
+            }
+        });
         quote! {
             use mpc_runtime::{OcpModel, Real, Sensitivity, StateCost, StateQuadratic};
             #[doc = #nx_doc]
@@ -837,6 +897,9 @@ impl OcpModule {
             pub const INPUT_NAMES: [&str; NU] = [#(#us),*];
             /// The parameter names, in `p` order.
             pub const PARAM_NAMES: [&str; NP] = [#(#ps),*];
+            /// Parameters folded at build time, as `(index into p, value)`: every function
+            /// computes with these values and ignores those entries of `p`.
+            pub const FOLDED_PARAMS: &[(usize, f64)] = &[#(#folded),*];
             #(#dims)*
             #counts
         }

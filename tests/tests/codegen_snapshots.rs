@@ -10,7 +10,7 @@ mod pendulum;
 
 use mpc_codegen::emit::HEADER;
 use mpc_codegen::{Builder, CodegenError, DiffMode, OcpModule};
-use pendulum::{Actuation, AngleSum, Pendulum, FRICTION_SLOPE};
+use pendulum::{model_1_1_folded, Actuation, AngleSum, Pendulum, FRICTION_SLOPE};
 
 fn emit(m: OcpModule) -> String {
     m.emit().expect("emission succeeds").source
@@ -24,6 +24,16 @@ fn snapshot_acrobot() {
 #[test]
 fn snapshot_pendubot() {
     insta::assert_snapshot!("pendubot", generated::source::PENDUBOT);
+}
+
+#[test]
+fn snapshot_acrobot_sim() {
+    insta::assert_snapshot!("acrobot_sim", generated::source::ACROBOT_SIM);
+}
+
+#[test]
+fn snapshot_pendubot_sim() {
+    insta::assert_snapshot!("pendubot_sim", generated::source::PENDUBOT_SIM);
 }
 
 #[test]
@@ -53,6 +63,22 @@ fn compiled_source_is_the_api_output() {
             src.starts_with(HEADER),
             "{name} starts with the do-not-edit header"
         );
+    }
+    // The `*_sim` modules fold model 1.1's zero friction and motor inertia.
+    for (name, a, src) in [
+        (
+            "acrobot_sim",
+            Actuation::Acrobot,
+            generated::source::ACROBOT_SIM,
+        ),
+        (
+            "pendubot_sim",
+            Actuation::Pendubot,
+            generated::source::PENDUBOT_SIM,
+        ),
+    ] {
+        let m = model_1_1_folded(Pendulum::new(a).module(name).rk4_substeps(sub));
+        assert_eq!(emit(m), src, "{name}");
     }
 }
 
@@ -92,6 +118,7 @@ fn model_and_option_changes_change_the_source() {
             "actuation",
             emit(Pendulum::new(Actuation::Pendubot).module("acrobot")),
         ),
+        ("fold_param", emit(base().fold_param("cf1", 0.0))),
     ];
     for (what, src) in &variants {
         assert_ne!(src, &reference, "{what} must change the emitted source");
