@@ -343,13 +343,13 @@ fn main() -> ! {
         Case::new(
             "pendubot",
             ControllerOptions::pendubot(),
-            Robot::Pendubot(generated::pendubot::Model::new(p)),
+            Robot::Pendubot(generated::pendubot_sim::Model::new(p)),
             false,
         ),
         Case::new(
             "acrobot",
             swing_up::acrobot_options(),
-            Robot::Acrobot(generated::acrobot::Model::new(p)),
+            Robot::Acrobot(generated::acrobot_sim::Model::new(p)),
             false,
         ),
         Case::new(
@@ -373,7 +373,7 @@ fn main() -> ! {
     CONTROLLER.with(
         |slot| profile::build(qp_settings(&options), slot),
         |parts| {
-            let model = Robot::Pendubot(generated::pendubot::Model::new(p));
+            let model = Robot::Pendubot(generated::pendubot_sim::Model::new(p));
             profile::run(parts, &model, &options);
         },
     );

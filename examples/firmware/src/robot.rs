@@ -2,17 +2,17 @@
 //! (about half the code of two monomorphised controllers); the dispatch costs a branch per
 //! model call.
 
-use generated::{acrobot, acrobot_robot, pendubot, pendubot_robot};
+use generated::{acrobot_robot, acrobot_sim, pendubot_robot, pendubot_sim};
 use mpc_runtime::{OcpModel, Sensitivity, StateCost, StateQuadratic};
 
 /// A prediction model: the pendubot or the acrobot, ideal (model 1.1) or the robot's (model
 /// 1.0 with its smoothed friction), with its parameters.
 #[derive(Clone, Copy)]
 pub enum Robot {
-    /// Shoulder driven, the simulation's model.
-    Pendubot(pendubot::Model<f32>),
-    /// Elbow driven, the simulation's model.
-    Acrobot(acrobot::Model<f32>),
+    /// Shoulder driven, the simulation's model (its zero friction and motor inertia folded).
+    Pendubot(pendubot_sim::Model<f32>),
+    /// Elbow driven, the simulation's model (folded likewise).
+    Acrobot(acrobot_sim::Model<f32>),
     /// Shoulder driven, the robot's model (friction and motor inertia).
     PendubotHardware(pendubot_robot::Model<f32>),
     /// Elbow driven, the robot's model.
