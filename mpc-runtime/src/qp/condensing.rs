@@ -95,6 +95,64 @@ const fn row_start<const NU: usize, const N: usize>(k: usize) -> usize {
     (N - 1 - k) * NU
 }
 
+/// `srow[k] = A_k srow[k - 1] + B_k E_k` row by row (contiguous axpys over the positions
+/// `row_start(k)..N * NU` that node `k + 1` depends on; zero elsewhere). Row `c` of `E_k` is the
+/// unit vector of `u_k[c]` when `inputs` is `None`, else `inputs[pos(k, c)]`.
+fn propagate_rows<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>(
+    a: &[[T; NX]; NX],
+    b: &[[T; NU]; NX],
+    srow: &mut [[[T; NZ]; NX]; N],
+    k: usize,
+    inputs: Option<&[[T; NZ]; NZ]>,
+) {
+    let (nv, lo) = (N * NU, row_start::<NU, N>(k));
+    let (done, rest) = srow.split_at_mut(k);
+    let next = &mut rest[0];
+    // One pass over the columns: NX loads, NX x NX products and NX stores each (vectorisable).
+    match done.last() {
+        Some(prev) => {
+            for col in lo + NU..nv {
+                for i in 0..NX {
+                    let mut s = T::ZERO;
+                    for m in 0..NX {
+                        s += a[i][m] * prev[m][col];
+                    }
+                    next[i][col] = s;
+                }
+            }
+        }
+        None => {
+            for row in next.iter_mut() {
+                for v in row[lo + NU..nv].iter_mut() {
+                    *v = T::ZERO;
+                }
+            }
+        }
+    }
+    for row in next.iter_mut() {
+        for v in row[..lo].iter_mut() {
+            *v = T::ZERO;
+        }
+    }
+    for i in 0..NX {
+        let row = &mut next[i];
+        for c in 0..NU {
+            let p = pos::<NU, N>(k, c);
+            match inputs {
+                None => row[p] = b[i][c],
+                Some(e) => {
+                    if c == 0 {
+                        for v in row[lo..lo + NU].iter_mut() {
+                            *v = T::ZERO;
+                        }
+                    }
+                    axpy(b[i][c], &e[p][lo..nv], &mut row[lo..nv]);
+                }
+            }
+        }
+    }
+}
+
 /// The data `prepare` computes: everything that does not depend on `x0`.
 #[derive(Clone)]
 struct Condensed<T, const NX: usize, const NU: usize, const N: usize, const NZ: usize> {
@@ -459,6 +517,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         let z = T::ZERO;
 
         // Forward: Phi_{k+1}, phi_{k+1}, Gamma_{k+1} (stored in srow, multiplied by L^{-1} later).
+        // Gamma_{k+1} = A_k Gamma_k + B_k E_k, row by row as contiguous axpys (vectorisable).
         for k in 0..N {
             let a = &qp.a[k];
             for i in 0..NX {
@@ -481,129 +540,104 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                 }
                 d.phi_c[k][i] = s;
             }
-            for i in 0..NX {
-                for col in row_start::<NU, N>(k) + NU..nv {
+            propagate_rows(a, &qp.b[k], &mut d.srow, k, None);
+        }
+
+        // Backward: the cost-to-go curvature W_{k+1} = Q_{k+1} + A_{k+1}' W_{k+2} A_{k+1}
+        // (W_N = Q_N) gives the whole Hessian block row of stage k from the forward pass,
+        //   H[(k, r), (j, c)] = (B_k' W_{k+1})_r Gamma_{k+1}[:, (j, c)] + S_k[r] Gamma_k[:, (j, c)]
+        // for j < k and R_k + B_k' W_{k+1} B_k on the diagonal block, and the x0-sensitivity of
+        // the gradient G[(k, r), :] = (B_k' W_{k+1})_r Phi_{k+1} + S_k[r] Phi_k (`O(N^2 NX NU)`
+        // instead of one adjoint sweep per input). The constant part of the gradient is one
+        // adjoint sweep `lam_k = Q_k phi_k + q_k + A_k' lam_{k+1}`.
+        let mut w = qp.q_mat_n;
+        let mut lam = [z; NX];
+        for i in 0..NX {
+            let mut s = qp.q_vec_n[i];
+            for m in 0..NX {
+                s += qp.q_mat_n[i][m] * d.phi_c[N - 1][m];
+            }
+            lam[i] = s;
+        }
+        for k in (0..N).rev() {
+            let b = &qp.b[k];
+            let sm = &qp.s_mat[k];
+            let mut bw = [[z; NX]; NU];
+            for r in 0..NU {
+                for i in 0..NX {
                     let mut s = z;
                     for m in 0..NX {
-                        s += a[i][m] * d.srow[k - 1][m][col];
+                        s += b[m][r] * w[m][i];
                     }
-                    d.srow[k][i][col] = s;
+                    bw[r][i] = s;
+                }
+            }
+            let lo = row_start::<NU, N>(k);
+            for r in 0..NU {
+                let row = pos::<NU, N>(k, r);
+                // Earlier stages j < k: positions lo + NU..nv.
+                for col in lo + NU..nv {
+                    let mut s = z;
+                    for m in 0..NX {
+                        s += bw[r][m] * d.srow[k][m][col] + sm[r][m] * d.srow[k - 1][m][col];
+                    }
+                    d.l[col][row] = s;
                 }
                 for c in 0..NU {
-                    d.srow[k][i][pos::<NU, N>(k, c)] = qp.b[k][i][c];
-                }
-                for col in 0..row_start::<NU, N>(k) {
-                    d.srow[k][i][col] = z;
-                }
-            }
-        }
-
-        // Hessian columns by backward adjoint sweeps (lower triangle: rows >= column's stage).
-        for j in 0..N {
-            for c in 0..NU {
-                let col = pos::<NU, N>(j, c);
-                let mut lam = [z; NX];
-                let gn = |i: usize| d.srow[N - 1][i][col];
-                for (i, li) in lam.iter_mut().enumerate() {
-                    let mut s = z;
+                    let mut s = qp.r_mat[k][r][c];
                     for m in 0..NX {
-                        s += qp.q_mat_n[i][m] * gn(m);
+                        s += bw[r][m] * b[m][c];
                     }
-                    *li = s;
+                    d.l[pos::<NU, N>(k, c)][row] = s;
                 }
-                for k in (j + 1..N).rev() {
-                    let mut dx = [z; NX];
-                    for (i, di) in dx.iter_mut().enumerate() {
-                        *di = d.srow[k - 1][i][col];
-                    }
-                    for r in 0..NU {
-                        let mut s = dot(&qp.s_mat[k][r], &dx);
-                        for m in 0..NX {
-                            s += qp.b[k][m][r] * lam[m];
-                        }
-                        d.l[col][pos::<NU, N>(k, r)] = s;
-                    }
-                    let mut nl = [z; NX];
-                    for (i, ni) in nl.iter_mut().enumerate() {
-                        let mut s = dot(&qp.q_mat[k][i], &dx);
-                        for m in 0..NX {
-                            s += qp.a[k][m][i] * lam[m];
-                        }
-                        *ni = s;
-                    }
-                    lam = nl;
-                }
-                for r in 0..NU {
-                    let mut s = qp.r_mat[j][r][c];
+                // G row and the constant gradient.
+                for col in 0..NX {
+                    let mut s = if k == 0 { sm[r][col] } else { z };
                     for m in 0..NX {
-                        s += qp.b[j][m][r] * lam[m];
+                        s += bw[r][m] * d.phi[k][m][col];
+                        if k > 0 {
+                            s += sm[r][m] * d.phi[k - 1][m][col];
+                        }
                     }
-                    d.l[col][pos::<NU, N>(j, r)] = s;
+                    d.fx[row][col] = s;
                 }
-            }
-        }
-
-        // Gradient at x0 = 0 and its x0-sensitivity (f0 and fx hold g0 and G until solved).
-        for col in 0..=NX {
-            // col < NX: direction e_col of x0; col == NX: the constant part.
-            let xk = |k: usize, i: usize| -> T {
-                if col == NX {
-                    if k == 0 {
-                        z
-                    } else {
-                        d.phi_c[k - 1][i]
-                    }
-                } else if k == 0 {
-                    if i == col {
-                        T::ONE
-                    } else {
-                        z
-                    }
-                } else {
-                    d.phi[k - 1][i][col]
-                }
-            };
-            let mut lam = [z; NX];
-            for (i, li) in lam.iter_mut().enumerate() {
-                let mut s = if col == NX { qp.q_vec_n[i] } else { z };
+                let mut s = qp.r_vec[k][r];
                 for m in 0..NX {
-                    s += qp.q_mat_n[i][m] * xk(N, m);
+                    s += b[m][r] * lam[m];
+                    if k > 0 {
+                        s += sm[r][m] * d.phi_c[k - 1][m];
+                    }
                 }
-                *li = s;
+                d.f0[row] = s;
             }
-            for k in (0..N).rev() {
-                let mut x = [z; NX];
-                for (i, xi) in x.iter_mut().enumerate() {
-                    *xi = xk(k, i);
-                }
-                for r in 0..NU {
-                    let mut s = dot(&qp.s_mat[k][r], &x);
-                    if col == NX {
-                        s += qp.r_vec[k][r];
-                    }
-                    for m in 0..NX {
-                        s += qp.b[k][m][r] * lam[m];
-                    }
-                    if col == NX {
-                        d.f0[pos::<NU, N>(k, r)] = s;
-                    } else {
-                        d.fx[pos::<NU, N>(k, r)][col] = s;
-                    }
-                }
-                if k > 0 {
-                    let mut nl = [z; NX];
-                    for (i, ni) in nl.iter_mut().enumerate() {
-                        let mut s = dot(&qp.q_mat[k][i], &x);
-                        if col == NX {
-                            s += qp.q_vec[k][i];
+            if k > 0 {
+                let a = &qp.a[k];
+                let mut wa = [[z; NX]; NX];
+                for m in 0..NX {
+                    for j in 0..NX {
+                        let mut s = z;
+                        for l in 0..NX {
+                            s += w[m][l] * a[l][j];
                         }
+                        wa[m][j] = s;
+                    }
+                }
+                let mut nl = [z; NX];
+                for i in 0..NX {
+                    for j in 0..NX {
+                        let mut s = qp.q_mat[k][i][j];
                         for m in 0..NX {
-                            s += qp.a[k][m][i] * lam[m];
+                            s += a[m][i] * wa[m][j];
                         }
-                        *ni = s;
+                        w[i][j] = s;
                     }
-                    lam = nl;
+                    let mut s = qp.q_vec[k][i] + dot(&qp.q_mat[k][i], &d.phi_c[k - 1]);
+                    for m in 0..NX {
+                        s += a[m][i] * lam[m];
+                    }
+                    nl[i] = s;
                 }
+                lam = nl;
             }
         }
 
@@ -612,29 +646,48 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
             return Err(QpStatus::NumericalFailure);
         }
         let lf = d.l.as_flattened();
-        for i in 0..nv {
-            let col = &mut d.linv[i];
-            for r in 0..i {
-                col[r] = z;
+        // Rows of L^{-1} by forward substitution on whole rows (contiguous axpys, no dependent
+        // dot products): T_r = (e_r - sum_{m<r} L[r, m] T_m) / L[r, r], nonzero in 0..=r.
+        for r in 0..nv {
+            let (done, rest) = d.linv.split_at_mut(r);
+            let row = &mut rest[0];
+            for v in row[..nv].iter_mut() {
+                *v = z;
             }
-            for r in i..nv {
-                let mut s = if r == i { T::ONE } else { z };
-                for m in i..r {
-                    s -= lf[r * NZ + m] * col[m];
-                }
-                col[r] = s * lf[r * NZ + r];
+            row[r] = T::ONE;
+            for m in 0..r {
+                axpy(-lf[r * NZ + m], &done[m][..=m], &mut row[..=m]);
+            }
+            let dr = lf[r * NZ + r];
+            for v in row[..=r].iter_mut() {
+                *v *= dr;
+            }
+        }
+        // `linv[i]` is column `i`: transpose.
+        for i in 0..nv {
+            for r in 0..i {
+                let t = d.linv[i][r];
+                d.linv[i][r] = d.linv[r][i];
+                d.linv[r][i] = t;
             }
         }
         forward_solve(lf, nv, NZ, &mut d.f0[..nv]);
-        for i in 0..NX {
-            let mut t = [z; NZ];
-            for r in 0..nv {
-                t[r] = d.fx[r][i];
+        // The NX right-hand sides of G at once (a row of `fx` holds one entry of each).
+        for r in 0..nv {
+            let (done, rest) = d.fx.split_at_mut(r);
+            let row = &mut rest[0];
+            for m in 0..r {
+                axpy(-lf[r * NZ + m], &done[m], row);
             }
-            forward_solve(lf, nv, NZ, &mut t[..nv]);
-            for r in 0..nv {
-                d.fx[r][i] = t[r];
+            let dr = lf[r * NZ + r];
+            for v in row.iter_mut() {
+                *v *= dr;
             }
+        }
+        // L^{-1} Gamma_{k+1}' by the same recursion as Gamma: with Gamma_{k+1} = A_k Gamma_k +
+        // B_k E_k, Gamma_{k+1} L^{-T} = A_k (Gamma_k L^{-T}) + B_k (L^{-1} E_k')'.
+        for k in 0..N {
+            propagate_rows(&qp.a[k], &qp.b[k], &mut d.srow, k, Some(&d.linv));
         }
 
         // State rows: which exist, slacks, and L^{-1} Gamma.
@@ -652,13 +705,6 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                         }
                         d.slack[k][i] = nv + ns;
                         ns += 1;
-                    }
-                    // Leading zeros stay zero under L^{-1}: solve the trailing block only.
-                    let lo = row_start::<NU, N>(k);
-                    let row = &mut d.srow[k][i];
-                    for r in lo..nv {
-                        let s = row[r] - dot(&lf[r * NZ + lo..r * NZ + r], &row[lo..r]);
-                        row[r] = s * lf[r * NZ + r];
                     }
                 }
             }
