@@ -12,7 +12,9 @@ use crate::real::Real;
 pub(crate) fn check_data<T: Real, const NX: usize, const NU: usize, const N: usize>(
     qp: &OcpQp<T, NX, NU, N>,
 ) -> Result<(), QpStatus> {
-    let finite = |s: &[T]| s.iter().all(|x| x.is_finite());
+    // Without short-circuiting (one pass the compiler vectorises): the data are valid in every
+    // call that matters.
+    let finite = |s: &[T]| s.iter().fold(true, |ok, x| ok & x.is_finite());
     let ok = finite(qp.a.as_flattened().as_flattened())
         && finite(qp.b.as_flattened().as_flattened())
         && finite(qp.c.as_flattened())

@@ -28,7 +28,7 @@ pub fn all_finite<T: Real>(a: &[T]) -> bool {
 /// True when no entry is NaN (infinite entries are allowed: absent bounds).
 pub fn no_nan<T: Real>(a: &[T]) -> bool {
     // NaN is the only value not comparable with itself.
-    a.iter().all(|x| x.partial_cmp(x).is_some())
+    a.iter().fold(true, |ok, x| ok & x.partial_cmp(x).is_some())
 }
 
 /// In-place lower Cholesky factor of the leading `n x n` block of a row-major matrix with row
