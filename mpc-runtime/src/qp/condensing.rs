@@ -3,8 +3,11 @@
 //! # Condensing
 //!
 //! The states are eliminated: `x_k = Phi_k x0 + Gamma_k v + phi_k` with `v = (u_0, .., u_{N-1})`.
-//! [`OcpQpSolver::prepare`] builds the dense Hessian `H` column by column (one forward sensitivity
-//! and one backward adjoint sweep per input, `O(N^2 NX^2 NU)`), its Cholesky factor `L`, the
+//! [`OcpQpSolver::prepare`] builds the prediction matrices by the forward recursion
+//! `Gamma_{k+1} = A_k Gamma_k + B_k E_k` (one pass over the columns per stage), then the dense
+//! Hessian `H` block row by block row from one backward cost-to-go recursion
+//! `W_k = Q_k + A_k' W_{k+1} A_k` (`H[k, j] = B_k' W_{k+1} Gamma_{k+1}[:, j] + S_k Gamma_k[:, j]`,
+//! `O(N^2 NU^2 NX + N NX^3)` after the `O(N^2 NU NX^2)` forward pass), its Cholesky factor `L`, the
 //! gradient `g(x0) = g0 + G x0` and the state-bound rows `Gamma_k[i, :]`, all pre-multiplied by
 //! `L^{-1}`. [`OcpQpSolver::feedback`] only forms `L^{-1} g(x0)` and the bound offsets
 //! `Phi_k x0 + phi_k` (matrix-vector products), iterates, and expands the primal-dual solution by
