@@ -693,7 +693,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
             propagate_rows(&qp.a[k], &qp.b[k], &mut d.srow, k, Some(&d.linv));
         }
 
-        // State rows: which exist, slacks, and L^{-1} Gamma.
+        // State rows: which exist, and their slacks.
         let mut ns = 0;
         for k in 0..N {
             let (lb, ub) = node_bounds(qp, k + 1);
@@ -701,14 +701,12 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                 let has = lb[i].is_finite() || ub[i].is_finite();
                 d.has_row[k][i] = has;
                 d.slack[k][i] = NO_SLACK;
-                if has {
-                    if qp.soft[i] {
-                        if nv + ns >= NZ {
-                            return Err(QpStatus::NumericalFailure);
-                        }
-                        d.slack[k][i] = nv + ns;
-                        ns += 1;
+                if has && qp.soft[i] {
+                    if nv + ns >= NZ {
+                        return Err(QpStatus::NumericalFailure);
                     }
+                    d.slack[k][i] = nv + ns;
+                    ns += 1;
                 }
             }
         }
