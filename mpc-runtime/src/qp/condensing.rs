@@ -98,37 +98,28 @@ const fn row_start<const NU: usize, const N: usize>(k: usize) -> usize {
     (N - 1 - k) * NU
 }
 
-/// `srow[k] = A_k srow[k - 1] + B_k E_k` row by row (contiguous axpys over the positions
-/// `row_start(k)..N * NU` that node `k + 1` depends on; zero elsewhere). Row `c` of `E_k` is the
-/// unit vector of `u_k[c]` when `inputs` is `None`, else `inputs[pos(k, c)]`.
+/// `srow[k] = A_k srow[k - 1] + B_k E_k` (`Gamma_{k+1}`; row `c` of `E_k` is the unit vector of
+/// `u_k[c]`): one pass over the positions `row_start(k)..N * NU` that node `k + 1` depends on
+/// (zero elsewhere).
 fn propagate_rows<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>(
     a: &[[T; NX]; NX],
     b: &[[T; NU]; NX],
     srow: &mut [[[T; NZ]; NX]; N],
     k: usize,
-    inputs: Option<&[[T; NZ]; NZ]>,
 ) {
     let (nv, lo) = (N * NU, row_start::<NU, N>(k));
     let (done, rest) = srow.split_at_mut(k);
     let next = &mut rest[0];
     // One pass over the columns: NX loads, NX x NX products and NX stores each (vectorisable).
-    match done.last() {
-        Some(prev) => {
-            for col in lo + NU..nv {
-                for i in 0..NX {
-                    let mut s = T::ZERO;
-                    for m in 0..NX {
-                        s += a[i][m] * prev[m][col];
-                    }
-                    next[i][col] = s;
+    // (Node 1 has no earlier inputs: `lo + NU == nv`.)
+    if let Some(prev) = done.last() {
+        for col in lo + NU..nv {
+            for i in 0..NX {
+                let mut s = T::ZERO;
+                for m in 0..NX {
+                    s += a[i][m] * prev[m][col];
                 }
-            }
-        }
-        None => {
-            for row in next.iter_mut() {
-                for v in row[lo + NU..nv].iter_mut() {
-                    *v = T::ZERO;
-                }
+                next[i][col] = s;
             }
         }
     }
@@ -138,20 +129,8 @@ fn propagate_rows<T: Real, const NX: usize, const NU: usize, const N: usize, con
         }
     }
     for i in 0..NX {
-        let row = &mut next[i];
         for c in 0..NU {
-            let p = pos::<NU, N>(k, c);
-            match inputs {
-                None => row[p] = b[i][c],
-                Some(e) => {
-                    if c == 0 {
-                        for v in row[lo..lo + NU].iter_mut() {
-                            *v = T::ZERO;
-                        }
-                    }
-                    axpy(b[i][c], &e[p][lo..nv], &mut row[lo..nv]);
-                }
-            }
+            next[i][pos::<NU, N>(k, c)] = b[i][c];
         }
     }
 }
@@ -543,7 +522,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                 }
                 d.phi_c[k][i] = s;
             }
-            propagate_rows(a, &qp.b[k], &mut d.srow, k, None);
+            propagate_rows(a, &qp.b[k], &mut d.srow, k);
         }
 
         // Backward: the cost-to-go curvature W_{k+1} = Q_{k+1} + A_{k+1}' W_{k+2} A_{k+1}
@@ -687,13 +666,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                 *v *= dr;
             }
         }
-        // L^{-1} Gamma_{k+1}' by the same recursion as Gamma: with Gamma_{k+1} = A_k Gamma_k +
-        // B_k E_k, Gamma_{k+1} L^{-T} = A_k (Gamma_k L^{-T}) + B_k (L^{-1} E_k')'.
-        for k in 0..N {
-            propagate_rows(&qp.a[k], &qp.b[k], &mut d.srow, k, Some(&d.linv));
-        }
-
-        // State rows: which exist, and their slacks.
+        // State rows: which exist, slacks, and L^{-1} Gamma.
         let mut ns = 0;
         for k in 0..N {
             let (lb, ub) = node_bounds(qp, k + 1);
@@ -701,12 +674,22 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                 let has = lb[i].is_finite() || ub[i].is_finite();
                 d.has_row[k][i] = has;
                 d.slack[k][i] = NO_SLACK;
-                if has && qp.soft[i] {
+                if !has {
+                    continue;
+                }
+                if qp.soft[i] {
                     if nv + ns >= NZ {
                         return Err(QpStatus::NumericalFailure);
                     }
                     d.slack[k][i] = nv + ns;
                     ns += 1;
+                }
+                // Leading zeros stay zero under L^{-1}: solve the trailing block only.
+                let lo = row_start::<NU, N>(k);
+                let row = &mut d.srow[k][i];
+                for r in lo..nv {
+                    let s = row[r] - dot(&lf[r * NZ + lo..r * NZ + r], &row[lo..r]);
+                    row[r] = s * lf[r * NZ + r];
                 }
             }
         }
