@@ -499,7 +499,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         let z = T::ZERO;
 
         // Forward: Phi_{k+1}, phi_{k+1}, Gamma_{k+1} (stored in srow, multiplied by L^{-1} later).
-        // Gamma_{k+1} = A_k Gamma_k + B_k E_k, row by row as contiguous axpys (vectorisable).
+        // Gamma_{k+1} = A_k Gamma_k + B_k E_k in one pass over the columns (see `propagate_rows`).
         for k in 0..N {
             let a = &qp.a[k];
             for i in 0..NX {
