@@ -293,7 +293,7 @@ pub fn acrobot_options() -> ControllerOptions<f32, NU, N> {
 
 /// The hardware preset (`ControllerOptions::hardware_pendubot` / `hardware_acrobot`) as the
 /// firmware runs it, with [`options`]' changes and SQP-RTI in place of the preset's SQP of up to
-/// four iterations: one SQP iteration costs about 375 000 instructions here (linearisation,
+/// four iterations: one SQP iteration costs about 340 000 instructions here (linearisation,
 /// condensing and a cold QP), more than the 1.5 ms budget of 252 000 at 168 MHz, so the call
 /// does only the RTI feedback and the preparation follows once the torque is out.
 pub fn hardware_options(preset: ControllerOptions<f32, NU, N>) -> ControllerOptions<f32, NU, N> {
