@@ -41,6 +41,13 @@ fn main() {
             PendulumModule::new("two_input", Actuation::TwoInput)
                 .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
         )
+        // Both joint torques with the robot's smoothed friction: the offset-free prediction
+        // model for model 1.0, which adds an estimated torque on the passive joint too.
+        .module(
+            PendulumModule::new("two_input_robot", Actuation::TwoInput)
+                .rk4_substeps(ROBOT_RK4_SUBSTEPS)
+                .friction_slope(ROBOT_FRICTION_SLOPE),
+        )
         .compile();
     if let Err(e) = result {
         eprintln!("mpc-codegen failed: {e}");

@@ -8,7 +8,7 @@ use examples::controller::{
     BudgetClock, ControllerFactory, ControllerKind, ControllerSpec, SolverChoice, StandardFactory,
 };
 use examples::model::{Robot, State};
-use examples::mpc_glue::Preset;
+use examples::mpc_glue::{EstimatorChoice, Preset};
 use examples::output;
 use examples::plots;
 use examples::report::{self, single_or_both, Competition};
@@ -100,6 +100,10 @@ struct Common {
     /// and robustness; wall for bench and serve].
     #[arg(long, global = true, value_enum)]
     clock: Option<BudgetClock>,
+    /// State estimator of the MPC controller, over the preset and --config (the options
+    /// `estimator` and `disturbance_estimation`) [default: the preset's].
+    #[arg(long, global = true, value_enum)]
+    estimator: Option<EstimatorChoice>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -668,6 +672,13 @@ fn run(cli: Cli) -> Result<(), String> {
             std::fs::read_to_string(p)
                 .map_err(|e| format!("cannot read config file {}: {e}", p.display()))?,
         ),
+    };
+    let config_toml = match common.estimator {
+        None => config_toml,
+        Some(_) if common.controller != ControllerKind::Mpc => {
+            return Err("--estimator applies to the MPC controller only".into())
+        }
+        Some(choice) => Some(choice.apply(config_toml.as_deref())?),
     };
     let clock = common.clock.unwrap_or(match command {
         Command::Bench { .. } | Command::Serve => BudgetClock::Wall,

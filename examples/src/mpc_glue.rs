@@ -12,8 +12,10 @@ use crate::controller::{
 use crate::model::{Robot, State};
 use generated::PendulumParams;
 use mpc_runtime::controller::{
-    ControlStatus, Controller as Mpc, ControllerOptions, QpBackend, QpSolverKind, SolverType,
+    ControlStatus, Controller as Mpc, ControllerOptions, Estimator, QpBackend, QpSolverKind,
+    SolverType,
 };
+use mpc_runtime::estimator::Disturbed;
 use mpc_runtime::nlp::{Clock, ModelledClock, StdClock};
 use mpc_runtime::OcpModel;
 use std::time::Instant;
@@ -132,10 +134,11 @@ where
             }
         };
         format!(
-            "MPC {solver}, N={SHOOTING_NODES}, T={} s, every {} ms, {qp}{}, budget {} ms ({} clock)",
+            "MPC {solver}, N={SHOOTING_NODES}, T={} s, every {} ms, {qp}{}{}, budget {} ms ({} clock)",
             o.prediction_horizon,
             o.mpc_cycle_dt * 1e3,
             if o.wrap_angle { ", wrap_angle" } else { "" },
+            estimation_settings(o),
             o.max_solve_time * 1e3,
             self.budget_clock.name()
         )
@@ -245,6 +248,62 @@ where
             toml::Value::try_from(self.prediction_model).ok()?,
         );
         Some(table)
+    }
+}
+
+/// The estimation options in a settings line: empty when off.
+fn estimation_settings<const NU: usize>(o: &ControllerOptions<f64, NU, SHOOTING_NODES>) -> String {
+    let mut text = String::new();
+    if o.estimator == Estimator::Ekf {
+        text.push_str(if o.disturbance_estimation {
+            ", EKF + disturbance"
+        } else {
+            ", EKF"
+        });
+    }
+    if o.delay_compensation > 0.0 {
+        text.push_str(&format!(
+            ", delay compensation {} ms",
+            o.delay_compensation * 1e3
+        ));
+    }
+    text
+}
+
+/// The estimator a run selects on the command line (`--estimator`), over the preset and
+/// `--config`: sets the options `estimator` and `disturbance_estimation`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum EstimatorChoice {
+    /// The measurement as it comes.
+    None,
+    /// The extended Kalman filter on the prediction model.
+    Ekf,
+    /// The filter with a disturbance torque per joint, added to the prediction (offset-free).
+    EkfDisturbance,
+}
+
+impl EstimatorChoice {
+    /// The `--config` TOML text `config_toml` with this choice's options set.
+    pub fn apply(self, config_toml: Option<&str>) -> Result<String, String> {
+        let mut table: toml::Table = match config_toml {
+            Some(text) => text
+                .parse()
+                .map_err(|e| format!("invalid MPC config: {e}"))?,
+            None => toml::Table::new(),
+        };
+        let estimator = match self {
+            EstimatorChoice::None => Estimator::None,
+            EstimatorChoice::Ekf | EstimatorChoice::EkfDisturbance => Estimator::Ekf,
+        };
+        table.insert(
+            "estimator".into(),
+            toml::Value::try_from(estimator).map_err(|e| e.to_string())?,
+        );
+        table.insert(
+            "disturbance_estimation".into(),
+            toml::Value::Boolean(self == EstimatorChoice::EkfDisturbance),
+        );
+        toml::to_string(&table).map_err(|e| e.to_string())
     }
 }
 
@@ -391,10 +450,9 @@ pub fn build_mpc_with(
         .transpose()
         .map_err(|e| format!("invalid MPC config: option `{PREDICTION_MODEL_KEY}`: {e}"))?
         .unwrap_or(PredictionModel::of(preset));
-    let two_inputs = table
-        .get("friction_compensation")
-        .and_then(|v| v.as_bool())
-        .unwrap_or(false);
+    let flag = |key: &str| table.get(key).and_then(|v| v.as_bool()).unwrap_or(false);
+    let two_inputs = flag("friction_compensation");
+    let disturbed = flag("disturbance_estimation");
     let params = prediction_model.params();
     let invalid = |e: toml::de::Error| format!("invalid MPC config: {e}");
     if two_inputs {
@@ -411,12 +469,18 @@ pub fn build_mpc_with(
         if let Some(solver) = solver {
             options.solver_type = solver_type(solver);
         }
+        if disturbed {
+            return boxed_disturbed::<2, DENSE_VARIABLES_2>(options, clock, prediction_model);
+        }
         let model = generated::two_input::Model { p: params };
         boxed::<_, 2, DENSE_VARIABLES_2>(options, model, clock, prediction_model)
     } else {
         let mut options: Options1 = table.try_into().map_err(invalid)?;
         if let Some(solver) = solver {
             options.solver_type = solver_type(solver);
+        }
+        if disturbed {
+            return boxed_disturbed::<1, DENSE_VARIABLES_1>(options, clock, prediction_model);
         }
         let (o, c, m) = (options, clock, prediction_model);
         match (robot, prediction_model) {
@@ -442,7 +506,36 @@ pub fn build_mpc_with(
     }
 }
 
-/// An [`MpcController`] of `model`, boxed as a host controller.
+/// An [`MpcController`] for offset-free MPC: its prediction model adds the estimated
+/// disturbance torques on both joints to the inputs' torques, so it is built on the generated
+/// model of both joint torques with the prediction model's parameters and friction.
+fn boxed_disturbed<const NU: usize, const NZ: usize>(
+    options: ControllerOptions<f64, NU, SHOOTING_NODES>,
+    clock: BudgetClock,
+    prediction_model: PredictionModel,
+) -> Result<Box<dyn Controller>, String> {
+    let p = prediction_model.params();
+    let actuation = options.actuation;
+    match prediction_model {
+        PredictionModel::Model11 => boxed::<_, NU, NZ>(
+            options,
+            Disturbed::new(generated::two_input::Model { p }, actuation),
+            clock,
+            prediction_model,
+        ),
+        PredictionModel::Model10 => boxed::<_, NU, NZ>(
+            options,
+            Disturbed::new(generated::two_input_robot::Model { p }, actuation),
+            clock,
+            prediction_model,
+        ),
+    }
+}
+
+/// An [`MpcController`] of `model`, boxed as a host controller. Never inlined: the controller
+/// is built on the stack (about 190 KB, copied a few times), and with every model's arm inlined
+/// into [`build_mpc_with`] its frame outgrew the 2 MiB stack of a worker thread.
+#[inline(never)]
 fn boxed<M, const NU: usize, const NZ: usize>(
     options: ControllerOptions<f64, NU, SHOOTING_NODES>,
     model: M,

@@ -40,6 +40,12 @@ pub mod two_input {
     include!(concat!(env!("OUT_DIR"), "/two_input.rs"));
 }
 
+/// Both joints driven for predicting the real robot (the friction of [`acrobot_robot`]): the
+/// prediction model of offset-free MPC, which adds an estimated torque on either joint.
+pub mod two_input_robot {
+    include!(concat!(env!("OUT_DIR"), "/two_input_robot.rs"));
+}
+
 /// The emitted source text of each module (what the snapshot tests compare).
 pub mod source {
     /// `acrobot.rs`.
@@ -52,6 +58,8 @@ pub mod source {
     pub const PENDUBOT_ROBOT: &str = include_str!(concat!(env!("OUT_DIR"), "/pendubot_robot.rs"));
     /// `two_input.rs`.
     pub const TWO_INPUT: &str = include_str!(concat!(env!("OUT_DIR"), "/two_input.rs"));
+    /// `two_input_robot.rs`.
+    pub const TWO_INPUT_ROBOT: &str = include_str!(concat!(env!("OUT_DIR"), "/two_input_robot.rs"));
     /// `op_count.rs`.
     pub const OP_COUNT: &str = include_str!(concat!(env!("OUT_DIR"), "/op_count.rs"));
 }

@@ -5,10 +5,11 @@
 //! The state is `x = (q1, q2, dq1, dq2)` (RealAIGym's convention: hanging down is `0`, upright is
 //! `(pi, 0, 0, 0)`); the output is a torque for each of the two joints.
 
+use crate::estimator::{covariance_defect, Ekf, EkfSettings, InputBuffer};
 use crate::nlp::ddp::{DdpSettings, DdpSolver};
 use crate::nlp::sqp::{SqpSettings, SqpSolver};
 use crate::nlp::{cost, Clock, Deadline, NlpStatus, OcpDefinition, Trajectory};
-use crate::problem::{OcpModel, StateCost};
+use crate::problem::{OcpModel, StateCost, JOINTS};
 use crate::qp::{
     CondensingActiveSet, IpmMode, OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus,
     RiccatiIpm,
@@ -30,6 +31,19 @@ pub enum SolverType {
     SqpRti,
     /// Differential dynamic programming to convergence at every control step.
     Ddp,
+}
+
+/// What the solver is given as the current state (`estimator`, `docs/estimator.md`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum Estimator {
+    /// The measurement as it comes (the seed's behaviour).
+    #[default]
+    None,
+    /// An extended Kalman filter on the prediction model, fed the measurement and the applied
+    /// input at every call (`docs/estimator.md` §3).
+    Ekf,
 }
 
 /// Which joint the model's first input drives.
@@ -176,6 +190,25 @@ pub struct ControllerOptions<T, const NU: usize, const N: usize> {
     /// Target state.
     #[cfg_attr(feature = "serde", serde(with = "crate::serde_array"))]
     pub x_target: [T; NX],
+    /// Age of the measurement when it reaches the controller plus the loop's own latency, s
+    /// (`delay_compensation`, 0: none): before each solve the state is predicted forward over
+    /// it through the prediction model with the inputs applied meanwhile
+    /// (`docs/estimator.md` §2).
+    pub delay_compensation: T,
+    /// What the solver sees as the current state (`estimator`).
+    pub estimator: Estimator,
+    /// The estimator also estimates a constant disturbance torque per joint, which the
+    /// prediction model adds (offset-free MPC, `docs/estimator.md` §3). Needs `estimator = ekf`
+    /// and a prediction model that takes joint torques.
+    pub disturbance_estimation: bool,
+    /// Covariance of the EKF's process noise per second, state order (symmetric positive
+    /// definite).
+    pub process_noise: [[T; NX]; NX],
+    /// Covariance of the EKF's measurement noise, state order (symmetric positive definite).
+    pub measurement_noise: [[T; NX]; NX],
+    /// Covariance of the disturbances' random walk per second, (N m)^2 / s (symmetric positive
+    /// definite).
+    pub disturbance_noise: [[T; JOINTS]; JOINTS],
 }
 
 /// The allowed range of a numeric option: from `min` to `max`, each end included or not.
@@ -336,6 +369,18 @@ pub mod limits {
     /// `angle_limit`, rad: more than half a turn, so that a target fits; infinite: no window.
     pub const ANGLE_LIMIT: Range =
         Range::above(core::f64::consts::PI, f64::INFINITY).because("infinite: no window");
+    /// Longest `delay_compensation`, s: the input buffer's 128 calls at 1 kHz, with margin
+    /// (`docs/estimator.md` §2); more than twice the robustness benchmark's 40 ms.
+    pub const MAX_DELAY_COMPENSATION: f64 = 0.1;
+    /// `delay_compensation`, s.
+    pub const DELAY_COMPENSATION: Range = Range::closed(0.0, MAX_DELAY_COMPENSATION)
+        .because("0.1 s: what the input buffer covers at 1 kHz");
+    /// A covariance's asymmetry `a[i][j] - a[j][i]`: none allowed.
+    pub const COVARIANCE_SYMMETRY: Range =
+        Range::closed(0.0, 0.0).because("a covariance must be symmetric");
+    /// The pivots of a covariance's Cholesky factorisation.
+    pub const COVARIANCE_PIVOT: Range = Range::above(0.0, f64::INFINITY)
+        .because("a pivot of its Cholesky factorisation: a covariance must be positive definite");
 }
 
 /// An option that failed validation, named as in [`ControllerOptions`].
@@ -400,6 +445,27 @@ mod seed {
     pub const FRICTION_COMPENSATION: f64 = super::limits::PASSIVE_FRICTION_ALLOWANCE;
     /// Default `outer_cycle_dt`, s.
     pub const OUTER_CYCLE_DT: f64 = 0.001;
+}
+
+/// The estimator's default noise model (`docs/estimator.md` §4).
+mod noise {
+    /// Measurement noise variances: angles to about a milliradian (encoders), velocities with
+    /// the 0.2 rad/s sigma of the EKF test and the middle of the robustness sweep.
+    pub const MEASUREMENT: [f64; 4] = [1e-6, 1e-6, 0.04, 0.04];
+    /// Process noise variances per second: small on the angles (they integrate the
+    /// velocities), larger on the velocities (the model's acceleration errors).
+    pub const PROCESS: [f64; 4] = [1e-6, 1e-6, 0.1, 0.1];
+    /// Disturbance random-walk variance per second, (N m)^2 / s.
+    pub const DISTURBANCE: [f64; 2] = [0.1, 0.1];
+
+    /// The diagonal matrix of `v`.
+    pub fn diagonal<T: crate::real::Real, const K: usize>(v: [f64; K]) -> [[T; K]; K] {
+        let mut m = [[T::ZERO; K]; K];
+        for i in 0..K {
+            m[i][i] = T::lit(v[i]);
+        }
+        m
+    }
 }
 
 /// Our tuning, measured on the competition and recovery benchmarks.
@@ -471,6 +537,12 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
             r: [lit(seed::R_PENDUBOT); NU],
             q_final: seed::Q_FINAL.map(lit),
             x_target: [lit(core::f64::consts::PI), T::ZERO, T::ZERO, T::ZERO],
+            delay_compensation: T::ZERO,
+            estimator: Estimator::None,
+            disturbance_estimation: false,
+            process_noise: noise::diagonal(noise::PROCESS),
+            measurement_noise: noise::diagonal(noise::MEASUREMENT),
+            disturbance_noise: noise::diagonal(noise::DISTURBANCE),
         }
     }
 
@@ -622,7 +694,28 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         check_all("r", &self.r, WEIGHT)?;
         check_all("q_final", &self.q_final, WEIGHT)?;
         check_all("x_target", &self.x_target, X_TARGET)?;
+        check(
+            "delay_compensation",
+            self.delay_compensation,
+            DELAY_COMPENSATION,
+        )?;
+        check_covariance("process_noise", &self.process_noise)?;
+        check_covariance("measurement_noise", &self.measurement_noise)?;
+        check_covariance("disturbance_noise", &self.disturbance_noise)?;
+        if self.disturbance_estimation && self.estimator != Estimator::Ekf {
+            return Err(OptionError::Invalid("disturbance_estimation"));
+        }
         Ok(())
+    }
+
+    /// The filter's noise model.
+    pub fn ekf_settings(&self) -> EkfSettings<T> {
+        EkfSettings {
+            process_noise: self.process_noise,
+            measurement_noise: self.measurement_noise,
+            disturbance_noise: self.disturbance_noise,
+            disturbance: self.disturbance_estimation,
+        }
     }
 
     /// The shooting-interval lengths: uniform, or growing linearly with the node index
@@ -679,6 +772,25 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         def.soft_linear = self.soft_penalty_linear;
         def.soft_quadratic = self.soft_penalty_quadratic;
         def
+    }
+}
+
+/// A covariance option that is not symmetric positive definite, named.
+fn check_covariance<T: Real, const K: usize>(
+    option: &'static str,
+    a: &[[T; K]; K],
+) -> Result<(), OptionError> {
+    match covariance_defect(a) {
+        None => Ok(()),
+        Some((value, pivot)) => Err(OptionError::OutOfRange {
+            option,
+            value,
+            range: if pivot {
+                limits::COVARIANCE_PIVOT
+            } else {
+                limits::COVARIANCE_SYMMETRY
+            },
+        }),
     }
 }
 
@@ -778,6 +890,8 @@ pub struct Controller<T, M, S, const NU: usize, const N: usize> {
     solve_interval: T,
     /// The last measurement as the solver saw it (angles on their branch).
     last_measured: [T; NX],
+    /// The state handed to the solver at the last call (after estimation and delay).
+    solver_state: [T; NX],
     /// Since when the state rests away from the target, and whether this call restarts for it.
     stall_since: Option<T>,
     unstick: bool,
@@ -785,6 +899,11 @@ pub struct Controller<T, M, S, const NU: usize, const N: usize> {
     u_hold: [T; NU],
     pid_integral: T,
     last_status: ControlStatus,
+    /// The inputs applied, for the delay compensation and the filter's time update.
+    inputs: InputBuffer<T, NU>,
+    /// The state estimator (`estimator = ekf`) and its noise model.
+    ekf: Ekf<T>,
+    ekf_settings: EkfSettings<T>,
 }
 
 impl<T, M, const NU: usize, const N: usize, const NZ: usize>
@@ -820,6 +939,11 @@ where
         if !ocp.is_valid() {
             return Err(OptionError::Invalid("prediction_horizon"));
         }
+        let mut model = model;
+        if options.disturbance_estimation && !model.set_disturbance(&[T::ZERO; JOINTS]) {
+            // The prediction model takes no joint torques to add the estimate to.
+            return Err(OptionError::Invalid("disturbance_estimation"));
+        }
         let sqp_settings = SqpSettings {
             nlp_max_iter: options.nlp_max_iter,
             levenberg_marquardt: options.levenberg_marquardt,
@@ -844,11 +968,15 @@ where
             prepared: false,
             solve_interval: options.mpc_cycle_dt,
             last_measured: [T::ZERO; NX],
+            solver_state: [T::ZERO; NX],
             stall_since: None,
             unstick: false,
             u_hold: [T::ZERO; NU],
             pid_integral: T::ZERO,
             last_status: ControlStatus::Held,
+            inputs: InputBuffer::new(),
+            ekf: Ekf::new(),
+            ekf_settings: options.ekf_settings(),
             options,
         })
     }
@@ -901,6 +1029,27 @@ where
         self.pid_integral = T::ZERO;
         self.last_status = ControlStatus::Held;
         self.ocp.x_ref = self.options.x_target;
+        self.inputs.clear();
+        self.ekf.reset();
+        if self.options.disturbance_estimation {
+            self.model.set_disturbance(&[T::ZERO; JOINTS]);
+        }
+    }
+
+    /// The estimator (its state, disturbance and covariance), for diagnostics.
+    pub fn estimator(&self) -> &Ekf<T> {
+        &self.ekf
+    }
+
+    /// The model (its parameters and, with `disturbance_estimation`, the estimated disturbance).
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+
+    /// The state the solver was given at the last call: the measurement, filtered
+    /// (`estimator`) and predicted over `delay_compensation`.
+    pub fn solver_state(&self) -> &[T; NX] {
+        &self.solver_state
     }
 
     /// The torque for both joints at time `t` for the measured state `x`. Always finite and
@@ -909,6 +1058,10 @@ where
         if !x.iter().all(|v| v.is_finite()) || !t.is_finite() {
             self.last_status = ControlStatus::InvalidMeasurement;
             self.prepared = false;
+            if t.is_finite() {
+                // Zero torque is what the plant gets now.
+                self.inputs.push(t, [T::ZERO; NU]);
+            }
             return [T::ZERO; 2];
         }
         let jumped = match self.last_call {
@@ -921,6 +1074,8 @@ where
             self.filter_velocities(&mut x, t);
         }
         self.last_measured = x;
+        let x = self.estimate(&x, t, jumped);
+        self.solver_state = x;
         self.last_call = Some(t);
         // A pendulum resting away from the target sits in a local minimum of the short-horizon
         // problem: start over from a push, as after a jump.
@@ -959,7 +1114,46 @@ where
         } else {
             self.u_hold
         };
+        self.inputs.push(t, u);
         self.torques(&u)
+    }
+
+    /// The state the solver is given for the measurement `z` at time `t`
+    /// (`docs/estimator.md`): filtered by the EKF on the measurement's (delayed) time line, then
+    /// predicted over `delay_compensation` with the inputs applied meanwhile. After a jump the
+    /// inputs before it are unknown (someone else drove the plant) and the filter starts over.
+    fn estimate(&mut self, z: &[T; NX], t: T, jumped: bool) -> [T; NX] {
+        let delay = self.options.delay_compensation;
+        if jumped {
+            self.inputs.clear();
+        }
+        let mut x = *z;
+        if self.options.estimator == Estimator::Ekf {
+            let settings = self.ekf_settings;
+            let ok = match self.last_call {
+                Some(last) if !jumped && self.ekf.started() => {
+                    let (ekf, model) = (&mut self.ekf, &self.model);
+                    let mut ok = true;
+                    self.inputs
+                        .for_each_piece(last - delay, t - delay, |u, dt| {
+                            ok = ok && ekf.predict(model, u, dt, &settings);
+                        });
+                    ok && self.ekf.update(z, &settings)
+                }
+                _ => false,
+            };
+            if !ok {
+                self.ekf.restart(z, &settings);
+            }
+            x = self.ekf.state();
+            if self.options.disturbance_estimation {
+                self.model.set_disturbance(&self.ekf.disturbance());
+            }
+        }
+        if delay > T::ZERO {
+            x = self.inputs.predict(&self.model, &x, t - delay, t);
+        }
+        x
     }
 
     /// SQP-RTI: the preparation phase for the next feedback. Call it after the torque of

@@ -8,6 +8,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod controller;
+pub mod estimator;
 pub mod nlp;
 pub mod problem;
 pub mod qp;

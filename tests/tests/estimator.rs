@@ -1,0 +1,321 @@
+//! The estimator and the delay compensation of the controller (`docs/estimator.md`), closed
+//! loop on the generated models: the EKF's velocity error against the raw measurement's, the
+//! disturbance estimate, the delay compensation's exactness, bad covariances, f32 against f64.
+
+use generated::PendulumParams;
+use mpc_runtime::controller::{
+    Controller, ControllerOptions, Estimator, OptionError, QpBackend, NX,
+};
+use mpc_runtime::estimator::{Disturbed, Ekf};
+use mpc_runtime::nlp::NoClock;
+use mpc_runtime::{OcpModel, Real};
+use rand::{Rng, SeedableRng};
+
+const N: usize = 20;
+/// Dense-QP capacity: one input per node plus one slack per soft velocity-bound row.
+const NZ: usize = N + 2 * N;
+/// Plant and control step, s (the simulator's, `docs/protocols.md` §1).
+const DT: f64 = 0.002;
+
+type Mpc<T, M> = Controller<T, M, QpBackend<T, 1, N, NZ>, 1, N>;
+
+fn build<T: Real, M: OcpModel<T, NX, 1>>(
+    o: ControllerOptions<T, 1, N>,
+    model: M,
+) -> Box<Mpc<T, M>> {
+    Box::new(Mpc::with_options(o, model).expect("valid options"))
+}
+
+fn params() -> [f64; generated::NP] {
+    PendulumParams::<f64>::model_1_1().to_array()
+}
+
+/// One plant step of model 1.1 with torques `tau` on both joints.
+fn plant_step(x: &[f64; NX], tau: &[f64; 2]) -> [f64; NX] {
+    generated::two_input::rk4(x, tau, &params(), DT)
+}
+
+/// A standard normal draw (Box-Muller).
+fn normal(rng: &mut impl Rng) -> f64 {
+    let u1: f64 = 1.0 - rng.gen::<f64>();
+    let u2: f64 = rng.gen::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+/// Velocity-noise sigma of the EKF test, rad/s.
+const VELOCITY_SIGMA: f64 = 0.2;
+/// The EKF's velocity error must be at most this fraction of the raw measurement's.
+const RMS_RATIO: f64 = 1.0 / 3.0;
+
+/// Closed loop, swing-up from hanging down for 4 s with noisy velocities: the velocities the
+/// solver gets from the EKF are at most a third as wrong (root mean square) as the measured
+/// ones, for both robots; and the run swings up.
+#[test]
+fn the_ekf_cuts_the_velocity_noise_to_a_third() {
+    for (name, options, active) in [
+        (
+            "pendubot",
+            ControllerOptions::<f64, 1, N>::tuned_pendubot(),
+            0,
+        ),
+        (
+            "acrobot",
+            ControllerOptions::<f64, 1, N>::tuned_acrobot(),
+            1,
+        ),
+    ] {
+        let mut o = options;
+        o.estimator = Estimator::Ekf;
+        let p = params();
+        let mut c: Box<Mpc<f64, Disturbed<f64, generated::two_input::Model<f64>>>> = build(
+            o.clone(),
+            Disturbed::new(generated::two_input::Model { p }, o.actuation),
+        );
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let (mut raw, mut filtered, mut count) = (0.0, 0.0, 0usize);
+        let mut x = [0.0; NX];
+        const STEPS: usize = 2000;
+        /// The filter's first 0.1 s are not counted (it starts at the raw measurement).
+        const SETTLE: usize = 50;
+        for k in 0..STEPS {
+            let mut z = x;
+            for v in &mut z[2..] {
+                *v += VELOCITY_SIGMA * normal(&mut rng);
+            }
+            let tau = c.control(&z, k as f64 * DT, &NoClock);
+            if k >= SETTLE {
+                let est = c.solver_state();
+                for i in 2..NX {
+                    raw += (z[i] - x[i]).powi(2);
+                    filtered += (est[i] - x[i]).powi(2);
+                }
+                count += 2;
+            }
+            x = plant_step(&x, &tau);
+            assert_eq!(tau[1 - active], 0.0);
+        }
+        let (raw, filtered) = (
+            (raw / count as f64).sqrt(),
+            (filtered / count as f64).sqrt(),
+        );
+        eprintln!("{name}: velocity RMS error raw {raw:.4}, EKF {filtered:.4} rad/s");
+        assert!(
+            filtered <= RMS_RATIO * raw,
+            "{name}: EKF {filtered} against raw {raw} rad/s"
+        );
+        let up = (x[0] - std::f64::consts::PI).abs() < 0.3 && x[1].abs() < 0.3;
+        assert!(up, "{name}: not upright after the run: {x:?}");
+    }
+}
+
+/// The constant disturbance torque of the test, N m.
+const DISTURBANCE: f64 = 0.3;
+/// Allowed error of its estimate, as a fraction.
+const DISTURBANCE_TOLERANCE: f64 = 0.1;
+/// Time the estimate has, s.
+const DISTURBANCE_TIME: f64 = 1.0;
+
+/// Closed loop, balancing from near upright: 0.3 N m on either joint (the active or the
+/// passive one) is estimated within 10 % after 1 s, the other joint's estimate stays within
+/// the same margin of zero, and the passive joint gets exactly 0 N m throughout.
+#[test]
+fn a_constant_torque_on_either_joint_is_estimated_within_a_second() {
+    for (name, options, active) in [
+        (
+            "pendubot",
+            ControllerOptions::<f64, 1, N>::tuned_pendubot(),
+            0,
+        ),
+        (
+            "acrobot",
+            ControllerOptions::<f64, 1, N>::tuned_acrobot(),
+            1,
+        ),
+    ] {
+        for joint in 0..2 {
+            let mut o = options.clone();
+            o.estimator = Estimator::Ekf;
+            o.disturbance_estimation = true;
+            let p = params();
+            let mut c = build(
+                o.clone(),
+                Disturbed::new(generated::two_input::Model { p }, o.actuation),
+            );
+            let mut x = [std::f64::consts::PI - 0.05, 0.05, 0.0, 0.0];
+            let steps = (DISTURBANCE_TIME / DT).round() as usize;
+            for k in 0..steps {
+                let mut tau = c.control(&x, k as f64 * DT, &NoClock);
+                assert_eq!(tau[1 - active], 0.0, "{name}: torque on the passive joint");
+                tau[joint] += DISTURBANCE;
+                x = plant_step(&x, &tau);
+            }
+            let d = c.estimator().disturbance();
+            eprintln!(
+                "{name}, {DISTURBANCE} N m on joint {}: estimate {d:?}",
+                joint + 1
+            );
+            let margin = DISTURBANCE_TOLERANCE * DISTURBANCE;
+            assert!(
+                (d[joint] - DISTURBANCE).abs() <= margin && d[1 - joint].abs() <= margin,
+                "{name}, joint {}: estimate {d:?}",
+                joint + 1
+            );
+            // The prediction model adds the estimate.
+            assert_eq!(c.model().disturbance, d);
+        }
+    }
+}
+
+/// The delay of the exactness test: ten plant steps, s.
+const DELAY_STEPS: usize = 10;
+/// How exactly the compensated state must match the true one.
+const DELAY_TOLERANCE: f64 = 1e-9;
+
+/// Model = plant and a pure delay of the whole state: after the delay window has filled, the
+/// state the solver gets equals the true current state to 1e-9, through a swing-up; without
+/// the compensation it is off by far more.
+#[test]
+fn delay_compensation_is_exact_with_the_plant_as_model() {
+    for (name, options) in [
+        ("pendubot", ControllerOptions::<f64, 1, N>::tuned_pendubot()),
+        ("acrobot", ControllerOptions::<f64, 1, N>::tuned_acrobot()),
+    ] {
+        let p = params();
+        let model = generated::two_input::Model { p };
+        let mut o = options;
+        o.delay_compensation = DELAY_STEPS as f64 * DT;
+        let mut c = build(o.clone(), Disturbed::new(model, o.actuation));
+        let mut history = vec![[0.0; NX]; DELAY_STEPS + 1];
+        let mut x = [0.0; NX];
+        let (mut worst, mut worst_raw) = (0.0f64, 0.0f64);
+        for k in 0..1500 {
+            let z = history[history.len() - 1 - DELAY_STEPS];
+            let tau = c.control(&z, k as f64 * DT, &NoClock);
+            if k > DELAY_STEPS {
+                for i in 0..NX {
+                    worst = worst.max((c.solver_state()[i] - x[i]).abs());
+                    worst_raw = worst_raw.max((z[i] - x[i]).abs());
+                }
+            }
+            x = model.discrete(&x, &tau, DT);
+            history.push(x);
+        }
+        eprintln!("{name}: largest error {worst:e} compensated, {worst_raw:e} raw");
+        assert!(worst <= DELAY_TOLERANCE, "{name}: {worst}");
+        assert!(
+            worst_raw > 1e3 * DELAY_TOLERANCE,
+            "{name}: the delay did nothing"
+        );
+    }
+}
+
+#[test]
+fn bad_covariances_are_rejected_naming_the_option() {
+    type Breaker = fn(&mut ControllerOptions<f64, 1, N>);
+    let cases: [(&str, Breaker); 6] = [
+        ("process_noise", |o| o.process_noise[2][2] = -1.0),
+        ("process_noise", |o| o.process_noise[0][1] = 0.5),
+        ("measurement_noise", |o| o.measurement_noise[3][3] = 0.0),
+        ("measurement_noise", |o| {
+            o.measurement_noise[2][3] = 1.0;
+            o.measurement_noise[3][2] = 1.0;
+        }),
+        ("disturbance_noise", |o| {
+            o.disturbance_noise[1][1] = f64::NAN
+        }),
+        ("delay_compensation", |o| o.delay_compensation = 0.5),
+    ];
+    for (name, break_it) in cases {
+        let mut o = ControllerOptions::<f64, 1, N>::tuned_pendubot();
+        o.estimator = Estimator::Ekf;
+        o.validate().unwrap();
+        break_it(&mut o);
+        match o.validate() {
+            Err(e @ OptionError::OutOfRange { option, .. }) => {
+                assert_eq!(option, name);
+                let text = e.to_string();
+                assert!(text.contains(name), "{text}");
+            }
+            other => panic!("{name}: {other:?}"),
+        }
+    }
+    // Disturbance estimation needs the filter, and a model that takes joint torques.
+    let mut o = ControllerOptions::<f64, 1, N>::tuned_pendubot();
+    o.disturbance_estimation = true;
+    assert_eq!(
+        o.validate(),
+        Err(OptionError::Invalid("disturbance_estimation"))
+    );
+    o.estimator = Estimator::Ekf;
+    let plain = generated::pendubot::Model { p: params() };
+    assert_eq!(
+        Mpc::with_options(o, plain).err(),
+        Some(OptionError::Invalid("disturbance_estimation"))
+    );
+}
+
+/// Relative agreement of the f32 and f64 estimates (state and disturbance), against the size
+/// of the state: f32 resolves about 1e-7, the filter's 1 500 updates lose a few digits.
+const F32_TOLERANCE: f64 = 1e-3;
+
+/// The same measurements and inputs (an f64 swing-up with noisy velocities and 0.3 N m on the
+/// passive joint) fed to an f32 and an f64 filter with disturbance states: the estimates agree.
+#[test]
+fn f32_and_f64_estimates_agree() {
+    let p = params();
+    let p32 = PendulumParams::<f32>::model_1_1().to_array();
+    let o64 = {
+        let mut o = ControllerOptions::<f64, 1, N>::tuned_pendubot();
+        o.estimator = Estimator::Ekf;
+        o.disturbance_estimation = true;
+        o
+    };
+    let o32 = {
+        let mut o = ControllerOptions::<f32, 1, N>::tuned_pendubot();
+        o.estimator = Estimator::Ekf;
+        o.disturbance_estimation = true;
+        o
+    };
+    let (s64, s32) = (o64.ekf_settings(), o32.ekf_settings());
+    let m64 = Disturbed::<f64, _>::new(generated::two_input::Model { p }, o64.actuation);
+    let m32 = Disturbed::<f32, _>::new(generated::two_input::Model { p: p32 }, o32.actuation);
+    let mut c = build(o64.clone(), m64);
+    let (mut e64, mut e32) = (Ekf::<f64>::new(), Ekf::<f32>::new());
+    let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+    let mut x = [0.0; NX];
+    let mut worst = 0.0f64;
+    for k in 0..1500 {
+        let mut z = x;
+        for v in &mut z[2..] {
+            *v += VELOCITY_SIGMA * normal(&mut rng);
+        }
+        let z32 = z.map(|v| v as f32);
+        if k == 0 {
+            e64.restart(&z, &s64);
+            e32.restart(&z32, &s32);
+        } else {
+            assert!(e64.update(&z, &s64) && e32.update(&z32, &s32));
+        }
+        let tau = c.control(&z, k as f64 * DT, &NoClock);
+        let u = [tau[0]];
+        assert!(e64.predict(&m64, &u, DT, &s64));
+        assert!(e32.predict(&m32, &[u[0] as f32], DT as f32, &s32));
+        let (a, b) = (e64.state(), e32.state());
+        let scale = 1.0 + a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for i in 0..NX {
+            worst = worst.max((a[i] - b[i] as f64).abs() / scale);
+        }
+        for (d, d32) in e64.disturbance().iter().zip(e32.disturbance()) {
+            worst = worst.max((d - d32 as f64).abs());
+        }
+        let mut t = tau;
+        t[1] += DISTURBANCE;
+        x = plant_step(&x, &t);
+    }
+    eprintln!("largest f32 - f64 difference {worst:e}");
+    assert!(worst <= F32_TOLERANCE, "{worst}");
+    assert!(
+        e64.disturbance()[1].abs() > 0.1,
+        "the disturbance was not seen"
+    );
+}
