@@ -221,3 +221,50 @@ fn run<T: Real, M: OcpModel<T, 4, 1>, C: Clock>(
         timeouts,
     }
 }
+
+/// The estimator, the disturbance states and the delay compensation on (`docs/estimator.md`),
+/// with every NLP solver, in f64 and f32: no allocation either.
+#[test]
+fn no_allocation_with_the_estimator_on() {
+    for solver in [SolverType::SqpRti, SolverType::Sqp, SolverType::Ddp] {
+        let a = estimated_run::<f64>(solver);
+        assert_eq!(a, 0, "f64 with {solver:?} allocated");
+        let a = estimated_run::<f32>(solver);
+        assert_eq!(a, 0, "f32 with {solver:?} allocated");
+    }
+}
+
+/// Allocations of a closed-loop pendubot run with the estimator on, with a jump, a bad
+/// measurement and a reset.
+fn estimated_run<T: Real>(solver: SolverType) -> usize {
+    use mpc_runtime::controller::Estimator;
+    use mpc_runtime::estimator::Disturbed;
+    /// The compensated delay, s.
+    const DELAY: f64 = 0.01;
+    let p = PendulumParams::<T>::model_1_1().to_array();
+    let mut o = ControllerOptions::<T, 1, N>::tuned_pendubot();
+    o.solver_type = solver;
+    o.nlp_max_iter = 10;
+    o.estimator = Estimator::Ekf;
+    o.disturbance_estimation = true;
+    o.delay_compensation = T::lit(DELAY);
+    let model = Disturbed::new(generated::two_input::Model { p }, o.actuation);
+    let mut c =
+        Box::new(Controller::<_, _, QpBackend<T, 1, N, NZ>, 1, N>::with_options(o, model).unwrap());
+    let mut x = [T::ZERO; 4];
+    allocations_in(|| {
+        for k in 0..STEPS {
+            let tau = c.control(&x, T::lit(k as f64 * DT), &NoClock);
+            c.prepare();
+            x = generated::two_input::rk4(&x, &tau, &p, T::lit(DT));
+        }
+        c.control(&[2.0, -1.0, 8.0, 3.0].map(T::lit), T::lit(10.0), &NoClock);
+        c.control(
+            &[T::lit(f64::NAN), T::ZERO, T::ZERO, T::ZERO],
+            T::lit(10.002),
+            &NoClock,
+        );
+        c.reset();
+        c.control(&[T::lit(0.1), T::ZERO, T::ZERO, T::ZERO], T::ZERO, &NoClock);
+    })
+}
