@@ -664,6 +664,36 @@ mod tests {
     }
 
     #[test]
+    fn the_estimator_flag_overrides_the_config_and_is_named_in_the_settings() {
+        let config = EstimatorChoice::EkfDisturbance
+            .apply(Some("estimator = \"none\"\ndelay_compensation = 0.02"))
+            .unwrap();
+        let c = build_mpc(Robot::Pendubot, None, Preset::Tuned, Some(&config)).unwrap();
+        let settings = c.settings();
+        assert!(
+            settings.contains("EKF + disturbance") && settings.contains("delay compensation 20 ms"),
+            "{settings}"
+        );
+        for preset in [Preset::Tuned, Preset::Hardware] {
+            let config = EstimatorChoice::None.apply(None).unwrap();
+            let c = build_mpc(Robot::Acrobot, None, preset, Some(&config)).unwrap();
+            assert!(!c.settings().contains("EKF"), "{}", c.settings());
+            let c = build_mpc(Robot::Acrobot, None, preset, None).unwrap();
+            assert!(c.settings().contains(", EKF,"), "{}", c.settings());
+        }
+        let e = build_err(Robot::Pendubot, "measurement_noise = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, -1.0]]");
+        assert!(
+            e.contains("measurement_noise") && e.contains("positive definite"),
+            "{e}"
+        );
+        let e = build_err(
+            Robot::Pendubot,
+            "disturbance_estimation = true\nestimator = \"none\"",
+        );
+        assert!(e.contains("disturbance_estimation"), "{e}");
+    }
+
+    #[test]
     fn friction_compensation_comes_with_a_warning() {
         let plain = build_mpc(Robot::Pendubot, None, Preset::Tuned, None).unwrap();
         assert_eq!(plain.rule_warning(), None);

@@ -478,6 +478,15 @@ mod tuned {
     pub const Q: [f64; 4] = [100.0, 100.0, 1.0, 1.0];
     /// Pendubot terminal weights.
     pub const PENDUBOT_Q_FINAL: [f64; 4] = [1e5, 1e5, 1e3, 1e3];
+    /// The EKF (`docs/estimator.md`), also in the hardware presets: on the robustness
+    /// benchmark's velocity noise (quick grid, pendubot) 40 % -> 100 %, with competition scores
+    /// (seeds 0-9) of 0.7465 (pendubot, against 0.744) and 0.737 (acrobot, against 0.735), and
+    /// on the real-system stage with the hardware preset 0.7345 (against 0.733) and 0.681
+    /// (against 0.680). Delay compensation and disturbance estimation stay off: in the
+    /// competition's undelayed simulation 10 or 20 ms of delay compensation cost the pendubot
+    /// 0.005, and disturbance estimation scored 0.733 on the real-system stage (README,
+    /// "Robustness").
+    pub const ESTIMATOR: super::Estimator = super::Estimator::Ekf;
 }
 
 /// The real robot's limits as the hardware presets keep to them (`docs/protocols.md` §5).
@@ -563,9 +572,11 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// Our acrobot tuning: full SQP (one RTI iteration per step recovers too slowly after a
     /// reset: competition score 0.62 against 0.73) with a solve every simulator step (500 Hz), a
     /// longer horizon, which the elbow needs to swing the arm up from rest (with 0.5 s it stalls
-    /// hanging down), lighter velocity weights, and measured angles taken near the target.
+    /// hanging down), lighter velocity weights, measured angles taken near the target, and the
+    /// EKF (see [`tuned::ESTIMATOR`]).
     pub fn tuned_acrobot() -> Self {
         let mut o = Self::acrobot();
+        o.estimator = tuned::ESTIMATOR;
         o.mpc_cycle_dt = T::lit(tuned::MPC_CYCLE_DT);
         o.prediction_horizon = T::lit(tuned::ACROBOT_HORIZON);
         o.solver_type = SolverType::Sqp;
@@ -575,9 +586,11 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     }
 
     /// Our pendubot tuning: the submission with a solve every simulator step (500 Hz), lighter
-    /// velocity weights, a heavier terminal cost and measured angles taken near the target.
+    /// velocity weights, a heavier terminal cost, measured angles taken near the target, and the
+    /// EKF (see [`tuned::ESTIMATOR`]).
     pub fn tuned_pendubot() -> Self {
         let mut o = Self::pendubot();
+        o.estimator = tuned::ESTIMATOR;
         o.mpc_cycle_dt = T::lit(tuned::MPC_CYCLE_DT);
         o.wrap_measurement = true;
         o.q = tuned::Q.map(T::lit);
