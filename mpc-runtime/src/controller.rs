@@ -1095,7 +1095,9 @@ where
         self.unstick = !jumped && self.stalled(&x, t);
         let jumped = jumped || self.unstick;
         if self.options.angle_limit.is_finite() {
-            self.aim(&x, jumped);
+            // The target follows the raw angles, which the limit checks judge.
+            let measured = self.last_measured;
+            self.aim(&measured, jumped);
         }
         if jumped {
             self.restart(&x);

@@ -241,6 +241,7 @@ fn bad_covariances_are_rejected_naming_the_option() {
     }
     // Disturbance estimation needs the filter, and a model that takes joint torques.
     let mut o = ControllerOptions::<f64, 1, N>::tuned_pendubot();
+    o.estimator = Estimator::None;
     o.disturbance_estimation = true;
     assert_eq!(
         o.validate(),
