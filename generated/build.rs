@@ -65,5 +65,12 @@ fn main() {
                 .module("two_input")
                 .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
         )
+        // Both joint torques with the robot's smoothed friction: the offset-free prediction
+        // model for model 1.0, which adds an estimated torque on the passive joint too.
+        .module(
+            robot(Actuation::TwoInput)
+                .module("two_input_robot")
+                .rk4_substeps(ROBOT_RK4_SUBSTEPS),
+        )
         .compile_or_exit();
 }

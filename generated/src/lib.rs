@@ -55,6 +55,12 @@ pub mod two_input {
     mpc_runtime::include_model!("two_input");
 }
 
+/// Both joints driven for predicting the real robot (the friction of [`acrobot_robot`]): the
+/// prediction model of offset-free MPC, which adds an estimated torque on either joint.
+pub mod two_input_robot {
+    mpc_runtime::include_model!("two_input_robot");
+}
+
 /// The emitted source text of each module (what the snapshot tests compare).
 pub mod source {
     /// `acrobot.rs`.
@@ -71,6 +77,8 @@ pub mod source {
     pub const PENDUBOT_SIM: &str = include_str!(concat!(env!("OUT_DIR"), "/pendubot_sim.rs"));
     /// `two_input.rs`.
     pub const TWO_INPUT: &str = include_str!(concat!(env!("OUT_DIR"), "/two_input.rs"));
+    /// `two_input_robot.rs`.
+    pub const TWO_INPUT_ROBOT: &str = include_str!(concat!(env!("OUT_DIR"), "/two_input_robot.rs"));
 }
 
 /// The number of model parameters.

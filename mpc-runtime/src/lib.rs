@@ -37,6 +37,7 @@
 
 pub mod codegen;
 pub mod controller;
+pub mod estimator;
 pub mod nlp;
 pub mod problem;
 pub mod qp;
