@@ -952,6 +952,28 @@ where
         model: M,
         qp_solver: S,
     ) -> Result<Self, OptionError> {
+        let (model, ocp) = Self::checked(&options, model)?;
+        Ok(Self::assemble(options, model, ocp, qp_solver))
+    }
+
+    /// [`new`](Self::new) into `slot` (a static, say): the controller is written in place
+    /// instead of being returned through the caller's stack (a `Result` of the whole controller
+    /// there would be a copy of it, 30 KB on the firmware).
+    pub fn new_in(
+        slot: &mut core::mem::MaybeUninit<Self>,
+        options: ControllerOptions<T, NU, N>,
+        model: M,
+        qp_solver: S,
+    ) -> Result<&mut Self, OptionError> {
+        let (model, ocp) = Self::checked(&options, model)?;
+        Ok(slot.write(Self::assemble(options, model, ocp, qp_solver)))
+    }
+
+    /// The options checked, the model prepared and the OCP built from them.
+    fn checked(
+        options: &ControllerOptions<T, NU, N>,
+        model: M,
+    ) -> Result<(M, OcpDefinition<T, NX, NU, N>), OptionError> {
         options.validate()?;
         let ocp = options.ocp();
         if !ocp.is_valid() {
@@ -962,6 +984,17 @@ where
             // The prediction model takes no joint torques to add the estimate to.
             return Err(OptionError::Invalid("disturbance_estimation"));
         }
+        Ok((model, ocp))
+    }
+
+    /// The controller from checked parts.
+    #[inline(always)]
+    fn assemble(
+        options: ControllerOptions<T, NU, N>,
+        model: M,
+        ocp: OcpDefinition<T, NX, NU, N>,
+        qp_solver: S,
+    ) -> Self {
         let sqp_settings = SqpSettings {
             nlp_max_iter: options.nlp_max_iter,
             levenberg_marquardt: options.levenberg_marquardt,
@@ -973,7 +1006,7 @@ where
             max_solve_time_us: seconds_to_us(options.max_solve_time),
             ..DdpSettings::default()
         };
-        Ok(Self {
+        Self {
             ocp,
             model,
             sqp: SqpSolver::new(sqp_settings, qp_solver),
@@ -999,7 +1032,7 @@ where
             ekf: Ekf::new(),
             ekf_settings: options.ekf_settings(),
             options,
-        })
+        }
     }
 
     /// The options in force.

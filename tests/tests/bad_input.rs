@@ -89,3 +89,27 @@ fn the_runtime_bounds_torque_by_the_models_motor_limit() {
     o.torque_limit = generated::TORQUE_LIMIT * 1.5;
     assert!(o.validate().is_err());
 }
+
+/// `new_in` builds in place what `new` returns, and refuses bad options the same way.
+#[test]
+fn building_in_place_matches_new_and_refuses_bad_options() {
+    use core::mem::MaybeUninit;
+    let p = PendulumParams::<f64>::model_1_1().to_array();
+    let model = generated::pendubot::Model { p };
+    let options = ControllerOptions::<f64, 1, N>::tuned_pendubot();
+    let qp = || QpBackend::from_options(&options);
+    let mut slot = Box::new(MaybeUninit::<Pendubot>::uninit());
+    let placed = Pendubot::new_in(&mut slot, options.clone(), model, qp()).unwrap();
+    let mut returned = Pendubot::new(options.clone(), model, qp()).unwrap();
+    let x = [0.3, -0.2, 1.0, 0.5];
+    assert_eq!(
+        placed.control(&x, 0.0, &NoClock),
+        returned.control(&x, 0.0, &NoClock)
+    );
+    let mut bad = options.clone();
+    bad.prediction_horizon = -1.0;
+    let mut slot = Box::new(MaybeUninit::<Pendubot>::uninit());
+    let err = Pendubot::new_in(&mut slot, bad.clone(), model, qp()).err();
+    assert_eq!(err, Pendubot::new(bad, model, qp()).err());
+    assert!(err.is_some());
+}

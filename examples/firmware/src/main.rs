@@ -191,8 +191,9 @@ fn robot(case: Case) -> bool {
     )
 }
 
-/// Builds the controller (in its own frame: `Controller::new` returns it by value, so this
-/// frame holds a temporary copy, which must not stay on the stack during the control loop).
+/// Builds the controller in `slot` (`Controller::new_in`: in place, not returned through the
+/// stack), in its own frame, so that the construction's temporaries do not stay on the stack
+/// during the control loop.
 #[inline(never)]
 fn build(
     options: ControllerOptions<f32, 1, { swing_up::N }>,
@@ -201,7 +202,9 @@ fn build(
 ) {
     let qp = QpSolver::new(qp_settings(&options));
     // The options were validated by the caller.
-    slot.write(Mpc::new(options, model, qp).unwrap_or_else(|_| unreachable!()));
+    if Mpc::new_in(slot, options, model, qp).is_err() {
+        unreachable!()
+    }
 }
 
 /// The QP solver's settings from the controller options.

@@ -4,7 +4,9 @@
 use core::cell::Cell;
 use core::f32::consts::{PI, TAU};
 
-use mpc_runtime::controller::{ControlStatus, Controller, ControllerOptions, SolverType};
+use mpc_runtime::controller::{
+    ControlStatus, Controller, ControllerOptions, Estimator, SolverType,
+};
 use mpc_runtime::nlp::Clock;
 use mpc_runtime::qp::CondensingActiveSet;
 use mpc_runtime::{OcpModel, Real};
@@ -295,10 +297,14 @@ pub fn acrobot_options() -> ControllerOptions<f32, NU, N> {
 /// firmware runs it, with [`options`]' changes and SQP-RTI in place of the preset's SQP of up to
 /// four iterations: one SQP iteration costs about 340 000 instructions here (linearisation,
 /// condensing and a cold QP), more than the 1.5 ms budget of 252 000 at 168 MHz, so the call
-/// does only the RTI feedback and the preparation follows once the torque is out.
+/// does only the RTI feedback and the preparation follows once the torque is out. Without the
+/// presets' EKF: in f32 here it left the pendubot swinging about upright without settling
+/// (final state 0.35 rad and 1.9 rad/s off, against a clean swing-up without it), and its
+/// feedback cost 54 300 instructions against 36 900 (median).
 pub fn hardware_options(preset: ControllerOptions<f32, NU, N>) -> ControllerOptions<f32, NU, N> {
     let mut o = options(preset);
     o.solver_type = SolverType::SqpRti;
+    o.estimator = Estimator::None;
     o
 }
 
