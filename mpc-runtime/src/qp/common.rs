@@ -107,3 +107,22 @@ pub(crate) fn expand_states_and_pi<T: Real, const NX: usize, const NU: usize, co
         sol.pi[k - 1] = pi;
     }
 }
+
+/// The product `A B` of two `NX x NX` matrices.
+#[inline(always)]
+pub(crate) fn mat_mul<T: Real, const NX: usize>(
+    a: &[[T; NX]; NX],
+    b: &[[T; NX]; NX],
+) -> [[T; NX]; NX] {
+    let mut c = [[T::ZERO; NX]; NX];
+    for i in 0..NX {
+        for j in 0..NX {
+            let mut s = T::ZERO;
+            for l in 0..NX {
+                s += a[i][l] * b[l][j];
+            }
+            c[i][j] = s;
+        }
+    }
+    c
+}

@@ -594,16 +594,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
             }
             if k > 0 {
                 let a = &qp.a[k];
-                let mut wa = [[z; NX]; NX];
-                for m in 0..NX {
-                    for j in 0..NX {
-                        let mut s = z;
-                        for l in 0..NX {
-                            s += w[m][l] * a[l][j];
-                        }
-                        wa[m][j] = s;
-                    }
-                }
+                let wa = super::common::mat_mul(&w, a);
                 let mut nl = [z; NX];
                 for i in 0..NX {
                     for j in 0..NX {

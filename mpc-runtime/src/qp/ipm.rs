@@ -1000,16 +1000,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
             }
             if b > 0 {
                 // P_b = Q~ + A'PA - Y'Y.
-                let mut pa = [[z; NX]; NX];
-                for i in 0..NX {
-                    for jj in 0..NX {
-                        let mut s = z;
-                        for l in 0..NX {
-                            s += p[i][l] * a[l][jj];
-                        }
-                        pa[i][jj] = s;
-                    }
-                }
+                let pa = super::common::mat_mul(&p, a);
                 let mut pb = [[z; NX]; NX];
                 for i in 0..NX {
                     for jj in 0..=i {
