@@ -399,6 +399,11 @@ fn all_finite<T: Real, const K: usize>(p: &[[T; K]; K]) -> bool {
 /// The lower Cholesky factor `L` of `a = L L^T`, `None` unless every pivot is positive and
 /// finite (the lower triangle of `a` is used).
 pub fn cholesky<T: Real, const K: usize>(a: &[[T; K]; K]) -> Option<[[T; K]; K]> {
+    factor(a).ok()
+}
+
+/// The lower Cholesky factor of `a`, or the first pivot that is not positive and finite.
+fn factor<T: Real, const K: usize>(a: &[[T; K]; K]) -> Result<[[T; K]; K], T> {
     let mut l = [[T::ZERO; K]; K];
     for j in 0..K {
         let mut d = a[j][j];
@@ -406,7 +411,7 @@ pub fn cholesky<T: Real, const K: usize>(a: &[[T; K]; K]) -> Option<[[T; K]; K]>
             d -= l[j][k] * l[j][k];
         }
         if !(d > T::ZERO) || !d.is_finite() {
-            return None;
+            return Err(d);
         }
         let ljj = d.sqrt();
         l[j][j] = ljj;
@@ -418,7 +423,7 @@ pub fn cholesky<T: Real, const K: usize>(a: &[[T; K]; K]) -> Option<[[T; K]; K]>
             l[i][j] = s / ljj;
         }
     }
-    Some(l)
+    Ok(l)
 }
 
 /// Solves `L L^T y = b`.
@@ -459,27 +464,8 @@ pub fn covariance_defect<T: Real, const K: usize>(a: &[[T; K]; K]) -> Option<(f6
             f[i][j] = a[i][j].to_f64();
         }
     }
-    // The pivots of the factorisation, the first bad one reported.
-    let mut l = [[0.0f64; K]; K];
-    for j in 0..K {
-        let mut d = f[j][j];
-        for k in 0..j {
-            d -= l[j][k] * l[j][k];
-        }
-        if !(d > 0.0) || !d.is_finite() {
-            return Some((d, true));
-        }
-        let ljj = libm::sqrt(d);
-        l[j][j] = ljj;
-        for i in j + 1..K {
-            let mut s = f[i][j];
-            for k in 0..j {
-                s -= l[i][k] * l[j][k];
-            }
-            l[i][j] = s / ljj;
-        }
-    }
-    None
+    // The first bad pivot of the factorisation, in f64 whatever `T` is.
+    factor(&f).err().map(|d| (d, true))
 }
 
 /// A model that adds a constant disturbance torque per joint to the torques of its inputs, built
