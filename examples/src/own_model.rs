@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use mpc_runtime::nlp::sqp::{SqpSettings, SqpSolver};
-use mpc_runtime::nlp::{NlpStatus, NoClock, OcpDefinition, Trajectory};
+use mpc_runtime::nlp::{NlpSolver, NlpStatus, NoClock, OcpDefinition, Trajectory};
 use mpc_runtime::{CondensingActiveSet, OcpModel, QpSettings};
 use plotters::prelude::*;
 
@@ -157,10 +157,10 @@ where
     let mut u = [0.0; NU];
     for k in 0..steps {
         let status = if k == 0 {
-            solver.solve(model, def, &x, &NoClock)
+            solver.solve(model, def, &x, 0.0, &NoClock)
         } else {
-            match solver.prepare(model, def, dt) {
-                NlpStatus::Success => solver.feedback(&x),
+            match solver.prepare(model, def, dt, &NoClock) {
+                NlpStatus::Success => solver.feedback(model, def, &x, &NoClock),
                 failed => failed,
             }
         };

@@ -8,7 +8,7 @@
 use crate::estimator::{covariance_defect, Ekf, EkfSettings, InputBuffer};
 use crate::nlp::ddp::{DdpSettings, DdpSolver};
 use crate::nlp::sqp::{SqpSettings, SqpSolver};
-use crate::nlp::{cost, Clock, Deadline, NlpStatus, OcpDefinition, Trajectory};
+use crate::nlp::{cost, Clock, Deadline, NlpSolver, NlpStatus, OcpDefinition, Trajectory};
 use crate::problem::{OcpModel, StateCost, JOINTS};
 use crate::qp::{
     CondensingActiveSet, IpmMode, OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus,
@@ -1233,8 +1233,7 @@ where
     /// The RTI preparation, timed on `clock` for the forecast.
     fn prepare_timed<C: Clock>(&mut self, clock: &C, elapsed: T) -> bool {
         let start = clock.micros();
-        clock.charge(cost::LINEARIZATION_US);
-        let status = self.sqp.prepare(&self.model, &self.ocp, elapsed);
+        let status = self.sqp.prepare(&self.model, &self.ocp, elapsed, clock);
         self.preparation_us = learn(self.preparation_us, clock.micros().saturating_sub(start));
         status == NlpStatus::Success
     }
@@ -1387,14 +1386,12 @@ where
                 if jumped && self.options.warm_start {
                     self.warm_start(x, clock, deadline);
                 }
-                self.sqp.w.shift_time(elapsed, &self.ocp.interval);
                 self.sqp
-                    .solve_within(&self.model, &self.ocp, x, clock, deadline)
+                    .solve_within(&self.model, &self.ocp, x, elapsed, clock, deadline)
             }
             SolverType::Ddp => {
-                self.ddp.w.shift_time(elapsed, &self.ocp.interval);
                 self.ddp
-                    .solve_within(&self.model, &self.ocp, x, clock, deadline)
+                    .solve_within(&self.model, &self.ocp, x, elapsed, clock, deadline)
             }
             SolverType::SqpRti => {
                 if jumped && self.options.warm_start {
@@ -1416,11 +1413,7 @@ where
                     NlpStatus::Timeout
                 } else if self.prepared {
                     let start = clock.micros();
-                    let status = self.sqp.feedback(x);
-                    clock.charge(
-                        cost::QP_SOLVE_US
-                            + cost::QP_ITERATION_US * u64::from(self.sqp.stats.qp_iterations),
-                    );
+                    let status = self.sqp.feedback(&self.model, &self.ocp, x, clock);
                     let spent = clock.micros().saturating_sub(start);
                     self.feedback_us = learn(self.feedback_us, spent);
                     status
@@ -1509,7 +1502,7 @@ where
             self.sqp.set_guess(&guess);
             let status = self
                 .sqp
-                .solve_within(&self.model, &self.ocp, x, clock, deadline);
+                .solve_within(&self.model, &self.ocp, x, T::ZERO, clock, deadline);
             let cost = self.sqp.stats.cost;
             let usable =
                 status.is_usable() && self.sqp.w.is_finite() && self.is_plausible(&self.sqp.w);

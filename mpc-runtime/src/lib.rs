@@ -20,11 +20,11 @@
 //! (def.lbx[0], def.ubx[0]) = (-1.0, 1.0); // the track
 //! let qp = CondensingActiveSet::<f64, 4, 1, 20, 20>::new(QpSettings::default());
 //! let mut solver = SqpSolver::new(SqpSettings::default(), qp);
-//! solver.solve(&model, &def, &x, &NoClock); // a full SQP solve first
+//! solver.solve(&model, &def, &x, 0.0, &NoClock); // a full SQP solve first (NlpSolver)
 //! loop {
-//!     let u = solver.w.u[0]; // apply, measure x
-//!     solver.prepare(&model, &def, dt); // shifts the iterate by dt, linearises
-//!     solver.feedback(&x);
+//!     let u = solver.iterate().u[0]; // apply, measure x
+//!     solver.prepare(&model, &def, dt, &NoClock); // shifts the iterate by dt, linearises
+//!     solver.feedback(&model, &def, &x, &NoClock);
 //! }
 //! ```
 //!

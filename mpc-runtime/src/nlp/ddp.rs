@@ -101,7 +101,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
 
     /// Sets the initial input guess (states are rolled out at the next solve) and clears the
     /// bound multipliers.
-    pub fn set_guess(&mut self, w: &Trajectory<T, NX, NU, N>) {
+    pub(super) fn set_guess(&mut self, w: &Trajectory<T, NX, NU, N>) {
         self.w = *w;
         let none = BoundMultipliers {
             lower: [T::ZERO; NX],
@@ -112,25 +112,9 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
         self.penalty = self.settings.penalty;
     }
 
-    /// Solves from the current inputs for the initial state `x0`.
-    pub fn solve<M, C>(
-        &mut self,
-        model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
-        x0: &[T; NX],
-        clock: &C,
-    ) -> NlpStatus
-    where
-        M: OcpModel<T, NX, NU>,
-        C: Clock,
-    {
-        let mut deadline = Deadline::after(clock, self.settings.max_solve_time_us);
-        self.solve_within(model, def, x0, clock, &mut deadline)
-    }
-
-    /// [`solve`](Self::solve) within `deadline` (shared with other work of the same call)
-    /// instead of its own budget.
-    pub fn solve_within<M, C>(
+    /// Solves from the current inputs for the initial state `x0` within `deadline`
+    /// ([`NlpSolver::solve_within`](super::NlpSolver::solve_within) shifts the iterate first).
+    pub(super) fn iterate_within<M, C>(
         &mut self,
         model: &M,
         def: &OcpDefinition<T, NX, NU, N>,
@@ -725,7 +709,7 @@ fn free_gain<T: Real, const NX: usize, const NU: usize>(
 mod tests {
     use super::*;
     use crate::nlp::test_models::Pendulum;
-    use crate::nlp::NoClock;
+    use crate::nlp::{NlpSolver, NoClock};
 
     const N: usize = 40;
     const UMAX: f64 = 8.0;
@@ -746,7 +730,7 @@ mod tests {
         let model = Pendulum { g: 9.81 };
         let def = swing_up();
         let mut ddp = DdpSolver::<f64, 2, 1, N>::new(DdpSettings::default());
-        let status = ddp.solve(&model, &def, &[0.0, 0.0], &NoClock);
+        let status = ddp.solve(&model, &def, &[0.0, 0.0], 0.0, &NoClock);
         assert_eq!(status, NlpStatus::Success, "{:?}", ddp.stats);
         assert!(ddp.w.u.iter().all(|u| u[0].abs() <= UMAX + 1e-12));
         // The bound is active somewhere: a weak pendulum must pump.
@@ -765,7 +749,7 @@ mod tests {
         def.lbx = [-10.0, -2.5];
         def.ubx = [10.0, 2.5];
         let mut ddp = DdpSolver::<f64, 2, 1, N>::new(DdpSettings::default());
-        let status = ddp.solve(&model, &def, &[0.0, 0.0], &NoClock);
+        let status = ddp.solve(&model, &def, &[0.0, 0.0], 0.0, &NoClock);
         assert_eq!(status, NlpStatus::Success, "{:?}", ddp.stats);
         for k in 1..N {
             assert!(
@@ -776,7 +760,7 @@ mod tests {
         }
         // Without the bound the optimum would exceed it.
         let mut free = DdpSolver::<f64, 2, 1, N>::new(DdpSettings::default());
-        free.solve(&model, &swing_up(), &[0.0, 0.0], &NoClock);
+        free.solve(&model, &swing_up(), &[0.0, 0.0], 0.0, &NoClock);
         let peak = free.w.x.iter().map(|x| x[1].abs()).fold(0.0, f64::max);
         assert!(peak > 2.5, "unconstrained peak speed {peak}");
     }

@@ -12,7 +12,10 @@
 
 pub mod ddp;
 pub mod rti;
+pub mod solver;
 pub mod sqp;
+
+pub use solver::NlpSolver;
 
 use crate::problem::{OcpModel, StateCost};
 use crate::qp::{OcpQp, OcpQpSolution, QpStatus};

@@ -15,7 +15,7 @@ where
     /// Preparation phase: moves the iterate `elapsed` seconds ahead (the time until the next
     /// feedback), linearises, builds the QP and lets the QP solver condense and factorise all that
     /// does not depend on the next measurement.
-    pub fn prepare<M: OcpModel<T, NX, NU>>(
+    pub(super) fn rti_prepare<M: OcpModel<T, NX, NU>>(
         &mut self,
         model: &M,
         def: &OcpDefinition<T, NX, NU, N>,
@@ -46,7 +46,7 @@ where
 
     /// Feedback phase: embeds the measured state, solves the prepared QP and takes the full step.
     /// Returns the status; the input to apply is `self.w.u[0]`.
-    pub fn feedback(&mut self, x0: &[T; NX]) -> NlpStatus {
+    pub(super) fn rti_feedback(&mut self, x0: &[T; NX]) -> NlpStatus {
         if !x0.iter().all(|v| v.is_finite()) {
             return NlpStatus::InvalidInput;
         }

@@ -84,7 +84,7 @@ where
     }
 
     /// Sets the initial guess and clears the multipliers.
-    pub fn set_guess(&mut self, w: &Trajectory<T, NX, NU, N>) {
+    pub(super) fn set_guess(&mut self, w: &Trajectory<T, NX, NU, N>) {
         self.w = *w;
         self.lam = OcpQpSolution::new();
         self.merit_penalty = T::ZERO;
@@ -96,25 +96,9 @@ where
     }
 
     /// Runs SQP iterations from the current iterate until the KKT residual is below tolerance,
-    /// the iteration limit or the time budget. The iterate is left at the best point reached.
-    pub fn solve<M, C>(
-        &mut self,
-        model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
-        x0: &[T; NX],
-        clock: &C,
-    ) -> NlpStatus
-    where
-        M: OcpModel<T, NX, NU>,
-        C: Clock,
-    {
-        let mut deadline = Deadline::after(clock, self.settings.max_solve_time_us);
-        self.solve_within(model, def, x0, clock, &mut deadline)
-    }
-
-    /// [`solve`](Self::solve) within `deadline` (shared with other work of the same call)
-    /// instead of its own budget.
-    pub fn solve_within<M, C>(
+    /// the iteration limit or `deadline`. The iterate is left at the best point reached
+    /// ([`NlpSolver::solve_within`](super::NlpSolver::solve_within) shifts it first).
+    pub(super) fn iterate_within<M, C>(
         &mut self,
         model: &M,
         def: &OcpDefinition<T, NX, NU, N>,
@@ -224,7 +208,7 @@ mod tests {
     use super::*;
     use crate::nlp::ddp::{DdpSettings, DdpSolver};
     use crate::nlp::test_models::{DoubleIntegrator, Pendulum};
-    use crate::nlp::NoClock;
+    use crate::nlp::{NlpSolver, NoClock};
     use crate::qp::CondensingActiveSet;
 
     const N: usize = 30;
@@ -282,7 +266,7 @@ mod tests {
         def.q_terminal = [20.0, 5.0];
         let x0 = [1.0, -0.5];
         let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
-        let status = sqp.solve(&DoubleIntegrator, &def, &x0, &NoClock);
+        let status = sqp.solve(&DoubleIntegrator, &def, &x0, 0.0, &NoClock);
         assert_eq!(status, NlpStatus::Success);
         assert!(sqp.stats.iterations <= 2, "{:?}", sqp.stats);
         let reference = lqr(&def, x0);
@@ -306,10 +290,16 @@ mod tests {
         let def = pendulum_swing_up();
         let x0 = [0.3, 0.0];
         let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
-        assert_eq!(sqp.solve(&model, &def, &x0, &NoClock), NlpStatus::Success);
+        assert_eq!(
+            sqp.solve(&model, &def, &x0, 0.0, &NoClock),
+            NlpStatus::Success
+        );
         assert!(sqp.stats.kkt.max() <= 1e-8);
         let mut ddp = DdpSolver::<f64, 2, 1, N>::new(DdpSettings::default());
-        assert_eq!(ddp.solve(&model, &def, &x0, &NoClock), NlpStatus::Success);
+        assert_eq!(
+            ddp.solve(&model, &def, &x0, 0.0, &NoClock),
+            NlpStatus::Success
+        );
         for k in 0..N {
             assert!((sqp.w.u[k][0] - ddp.w.u[k][0]).abs() < 1e-6, "k = {k}");
         }
@@ -326,12 +316,15 @@ mod tests {
             ..SqpSettings::default()
         };
         let mut sqp = SqpSolver::new(tight, Dense::default());
-        let status = sqp.solve(&model, &def, &x0, &NoClock);
+        let status = sqp.solve(&model, &def, &x0, 0.0, &NoClock);
         assert_eq!(status, NlpStatus::Success, "{:?}", sqp.stats);
         let mut rti = SqpSolver::new(SqpSettings::default(), Dense::default());
         for _ in 0..100 {
-            assert_eq!(rti.prepare(&model, &def, 0.0), NlpStatus::Success);
-            assert_eq!(rti.feedback(&x0), NlpStatus::Success);
+            assert_eq!(rti.prepare(&model, &def, 0.0, &NoClock), NlpStatus::Success);
+            assert_eq!(
+                rti.feedback(&model, &def, &x0, &NoClock),
+                NlpStatus::Success
+            );
         }
         for k in 0..N {
             assert!(
@@ -351,19 +344,22 @@ mod tests {
         let mut def = pendulum_swing_up();
         let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
         assert_eq!(
-            sqp.solve(&model, &def, &[f64::NAN, 0.0], &NoClock),
+            sqp.solve(&model, &def, &[f64::NAN, 0.0], 0.0, &NoClock),
             NlpStatus::InvalidInput
         );
-        assert_eq!(sqp.feedback(&[0.0, f64::INFINITY]), NlpStatus::InvalidInput);
+        assert_eq!(
+            sqp.feedback(&model, &def, &[0.0, f64::INFINITY], &NoClock),
+            NlpStatus::InvalidInput
+        );
         def.q[0] = f64::NAN;
         assert_eq!(
-            sqp.solve(&model, &def, &[0.0, 0.0], &NoClock),
+            sqp.solve(&model, &def, &[0.0, 0.0], 0.0, &NoClock),
             NlpStatus::InvalidInput
         );
         let bad = Pendulum { g: f64::NAN };
         let def = pendulum_swing_up();
         assert_eq!(
-            sqp.solve(&bad, &def, &[0.1, 0.0], &NoClock),
+            sqp.solve(&bad, &def, &[0.1, 0.0], 0.0, &NoClock),
             NlpStatus::NanDetected
         );
     }
