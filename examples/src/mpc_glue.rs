@@ -11,13 +11,13 @@ use crate::controller::{
 };
 use crate::model::{Robot, State};
 use generated::PendulumParams;
-use mpc_runtime::controller::{
-    ControlStatus, Controller as Mpc, ControllerOptions, Estimator, QpBackend, QpSolverKind,
-    SolverType,
-};
-use mpc_runtime::estimator::Disturbed;
+use mpc_runtime::controller::ControlStatus;
 use mpc_runtime::nlp::{Clock, ModelledClock, StdClock};
 use mpc_runtime::OcpModel;
+use pendulum_controller::estimator::Disturbed;
+use pendulum_controller::{
+    Controller as Mpc, ControllerOptions, Estimator, QpBackend, QpSolverKind, SolverType,
+};
 use std::time::Instant;
 
 /// Shooting nodes: the seed's `N_horizon`, a generation-time constant.
@@ -167,9 +167,7 @@ where
                     feedback_us: rti.then_some(us),
                     solve_us: (!rti).then_some(us),
                     qp_iterations: Some(self.inner.last_qp_iterations()),
-                    // The DDP solver's statistics are not exposed by the runtime.
-                    nlp_iterations: (self.options.solver_type != SolverType::Ddp)
-                        .then_some(self.inner.sqp().stats.iterations),
+                    nlp_iterations: Some(self.inner.stats().iterations),
                     outcome: Some(outcome),
                     budget_used_us: Some(own_us),
                 })

@@ -37,13 +37,10 @@
 
 pub mod codegen;
 pub mod controller;
-pub mod estimator;
 pub mod nlp;
 pub mod problem;
 pub mod qp;
 pub mod real;
-#[cfg(feature = "serde")]
-mod serde_array;
 
 pub use codegen::OpCount;
 pub use problem::{OcpModel, Sensitivity, StageQuadratic, StateCost, StateQuadratic};

@@ -1,10 +1,10 @@
 //! Bad input gives a status, never a panic or a non-finite torque.
 
 use generated::PendulumParams;
-use mpc_runtime::controller::{
+use mpc_runtime::nlp::{NlpStatus, NoClock};
+use pendulum_controller::{
     ControlStatus, Controller, ControllerOptions, OptionError, QpBackend, SolverType,
 };
-use mpc_runtime::nlp::{NlpStatus, NoClock};
 
 const N: usize = 20;
 type Pendubot = Controller<f64, generated::pendubot::Model<f64>, QpBackend<f64, 1, N, 60>, 1, N>;
@@ -82,7 +82,7 @@ fn invalid_weights_and_bounds_are_rejected_at_construction_naming_the_option() {
 
 #[test]
 fn the_runtime_bounds_torque_by_the_models_motor_limit() {
-    use mpc_runtime::controller::limits::MOTOR_TORQUE_LIMIT;
+    use pendulum_controller::limits::MOTOR_TORQUE_LIMIT;
     assert_eq!(MOTOR_TORQUE_LIMIT, generated::TORQUE_LIMIT);
     assert_eq!(MOTOR_TORQUE_LIMIT, examples::model::TORQUE_LIMIT);
     let mut o = ControllerOptions::<f64, 1, N>::tuned_pendubot();
@@ -97,7 +97,7 @@ fn building_in_place_matches_new_and_refuses_bad_options() {
     let p = PendulumParams::<f64>::model_1_1().to_array();
     let model = generated::pendubot::Model { p };
     let options = ControllerOptions::<f64, 1, N>::tuned_pendubot();
-    let qp = || QpBackend::from_options(&options);
+    let qp = || pendulum_controller::qp_backend(&options);
     let mut slot = Box::new(MaybeUninit::<Pendubot>::uninit());
     let placed = Pendubot::new_in(&mut slot, options.clone(), model, qp()).unwrap();
     let mut returned = Pendubot::new(options.clone(), model, qp()).unwrap();

@@ -3,12 +3,10 @@
 //! disturbance estimate, the delay compensation's exactness, bad covariances, f32 against f64.
 
 use generated::PendulumParams;
-use mpc_runtime::controller::{
-    Controller, ControllerOptions, Estimator, OptionError, QpBackend, NX,
-};
-use mpc_runtime::estimator::{Disturbed, Ekf};
 use mpc_runtime::nlp::NoClock;
 use mpc_runtime::{OcpModel, Real};
+use pendulum_controller::estimator::{Disturbed, Ekf};
+use pendulum_controller::{Controller, ControllerOptions, Estimator, OptionError, QpBackend, NX};
 use rand::{Rng, SeedableRng};
 
 const N: usize = 20;

@@ -8,10 +8,10 @@
 //! velocity bounds; the acrobot with the firmware's weights.
 
 use generated::PendulumParams;
-use mpc_runtime::controller::{ControlStatus, Controller, ControllerOptions};
 use mpc_runtime::nlp::NoClock;
 use mpc_runtime::qp::{CondensingActiveSet, QpSettings};
 use mpc_runtime::{OcpModel, Real};
+use pendulum_controller::{ControlStatus, Controller, ControllerOptions};
 
 const N: usize = 20;
 const NX: usize = 4;

@@ -4,11 +4,11 @@
 //! timeout path).
 
 use generated::PendulumParams;
-use mpc_runtime::controller::{
-    ControlStatus, Controller, ControllerOptions, QpBackend, QpSolverKind, SolverType,
-};
 use mpc_runtime::nlp::{Clock, NlpStatus, NoClock, StdClock};
 use mpc_runtime::{OcpModel, Real};
+use pendulum_controller::{
+    ControlStatus, Controller, ControllerOptions, QpBackend, QpSolverKind, SolverType,
+};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
@@ -240,8 +240,8 @@ fn no_allocation_with_the_estimator_on() {
 /// Allocations of a closed-loop pendubot run with the estimator on, with a jump, a bad
 /// measurement and a reset.
 fn estimated_run<T: Real>(solver: SolverType) -> usize {
-    use mpc_runtime::controller::Estimator;
-    use mpc_runtime::estimator::Disturbed;
+    use pendulum_controller::estimator::Disturbed;
+    use pendulum_controller::Estimator;
     /// The compensated delay, s.
     const DELAY: f64 = 0.01;
     let p = PendulumParams::<T>::model_1_1().to_array();

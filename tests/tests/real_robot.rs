@@ -4,8 +4,8 @@
 
 use core::f64::consts::PI;
 use generated::PendulumParams;
-use mpc_runtime::controller::{Controller, ControllerOptions, QpBackend};
 use mpc_runtime::nlp::{Clock, ModelledClock};
+use pendulum_controller::{Controller, ControllerOptions, QpBackend};
 
 const N: usize = 20;
 /// The dense QP's capacity: inputs plus one slack per soft speed-bound row.
@@ -156,7 +156,7 @@ fn jumps_on_a_slow_core<M>(c: &mut Controller<f64, M, QpBackend<f64, 1, N, NZ>, 
 where
     M: mpc_runtime::OcpModel<f64, 4, 1>,
 {
-    use mpc_runtime::controller::ControlStatus;
+    use pendulum_controller::ControlStatus;
     let p = PendulumParams::<f64>::model_1_0().to_array();
     let budget = (c.options().max_solve_time * 1e6) as u64;
     let core = SlowCore {
@@ -193,7 +193,7 @@ where
 
 #[test]
 fn on_a_slow_core_the_first_call_after_a_jump_answers_within_the_budget() {
-    use mpc_runtime::controller::SolverType;
+    use pendulum_controller::SolverType;
     let p = PendulumParams::<f64>::model_1_0().to_array();
     // As the firmware runs the presets: SQP-RTI, the preparation after the torque is out.
     let mut pendubot = ControllerOptions::hardware_pendubot();

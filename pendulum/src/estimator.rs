@@ -7,9 +7,10 @@
 //! generated model's sensitivities ([`OcpModel::discrete_sensitivity`],
 //! [`OcpModel::disturbed_sensitivity`]).
 
-use crate::controller::{wrap_pi, Actuation, NX};
-use crate::problem::{OcpModel, Sensitivity, StateCost, StateQuadratic, JOINTS};
-use crate::real::Real;
+use crate::controller::wrap_pi;
+use crate::options::{Actuation, NX};
+use mpc_runtime::problem::{OcpModel, Sensitivity, StateCost, StateQuadratic, JOINTS};
+use mpc_runtime::Real;
 
 /// Entries of the input ring buffer: the delay window covers `INPUT_BUFFER_LEN` calls, 128 ms
 /// at 1 kHz, more than the longest `delay_compensation` (`docs/estimator.md` §2).

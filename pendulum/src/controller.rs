@@ -1,0 +1,588 @@
+//! The swing-up and stabilisation controller of the seed paper on the generic MPC controller
+//! of `mpc-runtime` ([`Mpc`]): what is the pendulum's is here.
+//!
+//! The state is `x = (q1, q2, dq1, dq2)` (RealAIGym's convention: hanging down is `0`, upright is
+//! `(pi, 0, 0, 0)`); the output is a torque for each of the two joints. On top of the generic
+//! controller: measured angles on the branch of the target (`wrap_angle`, `wrap_measurement`)
+//! or the target at the whole turn nearest the raw angles (`angle_limit`), the velocity filter,
+//! the estimator and the delay compensation, the push that restarts a pendulum resting away
+//! from the target, the warm-start guesses and the divergence check, the PID tracking and the
+//! torques on the two joints.
+
+use crate::estimator::{Ekf, EkfSettings, InputBuffer};
+use crate::options::{ControllerOptions, Estimator, OptionError, QpSolverKind, SolverType, NX};
+use mpc_runtime::controller::{
+    seconds_to_us, ControlStatus, Hooks, Mpc, MpcSettings, NlpBackend, WarmStarts,
+};
+use mpc_runtime::nlp::ddp::{DdpSettings, DdpSolver};
+use mpc_runtime::nlp::sqp::{SqpSettings, SqpSolver};
+use mpc_runtime::nlp::{Clock, OcpDefinition, SolveStats, Trajectory};
+use mpc_runtime::problem::{OcpModel, JOINTS};
+use mpc_runtime::qp::{CondensingActiveSet, OcpQpSolver, QpSettings, RiccatiIpm};
+use mpc_runtime::Real;
+
+/// The QP solver chosen at run time by [`ControllerOptions::qp_solver`] (`NZ`: see
+/// [`mpc_runtime::controller::QpBackend`]; `N * NU + 2 * N` for the pendulum's soft velocity
+/// bounds).
+pub type QpBackend<T, const NU: usize, const N: usize, const NZ: usize> =
+    mpc_runtime::controller::QpBackend<T, NX, NU, N, NZ>;
+
+/// The backend, tolerance and mode the options ask for.
+pub fn qp_backend<T: Real, const NU: usize, const N: usize, const NZ: usize>(
+    options: &ControllerOptions<T, NU, N>,
+) -> QpBackend<T, NU, N, NZ> {
+    let settings = QpSettings {
+        tolerance: options.qp_solver_tolerance,
+        mode: options.hpipm_mode,
+        ..QpSettings::default()
+    };
+    match options.qp_solver {
+        QpSolverKind::FullCondensingActiveSet => {
+            QpBackend::Dense(CondensingActiveSet::new(settings))
+        }
+        QpSolverKind::PartialCondensingIpm { block_size } => {
+            QpBackend::Ipm(RiccatiIpm::new(settings, block_size))
+        }
+    }
+}
+
+/// The generic controller the pendulum's runs on: one solver, SQP (or SQP-RTI) with the QP
+/// solver `S`, or DDP.
+pub type PendulumMpc<T, M, S, const NU: usize, const N: usize> =
+    Mpc<T, M, NlpBackend<T, S, NX, NU, N>, NX, NU, N>;
+
+/// The controller: options, the generic controller and the pendulum's state kept between calls.
+pub struct Controller<T, M, S, const NU: usize, const N: usize> {
+    options: ControllerOptions<T, NU, N>,
+    mpc: PendulumMpc<T, M, S, NU, N>,
+    /// The last measurement as the solver saw it (angles on their branch).
+    last_measured: [T; NX],
+    /// The state handed to the solver at the last call (after estimation and delay).
+    solver_state: [T; NX],
+    /// Since when the state rests away from the target, and whether this call restarts for it.
+    stall_since: Option<T>,
+    unstick: bool,
+    pid_integral: T,
+    /// The inputs applied, for the delay compensation and the filter's time update.
+    inputs: InputBuffer<T, NU>,
+    /// The state estimator (`estimator = ekf`) and its noise model.
+    ekf: Ekf<T>,
+    ekf_settings: EkfSettings<T>,
+}
+
+impl<T, M, const NU: usize, const N: usize, const NZ: usize>
+    Controller<T, M, QpBackend<T, NU, N, NZ>, NU, N>
+where
+    T: Real,
+    M: OcpModel<T, NX, NU>,
+{
+    /// Builds the controller with the QP solver its options name.
+    pub fn with_options(
+        options: ControllerOptions<T, NU, N>,
+        model: M,
+    ) -> Result<Self, OptionError> {
+        let qp = qp_backend(&options);
+        Self::new(options, model, qp)
+    }
+}
+
+/// What the pendulum knows beyond the OCP, for one call.
+struct PendulumHooks<T> {
+    /// The call restarts for a stall: standing still is what got it stuck.
+    unstick: bool,
+    /// Speeds beyond this mean a diverged prediction, rad/s.
+    divergence_limit: T,
+}
+
+impl<T: Real, const NU: usize, const N: usize> Hooks<T, NX, NU, N> for PendulumHooks<T> {
+    /// None, and a constant push either way: one guess alone can stall in the symmetric local
+    /// minimum of a pendulum hanging at rest.
+    fn warm_start_inputs(
+        &self,
+        ocp: &OcpDefinition<T, NX, NU, N>,
+        _x: &[T; NX],
+    ) -> WarmStarts<T, NU> {
+        // Fractions of the input bound that the guesses push with.
+        const PUSHES: [f64; 3] = [0.0, 0.5, -0.5];
+        let mut guesses = WarmStarts::new();
+        for push in PUSHES {
+            if self.unstick && push == 0.0 {
+                continue;
+            }
+            let mut u = [T::ZERO; NU];
+            for (i, ui) in u.iter_mut().enumerate() {
+                *ui = T::lit(push) * ocp.ubu[i];
+            }
+            guesses.push(u);
+        }
+        guesses
+    }
+
+    /// A prediction whose speeds far exceed the bounds has diverged (the linearisation was too
+    /// far off).
+    fn is_plausible(&self, w: &Trajectory<T, NX, NU, N>) -> bool {
+        let limit = self.divergence_limit;
+        (0..=N).all(|k| w.node(k)[2].abs() <= limit && w.node(k)[3].abs() <= limit)
+    }
+
+    /// Shifts the angles by whole turns so that node 0 is within `pi` of the measurement (the
+    /// measurement may have been wrapped).
+    fn align(&self, x: &[T; NX], w: &mut Trajectory<T, NX, NU, N>) {
+        let two_pi = T::lit(core::f64::consts::TAU);
+        for i in 0..2 {
+            let turns = ((x[i] - w.x[0][i]) / two_pi + T::lit(0.5)).floor();
+            if turns != T::ZERO {
+                let shift = turns * two_pi;
+                for node in w.x.iter_mut() {
+                    node[i] += shift;
+                }
+                w.x_n[i] += shift;
+            }
+        }
+    }
+}
+
+impl<T, M, S, const NU: usize, const N: usize> Controller<T, M, S, NU, N>
+where
+    T: Real,
+    M: OcpModel<T, NX, NU>,
+    S: OcpQpSolver<T, NX, NU, N>,
+{
+    /// Builds the controller; rejects invalid options with an error naming the option.
+    pub fn new(
+        options: ControllerOptions<T, NU, N>,
+        model: M,
+        qp_solver: S,
+    ) -> Result<Self, OptionError> {
+        let (model, ocp) = Self::checked(&options, model)?;
+        Ok(Self::assemble(options, model, ocp, qp_solver))
+    }
+
+    /// [`new`](Self::new) into `slot` (a static, say): the controller is written in place
+    /// instead of being returned through the caller's stack (a `Result` of the whole controller
+    /// there would be a copy of it, 30 KB on the firmware).
+    pub fn new_in(
+        slot: &mut core::mem::MaybeUninit<Self>,
+        options: ControllerOptions<T, NU, N>,
+        model: M,
+        qp_solver: S,
+    ) -> Result<&mut Self, OptionError> {
+        let (model, ocp) = Self::checked(&options, model)?;
+        Ok(slot.write(Self::assemble(options, model, ocp, qp_solver)))
+    }
+
+    /// The options checked, the model prepared and the OCP built from them.
+    fn checked(
+        options: &ControllerOptions<T, NU, N>,
+        model: M,
+    ) -> Result<(M, OcpDefinition<T, NX, NU, N>), OptionError> {
+        options.validate()?;
+        let ocp = options.ocp();
+        if !ocp.is_valid() {
+            return Err(OptionError::Invalid("prediction_horizon"));
+        }
+        let mut model = model;
+        if options.disturbance_estimation && !model.set_disturbance(&[T::ZERO; JOINTS]) {
+            // The prediction model takes no joint torques to add the estimate to.
+            return Err(OptionError::Invalid("disturbance_estimation"));
+        }
+        Ok((model, ocp))
+    }
+
+    /// The controller from checked parts.
+    #[inline(always)]
+    fn assemble(
+        options: ControllerOptions<T, NU, N>,
+        model: M,
+        ocp: OcpDefinition<T, NX, NU, N>,
+        qp_solver: S,
+    ) -> Self {
+        let budget_us = seconds_to_us(options.max_solve_time);
+        let solver = match options.solver_type {
+            SolverType::Ddp => NlpBackend::Ddp(DdpSolver::new(DdpSettings {
+                nlp_max_iter: options.nlp_max_iter,
+                max_solve_time_us: budget_us,
+                ..DdpSettings::default()
+            })),
+            SolverType::Sqp | SolverType::SqpRti => NlpBackend::Sqp(SqpSolver::new(
+                SqpSettings {
+                    nlp_max_iter: options.nlp_max_iter,
+                    levenberg_marquardt: options.levenberg_marquardt,
+                    max_solve_time_us: budget_us,
+                    ..SqpSettings::default()
+                },
+                qp_solver,
+            )),
+        };
+        // Several missed cycles mean the plant was driven by someone else meanwhile (at least
+        // as many 2 ms simulator steps, `docs/protocols.md`).
+        const MISSED_CYCLES: f64 = 5.0;
+        const SIMULATOR_STEP: f64 = 0.002;
+        let settings = MpcSettings {
+            mpc_cycle_dt: options.mpc_cycle_dt,
+            jump_after: (options.mpc_cycle_dt * T::lit(MISSED_CYCLES))
+                .max(T::lit(MISSED_CYCLES * SIMULATOR_STEP)),
+            real_time_iteration: options.solver_type == SolverType::SqpRti,
+            // The warm start is full SQP solves; DDP starts from its roll-out.
+            warm_start: options.warm_start && options.solver_type != SolverType::Ddp,
+            fallback_on_solver_fail: options.fallback_on_solver_fail,
+        };
+        Self {
+            mpc: Mpc::new(settings, model, ocp, solver),
+            last_measured: [T::ZERO; NX],
+            solver_state: [T::ZERO; NX],
+            stall_since: None,
+            unstick: false,
+            pid_integral: T::ZERO,
+            inputs: InputBuffer::new(),
+            ekf: Ekf::new(),
+            ekf_settings: options.ekf_settings(),
+            options,
+        }
+    }
+
+    /// The options in force.
+    pub fn options(&self) -> &ControllerOptions<T, NU, N> {
+        &self.options
+    }
+
+    /// The generic controller underneath (its solver, stored plan and statuses).
+    pub fn mpc(&self) -> &PendulumMpc<T, M, S, NU, N> {
+        &self.mpc
+    }
+
+    /// The model (its parameters may be changed in place between calls).
+    pub fn model_mut(&mut self) -> &mut M {
+        self.mpc.model_mut()
+    }
+
+    /// The model (its parameters and, with `disturbance_estimation`, the estimated disturbance).
+    pub fn model(&self) -> &M {
+        self.mpc.model()
+    }
+
+    /// The predicted trajectory of the last solve.
+    pub fn prediction(&self) -> &Trajectory<T, NX, NU, N> {
+        self.mpc.prediction()
+    }
+
+    /// Statistics of the last solve (iterations, QP iterations, cost).
+    pub fn stats(&self) -> &SolveStats<T> {
+        self.mpc.stats()
+    }
+
+    /// QP iterations of the last solve.
+    pub fn last_qp_iterations(&self) -> u32 {
+        self.mpc.stats().qp_iterations
+    }
+
+    /// Status of the last call.
+    pub fn last_status(&self) -> ControlStatus {
+        self.mpc.last_status()
+    }
+
+    /// Forgets everything learnt from earlier calls: the next call starts afresh.
+    pub fn reset(&mut self) {
+        self.mpc.reset();
+        self.stall_since = None;
+        self.unstick = false;
+        self.pid_integral = T::ZERO;
+        self.mpc.ocp_mut().x_ref = self.options.x_target;
+        self.inputs.clear();
+        self.ekf.reset();
+        if self.options.disturbance_estimation {
+            self.mpc.model_mut().set_disturbance(&[T::ZERO; JOINTS]);
+        }
+    }
+
+    /// The estimator (its state, disturbance and covariance), for diagnostics.
+    pub fn estimator(&self) -> &Ekf<T> {
+        &self.ekf
+    }
+
+    /// The state the solver was given at the last call: the measurement, filtered
+    /// (`estimator`) and predicted over `delay_compensation`.
+    pub fn solver_state(&self) -> &[T; NX] {
+        &self.solver_state
+    }
+
+    /// The upright target the solves aim at now (`x_target`, or with an angle window the one
+    /// nearest the raw angles).
+    pub fn target(&self) -> &[T; NX] {
+        &self.mpc.ocp().x_ref
+    }
+
+    /// The torque for both joints at time `t` for the measured state `x`. Always finite and
+    /// within the bounds; exactly zero on the passive joint unless friction compensation is on.
+    pub fn control<C: Clock>(&mut self, x: &[T; NX], t: T, clock: &C) -> [T; 2] {
+        if !x.iter().all(|v| v.is_finite()) || !t.is_finite() {
+            let u = self.mpc.reject_measurement();
+            if t.is_finite() {
+                // Zero torque is what the plant gets now.
+                self.inputs.push(t, u);
+            }
+            return [T::ZERO; 2];
+        }
+        let jumped = self.mpc.jumped(t);
+        let mut x = self.measured_state(x, jumped);
+        if !jumped {
+            self.filter_velocities(&mut x, t);
+        }
+        self.last_measured = x;
+        let x = self.estimate(&x, t, jumped);
+        self.solver_state = x;
+        // A pendulum resting away from the target sits in a local minimum of the short-horizon
+        // problem: start over from a push, as after a jump.
+        self.unstick = !jumped && self.stalled(&x, t);
+        let jumped = jumped || self.unstick;
+        if self.options.angle_limit.is_finite() {
+            // The target follows the raw angles, which the limit checks judge.
+            let measured = self.last_measured;
+            self.aim(&measured, jumped);
+        }
+        if jumped {
+            self.pid_integral = T::ZERO;
+        }
+        // Soft bounds may be exceeded a little, a diverged iterate exceeds them many times over.
+        const DIVERGENCE_FACTOR: f64 = 2.0;
+        let hooks = PendulumHooks {
+            unstick: self.unstick,
+            divergence_limit: T::lit(DIVERGENCE_FACTOR)
+                * self
+                    .options
+                    .velocity_max
+                    .max(self.options.velocity_max_final),
+        };
+        let held = self.mpc.step(&x, t, jumped, clock, &hooks);
+        if self.mpc.last_status() != ControlStatus::Held {
+            self.pid_integral = T::ZERO;
+        }
+        let u = if self.options.pd_tracking {
+            self.pid(&x, t)
+        } else {
+            held
+        };
+        self.inputs.push(t, u);
+        self.torques(&u)
+    }
+
+    /// The state the solver is given for the measurement `z` at time `t`
+    /// (`docs/estimator.md`): filtered by the EKF on the measurement's (delayed) time line, then
+    /// predicted over `delay_compensation` with the inputs applied meanwhile. After a jump the
+    /// inputs before it are unknown (someone else drove the plant) and the filter starts over.
+    fn estimate(&mut self, z: &[T; NX], t: T, jumped: bool) -> [T; NX] {
+        let delay = self.options.delay_compensation;
+        if jumped {
+            self.inputs.clear();
+        }
+        let mut x = *z;
+        if self.options.estimator == Estimator::Ekf {
+            let settings = self.ekf_settings;
+            let ok = match self.mpc.last_call() {
+                Some(last) if !jumped && self.ekf.started() => {
+                    let (ekf, model) = (&mut self.ekf, self.mpc.model());
+                    let mut ok = true;
+                    self.inputs
+                        .for_each_piece(last - delay, t - delay, |u, dt| {
+                            ok = ok && ekf.predict(model, u, dt, &settings);
+                        });
+                    ok && self.ekf.update(z, &settings)
+                }
+                _ => false,
+            };
+            if !ok {
+                self.ekf.restart(z, &settings);
+            }
+            x = self.ekf.state();
+            if self.options.disturbance_estimation {
+                self.mpc
+                    .model_mut()
+                    .set_disturbance(&self.ekf.disturbance());
+            }
+        }
+        if delay > T::ZERO {
+            x = self.inputs.predict(self.mpc.model(), &x, t - delay, t);
+        }
+        x
+    }
+
+    /// SQP-RTI: the preparation phase for the next feedback. Call it after the torque of
+    /// [`control`](Self::control) has been handed out; if it is not called, `control` runs it
+    /// before its feedback.
+    /// `clock` is the one `control` gets: the preparation is timed on it, so that a later call
+    /// knows whether a preparation still fits its budget.
+    pub fn prepare<C: Clock>(&mut self, clock: &C) {
+        self.mpc.prepare(clock);
+    }
+
+    /// The measurement as the solver sees it: with `wrap_angle` or `wrap_measurement`, each
+    /// angle is taken within `pi` of its target, so that the cost never asks for extra turns.
+    /// With hysteresis: an angle stays on the branch of the previous measurement while it is
+    /// within `1.5 pi` of the target, so that it does not flip sides at every crossing of the
+    /// bottom.
+    fn measured_state(&self, x: &[T; NX], jumped: bool) -> [T; NX] {
+        // How far past the half turn an angle may go before it is taken back.
+        const HYSTERESIS: f64 = 1.5 * core::f64::consts::PI;
+        let mut x = *x;
+        if self.options.angle_limit.is_finite()
+            || !(self.options.wrap_angle || self.options.wrap_measurement)
+        {
+            return x;
+        }
+        for i in 0..2 {
+            let target = self.options.x_target[i];
+            let nearest = target + wrap_pi(x[i] - target);
+            let continued = self.last_measured[i] + wrap_pi(x[i] - self.last_measured[i]);
+            x[i] = if !jumped && (continued - target).abs() <= T::lit(HYSTERESIS) {
+                continued
+            } else {
+                nearest
+            };
+        }
+        x
+    }
+
+    /// With an angle window: the upright target for this measurement, at the whole turn nearest
+    /// each measured angle among the targets at least half a turn inside the window. The
+    /// current target is kept while the angle is within `HYSTERESIS` of it, so that it does not
+    /// flip at every crossing of the bottom.
+    fn aim(&mut self, x: &[T; NX], jumped: bool) {
+        // How far past the half turn an angle may go before the target moves a turn.
+        const HYSTERESIS: f64 = 1.5 * core::f64::consts::PI;
+        let two_pi = T::lit(core::f64::consts::TAU);
+        let room = self.options.angle_limit - T::lit(core::f64::consts::PI);
+        let mut changed = false;
+        for i in 0..2 {
+            let base = self.options.x_target[i];
+            let current = self.mpc.ocp().x_ref[i];
+            let keep =
+                !jumped && current.abs() <= room && (x[i] - current).abs() <= T::lit(HYSTERESIS);
+            if keep {
+                continue;
+            }
+            // The turns whose target has its half turn of room, and the nearest of them (a
+            // clamp, not a search: the measurement may be any finite number).
+            let fewest = -((room + base) / two_pi).floor();
+            let most = ((room - base) / two_pi).floor();
+            let nearest = ((x[i] - base) / two_pi + T::lit(0.5)).floor();
+            let turns = if fewest <= most {
+                nearest.max(fewest).min(most)
+            } else {
+                // No turn has room (a target far outside the window): the one nearest zero.
+                (-base / two_pi + T::lit(0.5)).floor()
+            };
+            let target = base + turns * two_pi;
+            if target != current {
+                self.mpc.ocp_mut().x_ref[i] = target;
+                changed = true;
+            }
+        }
+        if changed {
+            // The prepared QP aimed elsewhere.
+            self.mpc.invalidate_preparation();
+        }
+    }
+
+    /// True once the state has rested away from the target for a while.
+    fn stalled(&mut self, x: &[T; NX], t: T) -> bool {
+        // Slower than this on both joints is at rest, rad/s.
+        const REST_SPEED: f64 = 0.5;
+        // Farther than this from the target on either angle is away, rad.
+        const AWAY: f64 = 0.5;
+        // Resting away this long is a stall, s.
+        const STALL_TIME: f64 = 0.5;
+        let resting = x[2].abs() < T::lit(REST_SPEED) && x[3].abs() < T::lit(REST_SPEED);
+        let away = (0..2).any(|i| wrap_pi(x[i] - self.options.x_target[i]).abs() > T::lit(AWAY));
+        if !(resting && away) {
+            self.stall_since = None;
+            return false;
+        }
+        let since = *self.stall_since.get_or_insert(t);
+        if t - since > T::lit(STALL_TIME) {
+            self.stall_since = None;
+            return true;
+        }
+        false
+    }
+
+    /// Blends the measured velocities with the ones the last solution predicted for time `t`
+    /// (`velocity_filter` is the prediction's weight): a model-based low-pass against noise.
+    fn filter_velocities(&self, x: &mut [T; NX], t: T) {
+        let beta = self.options.velocity_filter;
+        if beta == T::ZERO {
+            return;
+        }
+        let (Some(stored), Some(last)) = (self.mpc.stored(), self.mpc.last_solve()) else {
+            return;
+        };
+        let mut predicted = *stored;
+        predicted.shift_time(t - last, &self.mpc.ocp().interval);
+        for i in 2..NX {
+            x[i] = (T::ONE - beta) * x[i] + beta * predicted.x[0][i];
+        }
+    }
+
+    /// PID on the active joint toward the predicted state at the current time.
+    fn pid(&mut self, x: &[T; NX], t: T) -> [T; NU] {
+        let since = self.mpc.last_solve().map_or(T::ZERO, |s| t - s);
+        let mut target = *self.prediction();
+        target.shift_time(since, &self.mpc.ocp().interval);
+        let j = self.options.actuation.active_joint();
+        let e = target.x[0][j] - x[j];
+        let de = target.x[0][2 + j] - x[2 + j];
+        self.pid_integral += e * self.options.outer_cycle_dt;
+        let mut u = [T::ZERO; NU];
+        let index = if NU == 1 { 0 } else { j };
+        u[index] = self.options.pd_kp * e
+            + self.options.pd_kd * de
+            + self.options.pd_ki * self.pid_integral;
+        self.mpc.clip(&u)
+    }
+
+    /// The joint torques of an input.
+    fn torques(&self, u: &[T; NU]) -> [T; 2] {
+        let mut tau = [T::ZERO; 2];
+        if NU == 1 {
+            tau[self.options.actuation.active_joint()] = u[0];
+        } else {
+            for (i, t) in tau.iter_mut().enumerate().take(NU.min(2)) {
+                *t = u[i];
+            }
+        }
+        tau
+    }
+}
+
+/// `a` wrapped into `[-pi, pi)`.
+pub fn wrap_pi<T: Real>(a: T) -> T {
+    let two_pi = T::lit(core::f64::consts::TAU);
+    let pi = T::lit(core::f64::consts::PI);
+    let w = a - two_pi * ((a + pi) / two_pi).floor();
+    // Rounding can land exactly on the open end.
+    if w >= pi {
+        w - two_pi
+    } else if w < -pi {
+        w + two_pi
+    } else {
+        w
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrap_pi_maps_into_the_half_open_interval() {
+        for k in -5..=5 {
+            for &a in &[0.0, 1.0, -3.0, 3.1, core::f64::consts::PI] {
+                let w = wrap_pi(a + k as f64 * core::f64::consts::TAU);
+                assert!(
+                    (-core::f64::consts::PI..core::f64::consts::PI).contains(&w),
+                    "{a} {k} -> {w}"
+                );
+                assert!((libm::sin(w) - libm::sin(a)).abs() < 1e-9);
+            }
+        }
+    }
+}
