@@ -4,8 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
+use mpc_runtime::controller::{ControlStatus, Mpc, MpcSettings, NoHooks};
 use mpc_runtime::nlp::sqp::{SqpSettings, SqpSolver};
-use mpc_runtime::nlp::{NlpSolver, NlpStatus, NoClock, OcpDefinition, Trajectory};
+use mpc_runtime::nlp::{NoClock, OcpDefinition};
 use mpc_runtime::{CondensingActiveSet, OcpModel, QpSettings};
 use plotters::prelude::*;
 
@@ -111,6 +112,9 @@ const PLANT_SUBSTEPS: usize = 10;
 /// SQP iterations of the warm start before the first control interval.
 const WARM_START_ITERATIONS: u32 = 50;
 
+/// A gap of this many control intervals between two calls restarts the controller.
+const MISSED_INTERVALS: f64 = 5.0;
+
 /// One closed-loop run: the time, state and applied input of every control interval.
 #[derive(Clone, Debug)]
 pub struct ClosedLoop<const NX: usize, const NU: usize> {
@@ -120,14 +124,14 @@ pub struct ClosedLoop<const NX: usize, const NU: usize> {
     pub x: Vec<[f64; NX]>,
     /// The input applied over each interval.
     pub u: Vec<[f64; NU]>,
-    /// Control intervals whose solve did not give a usable step (the previous input was held).
+    /// Control intervals whose solve failed (the stored plan's next input, or zero, was applied).
     pub failed: usize,
 }
 
-/// Runs `steps` control intervals of length `dt` from `x0`: a full SQP solve first (warm start),
-/// then one SQP-RTI iteration per interval. Preparation moves the iterate one interval ahead
-/// (the time shift is inside the solver's `prepare`), feedback embeds the measured state.
-/// `NZ` is the dense QP's size, at least `N * NU`.
+/// Runs `steps` control intervals of length `dt` from `x0` through the generic MPC controller
+/// ([`Mpc`]) with SQP-RTI: a full SQP solve first (its warm start), then one real-time
+/// iteration per interval, whose preparation (after the input is handed out) moves the iterate
+/// one interval ahead. `NZ` is the dense QP's size, at least `N * NU`.
 pub fn rti_closed_loop<M, const NX: usize, const NU: usize, const N: usize, const NZ: usize>(
     model: &M,
     def: &OcpDefinition<f64, NX, NU, N>,
@@ -136,17 +140,26 @@ pub fn rti_closed_loop<M, const NX: usize, const NU: usize, const N: usize, cons
     steps: usize,
 ) -> ClosedLoop<NX, NU>
 where
-    M: OcpModel<f64, NX, NU>,
+    M: OcpModel<f64, NX, NU> + Clone,
 {
     let settings = SqpSettings {
         nlp_max_iter: WARM_START_ITERATIONS,
         ..SqpSettings::default()
     };
     let qp = CondensingActiveSet::<f64, NX, NU, N, NZ>::new(QpSettings::default());
-    let mut solver = SqpSolver::new(settings, qp);
-    let mut guess = Trajectory::constant(&x0);
-    guess.roll_out(model, &x0, &def.interval);
-    solver.set_guess(&guess);
+    let schedule = MpcSettings {
+        mpc_cycle_dt: dt,
+        jump_after: MISSED_INTERVALS * dt,
+        real_time_iteration: true,
+        warm_start: true,
+        fallback_on_solver_fail: true,
+    };
+    let mut mpc = Mpc::new(
+        schedule,
+        model.clone(),
+        def.clone(),
+        SqpSolver::new(settings, qp),
+    );
     let mut run = ClosedLoop {
         t: vec![0.0],
         x: vec![x0],
@@ -154,24 +167,12 @@ where
         failed: 0,
     };
     let mut x = x0;
-    let mut u = [0.0; NU];
     for k in 0..steps {
-        let status = if k == 0 {
-            solver.solve(model, def, &x, 0.0, &NoClock)
-        } else {
-            match solver.prepare(model, def, dt, &NoClock) {
-                NlpStatus::Success => solver.feedback(model, def, &x, &NoClock),
-                failed => failed,
-            }
-        };
-        if status.is_usable() {
-            u = solver.w.u[0];
-            for i in 0..NU {
-                u[i] = u[i].clamp(def.lbu[i], def.ubu[i]);
-            }
-        } else {
+        let u = mpc.step(&x, k as f64 * dt, false, &NoClock, &NoHooks);
+        if !matches!(mpc.last_status(), ControlStatus::Solved(_)) {
             run.failed += 1;
         }
+        mpc.prepare(&NoClock);
         let h = dt / PLANT_SUBSTEPS as f64;
         for _ in 0..PLANT_SUBSTEPS {
             x = model.discrete(&x, &u, h);

@@ -243,6 +243,11 @@ where
         &self.solver
     }
 
+    /// The solver, to be changed in place (its settings, say, or its QP solver's).
+    pub fn solver_mut(&mut self) -> &mut S {
+        &mut self.solver
+    }
+
     /// The predicted trajectory of the last solve.
     pub fn prediction(&self) -> &Trajectory<T, NX, NU, N> {
         self.solver.iterate()
@@ -304,8 +309,9 @@ where
     }
 
     /// The input at time `t` for the state estimate `x` (finite: check it first, see
-    /// [`reject_measurement`](Self::reject_measurement)); with `restart` (after a jump, say)
-    /// the solver starts over from `x`. Always finite and within the input bounds.
+    /// [`reject_measurement`](Self::reject_measurement)). After a jump in time
+    /// ([`jumped`](Self::jumped)), or with `restart` (the caller's reason), the solver starts
+    /// over from `x`. Always finite and within the input bounds.
     pub fn step<C: Clock, H: Hooks<T, NX, NU, N>>(
         &mut self,
         x: &[T; NX],
@@ -314,6 +320,7 @@ where
         clock: &C,
         hooks: &H,
     ) -> [T; NU] {
+        let restart = restart || self.jumped(t);
         self.last_call = Some(t);
         if restart {
             self.restart(x);

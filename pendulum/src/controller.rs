@@ -251,6 +251,11 @@ where
         &self.mpc
     }
 
+    /// The generic controller underneath, to be changed in place (its solver's settings, say).
+    pub fn mpc_mut(&mut self) -> &mut PendulumMpc<T, M, S, NU, N> {
+        &mut self.mpc
+    }
+
     /// The model (its parameters may be changed in place between calls).
     pub fn model_mut(&mut self) -> &mut M {
         self.mpc.model_mut()

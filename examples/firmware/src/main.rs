@@ -10,7 +10,6 @@
 #![no_std]
 #![no_main]
 
-mod arena;
 mod board;
 mod fixed;
 mod memory;
@@ -23,8 +22,9 @@ use core::arch::asm;
 use core::mem::{size_of, MaybeUninit};
 
 use generated::PendulumParams;
-use mpc_runtime::controller::{ControllerOptions, OptionError};
+use mpc_runtime::controller::NlpBackend;
 use mpc_runtime::qp::QpSettings;
+use pendulum_controller::{ControllerOptions, OptionError};
 
 use fixed::Fixed;
 use robot::Robot;
@@ -45,10 +45,27 @@ const QP_MAX_ITERATIONS: u32 = 100;
 /// Hanging down at rest.
 const X0: [f32; NX] = [0.0; NX];
 
-/// Storage for the controller of the robot that runs.
-static CONTROLLER: arena::Arena<{ size_of::<Mpc<Robot>>() }> = arena::Arena::new();
-/// Storage for the running statistics of the per-step counts.
-static SAMPLES: arena::Slot<Samples> = arena::Slot::new(Samples::new());
+/// Static storage for the controller of the robot that runs (each case builds its own in it,
+/// in place) and for the running statistics of the per-step counts, taken once at start.
+struct Storage {
+    controller: &'static mut MaybeUninit<Mpc<Robot>>,
+    samples: &'static mut Samples,
+}
+
+impl Storage {
+    /// The statics (`cortex_m::singleton!`: in `.bss`, handed out once, no `unsafe` here).
+    fn take() -> Self {
+        let controller = cortex_m::singleton!(: MaybeUninit<Mpc<Robot>> = MaybeUninit::uninit());
+        let samples = cortex_m::singleton!(: Samples = Samples::new());
+        match (controller, samples) {
+            (Some(controller), Some(samples)) => Storage {
+                controller,
+                samples,
+            },
+            _ => unreachable!("the storage is taken once"),
+        }
+    }
+}
 
 /// Runs `n` iterations of a two-instruction loop (`subs`, `bne`).
 #[inline(never)]
@@ -127,7 +144,7 @@ const SPEED_LIMIT: f32 = 20.0;
 
 /// Runs one case: builds its controller in static memory, runs the closed loop and the jumps,
 /// reports. Returns whether the swing-up succeeded and the asserted budgets held.
-fn robot(case: Case) -> bool {
+fn robot(case: Case, storage: &mut Storage) -> bool {
     let Case {
         name,
         options,
@@ -165,29 +182,24 @@ fn robot(case: Case) -> bool {
     let plant_p = plant.to_array();
     let plant = |x: &[f32; NX], tau: &[f32; 2]| generated::two_input::rk4(x, tau, &plant_p, DT);
     memory::repaint_stack();
-    CONTROLLER.with(
-        |slot| build(options, model, slot),
-        |mpc| {
-            let stack_build = memory::stack_high_water();
-            memory::repaint_stack();
-            SAMPLES.with(|samples| {
-                samples.clear();
-                let result = swing_up::run(mpc, X0, plant, passive, budget, samples);
-                swing_up::jumps(mpc, swing_up::DURATION, plant, budget, samples);
-                let stack_loop = memory::stack_high_water();
-                let limits = !within_limits
-                    || (result.max_angle <= ANGLE_LIMIT && result.max_speed <= SPEED_LIMIT);
-                report(
-                    name,
-                    &result,
-                    samples,
-                    budget,
-                    limits,
-                    stack_loop,
-                    stack_build,
-                )
-            })
-        },
+    let mpc = build(options, model, storage.controller);
+    let stack_build = memory::stack_high_water();
+    memory::repaint_stack();
+    let samples = &mut *storage.samples;
+    samples.clear();
+    let result = swing_up::run(mpc, X0, plant, passive, budget, samples);
+    swing_up::jumps(mpc, swing_up::DURATION, plant, budget, samples);
+    let stack_loop = memory::stack_high_water();
+    let limits =
+        !within_limits || (result.max_angle <= ANGLE_LIMIT && result.max_speed <= SPEED_LIMIT);
+    report(
+        name,
+        &result,
+        samples,
+        budget,
+        limits,
+        stack_loop,
+        stack_build,
     )
 }
 
@@ -199,11 +211,12 @@ fn build(
     options: ControllerOptions<f32, 1, { swing_up::N }>,
     model: Robot,
     slot: &mut MaybeUninit<Mpc<Robot>>,
-) {
+) -> &mut Mpc<Robot> {
     let qp = QpSolver::new(qp_settings(&options));
-    // The options were validated by the caller.
-    if Mpc::new_in(slot, options, model, qp).is_err() {
-        unreachable!()
+    match Mpc::new_in(slot, options, model, qp) {
+        Ok(mpc) => mpc,
+        // The options were validated by the caller.
+        Err(_) => unreachable!(),
     }
 }
 
@@ -368,18 +381,19 @@ fn main() -> ! {
             true,
         ),
     ];
+    let mut storage = Storage::take();
     let mut ok = true;
     for case in cases {
-        ok &= robot(case);
+        ok &= robot(case, &mut storage);
     }
     let options = swing_up::options(ControllerOptions::pendubot());
-    CONTROLLER.with(
-        |slot| profile::build(qp_settings(&options), slot),
-        |parts| {
-            let model = Robot::Pendubot(generated::pendubot_sim::Model::new(p));
-            profile::run(parts, &model, &options);
-        },
-    );
+    let model = Robot::Pendubot(generated::pendubot_sim::Model::new(p));
+    // The breakdown borrows the QP solver of a controller built for it.
+    let mpc = build(options.clone(), model.clone(), storage.controller);
+    match mpc.mpc_mut().solver_mut() {
+        NlpBackend::Sqp(sqp) => profile::run(&mut sqp.qp_solver, &model, &options),
+        NlpBackend::Ddp(_) => unreachable!("the profile's options pick SQP-RTI"),
+    }
     let sizes = memory::image_sizes();
     let static_ram = sizes.data + sizes.bss;
     out!("== image ==");

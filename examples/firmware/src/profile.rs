@@ -3,12 +3,11 @@
 //! (condensing and factorisation) and the QP feedback (the active-set solve).
 
 use core::hint::black_box;
-use core::mem::MaybeUninit;
 
-use mpc_runtime::controller::ControllerOptions;
 use mpc_runtime::nlp::{linearize, Trajectory};
-use mpc_runtime::qp::{OcpQp, OcpQpSolution, OcpQpSolver, QpSettings};
+use mpc_runtime::qp::{OcpQp, OcpQpSolution, OcpQpSolver};
 use mpc_runtime::OcpModel;
+use pendulum_controller::ControllerOptions;
 
 use crate::board;
 use crate::robot::Robot;
@@ -19,34 +18,22 @@ const SWING_STATE: [f32; NX] = [1.0, -0.5, 3.0, -2.0];
 /// A torque of the swing-up, N m.
 const SWING_TORQUE: f32 = 2.0;
 
-/// The working set of the breakdown.
-pub struct Parts {
-    qp: OcpQp<f32, NX, NU, N>,
-    solver: QpSolver,
-    solution: OcpQpSolution<f32, NX, NU, N>,
-}
-
-/// Builds the parts in `slot`.
-#[inline(never)]
-pub fn build(settings: QpSettings<f32>, slot: &mut MaybeUninit<Parts>) {
-    slot.write(Parts {
-        qp: OcpQp::new(),
-        solver: QpSolver::new(settings),
-        solution: OcpQpSolution::new(),
-    });
-}
-
 fn count(f: impl FnOnce()) -> u32 {
     let t0 = board::ticks();
     f();
     board::to_count(board::ticks().wrapping_sub(t0))
 }
 
-/// Counts the parts at the roll-out from [`SWING_STATE`] under a constant torque, and prints
+/// Counts the parts at the roll-out from [`SWING_STATE`] under a constant torque with the QP
+/// solver `solver` (the controller's, borrowed: no second one in static memory), and prints
 /// them.
 #[inline(never)]
-pub fn run(parts: &mut Parts, model: &Robot, options: &ControllerOptions<f32, NU, N>) {
+pub fn run(solver: &mut QpSolver, model: &Robot, options: &ControllerOptions<f32, NU, N>) {
     let def = options.ocp();
+    let mut qp = OcpQp::new();
+    let mut solution = OcpQpSolution::new();
+    // A cold start, as a new solver's.
+    solver.reset();
     let mut w = Trajectory::constant(&SWING_STATE);
     w.u = [[SWING_TORQUE]; N];
     w.roll_out(model, &SWING_STATE, &def.interval);
@@ -54,13 +41,13 @@ pub fn run(parts: &mut Parts, model: &Robot, options: &ControllerOptions<f32, NU
         black_box(model.discrete_sensitivity(black_box(&w.x[0]), &w.u[0], def.interval[0]));
     });
     let lin = count(|| {
-        black_box(linearize(model, &def, &w, 0.0, &mut parts.qp));
+        black_box(linearize(model, &def, &w, 0.0, &mut qp));
     });
     let mut prepared = false;
-    let prep = count(|| prepared = parts.solver.prepare(&parts.qp).is_ok());
+    let prep = count(|| prepared = solver.prepare(&qp).is_ok());
     let x0 = [0.0; NX];
     let fb = count(|| {
-        black_box(parts.solver.feedback(&parts.qp, &x0, &mut parts.solution));
+        black_box(solver.feedback(&qp, &x0, &mut solution));
     });
     let unit = board::COUNT_UNIT;
     crate::out!("== breakdown of one RTI step ({}) ==", unit);
@@ -73,7 +60,7 @@ pub fn run(parts: &mut Parts, model: &Robot, options: &ControllerOptions<f32, NU
     );
     crate::out!(
         "QP feedback (cold active set, {} iterations): {}",
-        parts.solution.iterations,
+        solution.iterations,
         fb
     );
 }

@@ -4,12 +4,10 @@
 use core::cell::Cell;
 use core::f32::consts::{PI, TAU};
 
-use mpc_runtime::controller::{
-    ControlStatus, Controller, ControllerOptions, Estimator, SolverType,
-};
 use mpc_runtime::nlp::Clock;
 use mpc_runtime::qp::CondensingActiveSet;
 use mpc_runtime::{OcpModel, Real};
+use pendulum_controller::{ControlStatus, Controller, ControllerOptions, Estimator, SolverType};
 
 use crate::board;
 use crate::fixed::Fixed;
