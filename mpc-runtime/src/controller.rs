@@ -694,6 +694,178 @@ pub fn seconds_to_us<T: Real>(s: T) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::nlp::ddp::DdpSettings;
+    use crate::nlp::sqp::SqpSettings;
+    use crate::nlp::test_models::Pendulum;
+    use crate::nlp::NoClock;
+    use crate::qp::QpSettings;
+
+    const N: usize = 30;
+    type Dense = CondensingActiveSet<f64, 2, 1, N, N>;
+    type Backend = NlpBackend<f64, Dense, 2, 1, N>;
+    const UMAX: f64 = 8.0;
+    /// The plant's step between two calls, s.
+    const STEP: f64 = 0.02;
+
+    fn swing_up() -> OcpDefinition<f64, 2, 1, N> {
+        let mut def = OcpDefinition::new(1.5);
+        def.x_ref = [core::f64::consts::PI, 0.0];
+        def.q = [1.0, 0.1];
+        def.r = [0.05];
+        def.q_terminal = [50.0, 5.0];
+        def.lbu = [-UMAX];
+        def.ubu = [UMAX];
+        def
+    }
+
+    fn settings(cycle: f64, rti: bool) -> MpcSettings<f64> {
+        MpcSettings {
+            mpc_cycle_dt: cycle,
+            jump_after: 1.0,
+            real_time_iteration: rti,
+            warm_start: true,
+            fallback_on_solver_fail: true,
+        }
+    }
+
+    fn sqp() -> Backend {
+        Backend::Sqp(SqpSolver::new(
+            SqpSettings::default(),
+            Dense::new(QpSettings::default()),
+        ))
+    }
+
+    /// `steps` calls every `STEP` from hanging down; the final state.
+    fn closed_loop(mpc: &mut Mpc<f64, Pendulum, Backend, 2, 1, N>, steps: usize) -> [f64; 2] {
+        let plant = Pendulum { g: 9.81 };
+        let mut x = [0.0, 0.0];
+        for k in 0..steps {
+            let u = mpc.step(&x, k as f64 * STEP, false, &NoClock, &NoHooks);
+            assert!(u[0].abs() <= UMAX);
+            mpc.prepare(&NoClock);
+            const SUBSTEPS: usize = 10;
+            for _ in 0..SUBSTEPS {
+                x = plant.discrete(&x, &u, STEP / SUBSTEPS as f64);
+            }
+        }
+        x
+    }
+
+    #[test]
+    fn every_solver_swings_up_through_the_generic_controller() {
+        let ddp = Backend::Ddp(DdpSolver::new(DdpSettings::default()));
+        for (solver, rti) in [(sqp(), false), (sqp(), true), (ddp, false)] {
+            let mut mpc = Mpc::new(settings(0.0, rti), Pendulum { g: 9.81 }, swing_up(), solver);
+            let x = closed_loop(&mut mpc, 150);
+            assert!(
+                (x[0] - core::f64::consts::PI).abs() < 0.05 && x[1].abs() < 0.2,
+                "rti {rti}: not upright: {x:?}"
+            );
+            assert!(matches!(mpc.last_status(), ControlStatus::Solved(_)));
+        }
+    }
+
+    #[test]
+    fn the_input_is_held_between_solves() {
+        let mut mpc = Mpc::new(settings(0.1, true), Pendulum { g: 9.81 }, swing_up(), sqp());
+        let x = [0.2, 0.0];
+        let u0 = mpc.step(&x, 0.0, false, &NoClock, &NoHooks);
+        assert!(matches!(mpc.last_status(), ControlStatus::Solved(_)));
+        for k in 1..5 {
+            let u = mpc.step(&x, k as f64 * STEP, false, &NoClock, &NoHooks);
+            assert_eq!(mpc.last_status(), ControlStatus::Held);
+            assert_eq!(u, u0);
+        }
+        mpc.step(&x, 0.1, false, &NoClock, &NoHooks);
+        assert!(matches!(mpc.last_status(), ControlStatus::Solved(_)));
+        // A gap beyond `jump_after` restarts: no plan, a solve at once.
+        mpc.step(&x, 5.0, false, &NoClock, &NoHooks);
+        assert_eq!(mpc.last_solve(), Some(5.0));
+    }
+
+    #[test]
+    fn a_failed_solve_falls_back_on_the_stored_plan_or_gives_zero() {
+        for fallback in [true, false] {
+            let mut s = settings(0.0, false);
+            s.fallback_on_solver_fail = fallback;
+            let mut mpc = Mpc::new(s, Pendulum { g: 9.81 }, swing_up(), sqp());
+            let x = [0.2, 0.0];
+            mpc.step(&x, 0.0, false, &NoClock, &NoHooks);
+            let plan = *mpc.stored().expect("a plan after a solve");
+            // The model breaks: its evaluations are NaN.
+            mpc.model_mut().g = f64::NAN;
+            let u = mpc.step(&x, STEP, false, &NoClock, &NoHooks);
+            if fallback {
+                assert_eq!(
+                    mpc.last_status(),
+                    ControlStatus::Fallback(NlpStatus::NanDetected)
+                );
+                assert_eq!(u, plan.u[1]);
+                assert!(u[0] != 0.0);
+            } else {
+                assert_eq!(
+                    mpc.last_status(),
+                    ControlStatus::Failed(NlpStatus::NanDetected)
+                );
+                assert_eq!(u, [0.0]);
+                assert!(mpc.stored().is_none());
+            }
+        }
+    }
+
+    #[test]
+    fn inputs_are_clipped_to_the_bounds_and_made_finite() {
+        let mpc = Mpc::new(
+            settings(0.0, false),
+            Pendulum { g: 9.81 },
+            swing_up(),
+            sqp(),
+        );
+        assert_eq!(mpc.clip(&[100.0]), [UMAX]);
+        assert_eq!(mpc.clip(&[-100.0]), [-UMAX]);
+        assert_eq!(mpc.clip(&[f64::NAN]), [0.0]);
+    }
+
+    #[test]
+    fn the_warm_start_keeps_the_cheapest_of_its_guesses() {
+        /// Tries a push either way as well as none.
+        struct Pushes;
+        impl Hooks<f64, 2, 1, N> for Pushes {
+            fn warm_start_inputs(
+                &self,
+                ocp: &OcpDefinition<f64, 2, 1, N>,
+                _x: &[f64; 2],
+            ) -> WarmStarts<f64, 1> {
+                let mut w = WarmStarts::new();
+                for push in [0.0, 0.5, -0.5] {
+                    assert!(w.push([push * ocp.ubu[0]]));
+                }
+                w
+            }
+        }
+        let x = [0.0, 0.0];
+        let mut plain = Mpc::new(
+            settings(0.0, false),
+            Pendulum { g: 9.81 },
+            swing_up(),
+            sqp(),
+        );
+        plain.step(&x, 0.0, false, &NoClock, &NoHooks);
+        let mut pushed = Mpc::new(
+            settings(0.0, false),
+            Pendulum { g: 9.81 },
+            swing_up(),
+            sqp(),
+        );
+        pushed.step(&x, 0.0, false, &NoClock, &Pushes);
+        // Hanging at rest, zero input is a stationary point; a push finds the swing-up.
+        assert!(
+            pushed.stats().cost < plain.stats().cost,
+            "{} vs {}",
+            pushed.stats().cost,
+            plain.stats().cost
+        );
+    }
 
     #[test]
     fn any_positive_budget_is_a_budget() {

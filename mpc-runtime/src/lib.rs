@@ -28,6 +28,14 @@
 //! }
 //! ```
 //!
+//! Every NLP solver (SQP, SQP-RTI, DDP) has this one calling convention,
+//! [`nlp::NlpSolver`]: it is told the time since the last step and moves its iterate ahead
+//! itself. [`controller::Mpc`] is a generic MPC controller around one of them (a solve every
+//! cycle, the input held in between, warm start, fallback on the stored plan, clipping, one
+//! deadline per call, statuses); what a model's user knows beyond the OCP comes in through
+//! [`controller::Hooks`]. The double pendulum's controller (the `pendulum-controller` crate) is
+//! one user of it, the cart-pole's closed loop (`examples/src/own_model.rs`) another.
+//!
 //! All memory is sized at compile time from the problem's dimensions (const generics), built
 //! once and reused by every solve. Solvers return statuses and never panic.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]

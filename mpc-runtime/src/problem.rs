@@ -81,28 +81,25 @@ pub trait OcpModel<T: Real, const NX: usize, const NU: usize> {
         w: &[T; NX],
     ) -> StateQuadratic<T, NX>;
 
-    /// One shooting interval with the constant joint-torque disturbance `d` (N m on each joint,
-    /// added to the torques of the inputs) in place of the model's own, with the sensitivities
-    /// with respect to state and input and `D[i][j] = d x_next[i] / d d[j]`. `None` (the
-    /// default) when the model takes no disturbance: the offset-free estimator needs it
-    /// (`docs/estimator.md` §3).
+    /// One shooting interval with the constant input disturbance `d` (`ND` of them, each
+    /// added where the model says, for example to the torque of a joint) in place of the
+    /// model's own, with the sensitivities with respect to state and input and
+    /// `D[i][j] = d x_next[i] / d d[j]`. `None` (the default) when the model takes no
+    /// disturbance of dimension `ND`: an offset-free estimator needs it.
     #[allow(clippy::type_complexity)]
-    fn disturbed_sensitivity(
+    fn disturbed_sensitivity<const ND: usize>(
         &self,
         _x: &[T; NX],
         _u: &[T; NU],
-        _d: &[T; JOINTS],
+        _d: &[T; ND],
         _dt: T,
-    ) -> Option<(Sensitivity<T, NX, NU>, [[T; JOINTS]; NX])> {
+    ) -> Option<(Sensitivity<T, NX, NU>, [[T; ND]; NX])> {
         None
     }
 
-    /// Sets the constant joint-torque disturbance every later evaluation adds to the inputs'
-    /// torques; `false` (the default) when the model takes none.
-    fn set_disturbance(&mut self, _d: &[T; JOINTS]) -> bool {
+    /// Sets the constant disturbance (dimension `ND`) every later evaluation adds; `false`
+    /// (the default) when the model takes none of that dimension.
+    fn set_disturbance<const ND: usize>(&mut self, _d: &[T; ND]) -> bool {
         false
     }
 }
-
-/// Joints of the double pendulum: the number of joint torques a disturbance acts on.
-pub const JOINTS: usize = 2;

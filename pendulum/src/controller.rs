@@ -9,6 +9,7 @@
 //! from the target, the warm-start guesses and the divergence check, the PID tracking and the
 //! torques on the two joints.
 
+use crate::estimator::JOINTS;
 use crate::estimator::{Ekf, EkfSettings, InputBuffer};
 use crate::options::{ControllerOptions, Estimator, OptionError, QpSolverKind, SolverType, NX};
 use mpc_runtime::controller::{
@@ -17,7 +18,7 @@ use mpc_runtime::controller::{
 use mpc_runtime::nlp::ddp::{DdpSettings, DdpSolver};
 use mpc_runtime::nlp::sqp::{SqpSettings, SqpSolver};
 use mpc_runtime::nlp::{Clock, OcpDefinition, SolveStats, Trajectory};
-use mpc_runtime::problem::{OcpModel, JOINTS};
+use mpc_runtime::problem::OcpModel;
 use mpc_runtime::qp::{CondensingActiveSet, OcpQpSolver, QpSettings, RiccatiIpm};
 use mpc_runtime::Real;
 

@@ -9,12 +9,15 @@
 
 use crate::controller::wrap_pi;
 use crate::options::{Actuation, NX};
-use mpc_runtime::problem::{OcpModel, Sensitivity, StateCost, StateQuadratic, JOINTS};
+use mpc_runtime::problem::{OcpModel, Sensitivity, StateCost, StateQuadratic};
 use mpc_runtime::Real;
 
 /// Entries of the input ring buffer: the delay window covers `INPUT_BUFFER_LEN` calls, 128 ms
 /// at 1 kHz, more than the longest `delay_compensation` (`docs/estimator.md` §2).
 pub const INPUT_BUFFER_LEN: usize = 128;
+
+/// Joints of the double pendulum: the number of joint torques a disturbance acts on.
+pub const JOINTS: usize = 2;
 
 /// States of the filter: the pendulum's and one disturbance torque per joint.
 pub const NE: usize = NX + JOINTS;
@@ -567,19 +570,32 @@ impl<T: Real, E: OcpModel<T, NX, JOINTS>, const NU: usize> OcpModel<T, NX, NU> f
         self.joints.state_cost(kind, x, x_ref, w)
     }
 
-    fn disturbed_sensitivity(
+    /// A torque per joint: `ND = JOINTS` (`None` for any other dimension).
+    fn disturbed_sensitivity<const ND: usize>(
         &self,
         x: &[T; NX],
         u: &[T; NU],
-        d: &[T; JOINTS],
+        d: &[T; ND],
         dt: T,
-    ) -> Option<(Sensitivity<T, NX, NU>, [[T; JOINTS]; NX])> {
-        Some(self.joint_sensitivity(x, u, d, dt))
+    ) -> Option<(Sensitivity<T, NX, NU>, [[T; ND]; NX])> {
+        let d: &[T; JOINTS] = d.as_slice().try_into().ok()?;
+        let (step, dd) = self.joint_sensitivity(x, u, d, dt);
+        let mut out = [[T::ZERO; ND]; NX];
+        for (row, dd_row) in out.iter_mut().zip(&dd) {
+            row.copy_from_slice(dd_row);
+        }
+        Some((step, out))
     }
 
-    fn set_disturbance(&mut self, d: &[T; JOINTS]) -> bool {
-        self.disturbance = *d;
-        true
+    /// A torque per joint: `ND = JOINTS` (`false` for any other dimension).
+    fn set_disturbance<const ND: usize>(&mut self, d: &[T; ND]) -> bool {
+        match d.as_slice().try_into() {
+            Ok(d) => {
+                self.disturbance = d;
+                true
+            }
+            Err(_) => false,
+        }
     }
 }
 

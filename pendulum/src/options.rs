@@ -3,9 +3,9 @@
 //! "Controller Options" table), typed, with the presets, the allowed ranges and the mapping to
 //! the OCP ([`ControllerOptions::ocp`]).
 
+use crate::estimator::JOINTS;
 use crate::estimator::{covariance_defect, EkfSettings};
 use mpc_runtime::nlp::OcpDefinition;
-use mpc_runtime::problem::JOINTS;
 use mpc_runtime::qp::IpmMode;
 use mpc_runtime::{Real, StateCost};
 
