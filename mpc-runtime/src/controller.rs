@@ -696,27 +696,15 @@ mod tests {
     use super::*;
     use crate::nlp::ddp::DdpSettings;
     use crate::nlp::sqp::SqpSettings;
-    use crate::nlp::test_models::Pendulum;
+    use crate::nlp::test_models::{swing_up, Pendulum, UMAX};
     use crate::nlp::NoClock;
     use crate::qp::QpSettings;
 
     const N: usize = 30;
     type Dense = CondensingActiveSet<f64, 2, 1, N, N>;
     type Backend = NlpBackend<f64, Dense, 2, 1, N>;
-    const UMAX: f64 = 8.0;
     /// The plant's step between two calls, s.
     const STEP: f64 = 0.02;
-
-    fn swing_up() -> OcpDefinition<f64, 2, 1, N> {
-        let mut def = OcpDefinition::new(1.5);
-        def.x_ref = [core::f64::consts::PI, 0.0];
-        def.q = [1.0, 0.1];
-        def.r = [0.05];
-        def.q_terminal = [50.0, 5.0];
-        def.lbu = [-UMAX];
-        def.ubu = [UMAX];
-        def
-    }
 
     fn settings(cycle: f64, rti: bool) -> MpcSettings<f64> {
         MpcSettings {
@@ -733,6 +721,16 @@ mod tests {
             SqpSettings::default(),
             Dense::new(QpSettings::default()),
         ))
+    }
+
+    /// A controller of full SQP solves at every call.
+    fn full_sqp() -> Mpc<f64, Pendulum, Backend, 2, 1, N> {
+        Mpc::new(
+            settings(0.0, false),
+            Pendulum { g: 9.81 },
+            swing_up(),
+            sqp(),
+        )
     }
 
     /// `steps` calls every `STEP` from hanging down; the final state.
@@ -844,21 +842,11 @@ mod tests {
             }
         }
         let x = [0.0, 0.0];
-        let mut plain = Mpc::new(
-            settings(0.0, false),
-            Pendulum { g: 9.81 },
-            swing_up(),
-            sqp(),
-        );
+        let mut plain = full_sqp();
         plain.step(&x, 0.0, false, &NoClock, &NoHooks);
-        let mut pushed = Mpc::new(
-            settings(0.0, false),
-            Pendulum { g: 9.81 },
-            swing_up(),
-            sqp(),
-        );
+        let mut pushed = full_sqp();
         pushed.step(&x, 0.0, false, &NoClock, &Pushes);
-        // Hanging at rest, zero input is a stationary point; a push finds the swing-up.
+        // From rest, a push either way finds a cheaper swing-up than the zero guess alone.
         assert!(
             pushed.stats().cost < plain.stats().cost,
             "{} vs {}",

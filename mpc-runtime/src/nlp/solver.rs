@@ -86,28 +86,48 @@ pub trait NlpSolver<T: Real, const NX: usize, const NU: usize, const N: usize> {
     fn stats(&self) -> &SolveStats<T>;
 }
 
+/// The methods SQP and DDP implement alike: the budget, the full solve (shift, then the
+/// solver's own iterations, `iterate_within`), the iterate and the statistics.
+macro_rules! common_solver_methods {
+    () => {
+        fn max_solve_time_us(&self) -> u64 {
+            self.settings.max_solve_time_us
+        }
+
+        fn solve_within<M: OcpModel<T, NX, NU>, C: Clock>(
+            &mut self,
+            model: &M,
+            def: &OcpDefinition<T, NX, NU, N>,
+            x0: &[T; NX],
+            elapsed: T,
+            clock: &C,
+            deadline: &mut Deadline,
+        ) -> NlpStatus {
+            self.w.shift_time(elapsed, &def.interval);
+            self.iterate_within(model, def, x0, clock, deadline)
+        }
+
+        fn iterate(&self) -> &Trajectory<T, NX, NU, N> {
+            &self.w
+        }
+
+        fn iterate_mut(&mut self) -> &mut Trajectory<T, NX, NU, N> {
+            &mut self.w
+        }
+
+        fn stats(&self) -> &SolveStats<T> {
+            &self.stats
+        }
+    };
+}
+
 impl<T, S, const NX: usize, const NU: usize, const N: usize> NlpSolver<T, NX, NU, N>
     for SqpSolver<T, S, NX, NU, N>
 where
     T: Real,
     S: OcpQpSolver<T, NX, NU, N>,
 {
-    fn max_solve_time_us(&self) -> u64 {
-        self.settings.max_solve_time_us
-    }
-
-    fn solve_within<M: OcpModel<T, NX, NU>, C: Clock>(
-        &mut self,
-        model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
-        x0: &[T; NX],
-        elapsed: T,
-        clock: &C,
-        deadline: &mut Deadline,
-    ) -> NlpStatus {
-        self.w.shift_time(elapsed, &def.interval);
-        self.iterate_within(model, def, x0, clock, deadline)
-    }
+    common_solver_methods!();
 
     /// Shifts, linearises, builds the QP and lets the QP solver condense and factorise.
     fn prepare<M: OcpModel<T, NX, NU>, C: Clock>(
@@ -145,39 +165,12 @@ where
         let w = self.w;
         SqpSolver::set_guess(self, &w);
     }
-
-    fn iterate(&self) -> &Trajectory<T, NX, NU, N> {
-        &self.w
-    }
-
-    fn iterate_mut(&mut self) -> &mut Trajectory<T, NX, NU, N> {
-        &mut self.w
-    }
-
-    fn stats(&self) -> &SolveStats<T> {
-        &self.stats
-    }
 }
 
 impl<T: Real, const NX: usize, const NU: usize, const N: usize> NlpSolver<T, NX, NU, N>
     for DdpSolver<T, NX, NU, N>
 {
-    fn max_solve_time_us(&self) -> u64 {
-        self.settings.max_solve_time_us
-    }
-
-    fn solve_within<M: OcpModel<T, NX, NU>, C: Clock>(
-        &mut self,
-        model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
-        x0: &[T; NX],
-        elapsed: T,
-        clock: &C,
-        deadline: &mut Deadline,
-    ) -> NlpStatus {
-        self.w.shift_time(elapsed, &def.interval);
-        self.iterate_within(model, def, x0, clock, deadline)
-    }
+    common_solver_methods!();
 
     /// DDP has no measurement-free half of an iteration (its backward pass starts from the
     /// roll-out from `x0`): the preparation only shifts the iterate.
@@ -215,18 +208,6 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> NlpSolver<T, NX,
         let w = self.w;
         DdpSolver::set_guess(self, &w);
     }
-
-    fn iterate(&self) -> &Trajectory<T, NX, NU, N> {
-        &self.w
-    }
-
-    fn iterate_mut(&mut self) -> &mut Trajectory<T, NX, NU, N> {
-        &mut self.w
-    }
-
-    fn stats(&self) -> &SolveStats<T> {
-        &self.stats
-    }
 }
 
 #[cfg(test)]
@@ -234,7 +215,7 @@ mod tests {
     use super::*;
     use crate::nlp::ddp::DdpSettings;
     use crate::nlp::sqp::SqpSettings;
-    use crate::nlp::test_models::{DoubleIntegrator, Pendulum};
+    use crate::nlp::test_models::{swing_up, DoubleIntegrator, Pendulum, UMAX};
     use crate::nlp::NoClock;
     use crate::qp::CondensingActiveSet;
 
@@ -242,18 +223,6 @@ mod tests {
     type Sqp = SqpSolver<f64, CondensingActiveSet<f64, 2, 1, N, N>, 2, 1, N>;
     /// The plant's step between two control calls, s.
     const STEP: f64 = 0.02;
-    const UMAX: f64 = 8.0;
-
-    fn swing_up() -> OcpDefinition<f64, 2, 1, N> {
-        let mut def = OcpDefinition::new(1.5);
-        def.x_ref = [core::f64::consts::PI, 0.0];
-        def.q = [1.0, 0.1];
-        def.r = [0.05];
-        def.q_terminal = [50.0, 5.0];
-        def.lbu = [-UMAX];
-        def.ubu = [UMAX];
-        def
-    }
 
     #[test]
     fn sqp_with_the_shift_inside_gives_the_iterate_of_the_manual_shift() {

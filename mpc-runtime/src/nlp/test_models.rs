@@ -1,5 +1,6 @@
 //! Small models for the solvers' own tests.
 
+use crate::nlp::OcpDefinition;
 use crate::problem::{OcpModel, Sensitivity, StateCost, StateQuadratic};
 
 /// A single pendulum `theta'' = -g sin(theta) + u`, explicit Euler; state `(theta, omega)`.
@@ -68,4 +69,19 @@ fn linear_cost(x: &[f64; 2], x_ref: &[f64; 2], w: &[f64; 2]) -> StateQuadratic<f
         grad: [w[0] * r[0], w[1] * r[1]],
         hess: [[w[0], 0.0], [0.0, w[1]]],
     }
+}
+
+/// The input bound of [`swing_up`].
+pub const UMAX: f64 = 8.0;
+
+/// The [`Pendulum`]'s swing-up to upright over 1.5 s with inputs bounded by [`UMAX`].
+pub fn swing_up<const N: usize>() -> OcpDefinition<f64, 2, 1, N> {
+    let mut def = OcpDefinition::new(1.5);
+    def.x_ref = [core::f64::consts::PI, 0.0];
+    def.q = [1.0, 0.1];
+    def.r = [0.05];
+    def.q_terminal = [50.0, 5.0];
+    def.lbu = [-UMAX];
+    def.ubu = [UMAX];
+    def
 }
