@@ -209,7 +209,7 @@ impl Controller for PdStabiliser {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum ControllerKind {
-    /// The NMPC controller of the seed paper (mpc-runtime).
+    /// The NMPC controller of the seed paper (pendulum-controller on mpc-runtime).
     Mpc,
     /// The fully actuated PD stabiliser (breaks the rules: for testing only).
     Pd,

@@ -389,7 +389,7 @@ fn main() -> ! {
     let options = swing_up::options(ControllerOptions::pendubot());
     let model = Robot::Pendubot(generated::pendubot_sim::Model::new(p));
     // The breakdown borrows the QP solver of a controller built for it.
-    let mpc = build(options.clone(), model.clone(), storage.controller);
+    let mpc = build(options.clone(), model, storage.controller);
     match mpc.mpc_mut().solver_mut() {
         NlpBackend::Sqp(sqp) => profile::run(&mut sqp.qp_solver, &model, &options),
         NlpBackend::Ddp(_) => unreachable!("the profile's options pick SQP-RTI"),

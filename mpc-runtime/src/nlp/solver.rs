@@ -245,14 +245,14 @@ mod tests {
         assert_eq!(sqp.w.u, manual.w.u);
         assert_eq!(sqp.w.x, manual.w.x);
         // The shift matters: without it the first iterations differ.
-        let mut unshifted = manual.clone();
-        unshifted.set_guess(&sqp.w);
-        let mut once = SqpSettings::default();
-        once.nlp_max_iter = 1;
+        let once = SqpSettings {
+            nlp_max_iter: 1,
+            ..SqpSettings::default()
+        };
         let mut a = Sqp::new(once, Default::default());
         let mut b = Sqp::new(once, Default::default());
-        a.set_guess(&unshifted.w);
-        b.set_guess(&unshifted.w);
+        a.set_guess(&sqp.w);
+        b.set_guess(&sqp.w);
         a.solve(&model, &def, &x, elapsed, &NoClock);
         b.solve(&model, &def, &x, 0.0, &NoClock);
         assert_ne!(a.w.u, b.w.u);
