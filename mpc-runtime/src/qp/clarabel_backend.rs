@@ -1,7 +1,8 @@
 //! Host-only backend: the [`OcpQp`] handed to Clarabel as a sparse QP (feature `clarabel`).
 //!
 //! Variables are `x_0, u_0, x_1, u_1, .., x_N` followed by one slack per soft bound side. The
-//! initial state and the dynamics are equality rows, every finite bound one non-negative row, so
+//! initial state and the dynamics are equality rows, every finite bound side (of a variable or of
+//! a general row `C_k x_k + D_k u_k`) one non-negative row, so
 //! Clarabel's duals map one to one onto the multipliers of [`OcpQpSolution`].
 
 // Index loops mirror the matrix layout.
@@ -70,12 +71,13 @@ enum Target {
     U(usize, usize),
     X(usize, usize),
     XN(usize),
+    G(usize, usize),
 }
 
-impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpQpSolver<T, NX, NU, N>
-    for ClarabelOcpQp
+impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
+    OcpQpSolver<T, NX, NU, N, NC> for ClarabelOcpQp
 {
-    fn prepare(&mut self, qp: &OcpQp<T, NX, NU, N>) -> Result<(), QpStatus> {
+    fn prepare(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) -> Result<(), QpStatus> {
         match check_data(qp) {
             Err(QpStatus::NonFiniteData) => Err(QpStatus::NonFiniteData),
             // Empty bound pairs are left to Clarabel's infeasibility detection.
@@ -85,12 +87,12 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpQpSolver<T, N
 
     fn feedback(
         &mut self,
-        qp: &OcpQp<T, NX, NU, N>,
+        qp: &OcpQp<T, NX, NU, N, NC>,
         x0: &[T; NX],
-        sol: &mut OcpQpSolution<T, NX, NU, N>,
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
     ) -> QpStatus {
         self.last_status = None;
-        if let Err(s) = OcpQpSolver::<T, NX, NU, N>::prepare(self, qp) {
+        if let Err(s) = OcpQpSolver::<T, NX, NU, N, NC>::prepare(self, qp) {
             return s;
         }
         if !x0.iter().all(|v| v.is_finite()) {
@@ -164,6 +166,22 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpQpSolver<T, N
                 }
             }
         }
+        // General rows: `var` is unused, the coefficients are `C_k`, `D_k` (see `Target::G`).
+        for k in 0..N {
+            for r in 0..NC {
+                for (sign, b) in [(1.0, f(qp.ug[k][r])), (-1.0, -f(qp.lg[k][r]))] {
+                    if b.is_finite() {
+                        let slack = if qp.soft_g[r] {
+                            ns += 1;
+                            ns
+                        } else {
+                            0
+                        };
+                        bound_rows.push((0, sign, b, slack, Target::G(k, r)));
+                    }
+                }
+            }
+        }
         let nvar = nz + ns;
         q.resize(nvar, 0.0);
         for s in 0..ns {
@@ -192,9 +210,18 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpQpSolver<T, N
             }
         }
         let n_eq = b.len();
-        for &(var, sign, bb, slack, _) in &bound_rows {
+        for &(var, sign, bb, slack, target) in &bound_rows {
             let row = b.len();
-            a.push(row, var, sign);
+            if let Target::G(k, r) = target {
+                for i in 0..NX {
+                    a.push(row, xi(k) + i, sign * f(qp.c_mat[k][r][i]));
+                }
+                for c in 0..NU {
+                    a.push(row, ui(k) + c, sign * f(qp.d_mat[k][r][c]));
+                }
+            } else {
+                a.push(row, var, sign);
+            }
             if slack > 0 {
                 a.push(row, nz + slack - 1, -1.0);
             }
@@ -252,6 +279,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpQpSolver<T, N
                 sol.u[k][r] = T::lit(x[ui(k) + r]);
                 sol.lam_u[k][r] = T::ZERO;
             }
+            sol.lam_g[k] = [T::ZERO; NC];
         }
         for i in 0..NX {
             sol.x_n[i] = T::lit(x[xi(N) + i]);
@@ -263,6 +291,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpQpSolver<T, N
                 Target::U(k, r) => sol.lam_u[k][r] += l,
                 Target::X(k, i) => sol.lam_x[k][i] += l,
                 Target::XN(i) => sol.lam_x_n[i] += l,
+                Target::G(k, r) => sol.lam_g[k][r] += l,
             }
         }
         status

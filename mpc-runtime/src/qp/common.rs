@@ -9,8 +9,14 @@ use crate::real::Real;
 
 /// Checks that all cost and dynamics data are finite and no bound is NaN
 /// ([`QpStatus::NonFiniteData`]), and that no bound pair is empty ([`QpStatus::Infeasible`]).
-pub(crate) fn check_data<T: Real, const NX: usize, const NU: usize, const N: usize>(
-    qp: &OcpQp<T, NX, NU, N>,
+pub(crate) fn check_data<
+    T: Real,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NC: usize,
+>(
+    qp: &OcpQp<T, NX, NU, N, NC>,
 ) -> Result<(), QpStatus> {
     // Without short-circuiting (one pass the compiler vectorises): the data are valid in every
     // call that matters.
@@ -32,7 +38,11 @@ pub(crate) fn check_data<T: Real, const NX: usize, const NU: usize, const N: usi
         && no_nan(qp.lbx.as_flattened())
         && no_nan(qp.ubx.as_flattened())
         && no_nan(&qp.lbx_n)
-        && no_nan(&qp.ubx_n);
+        && no_nan(&qp.ubx_n)
+        && finite(qp.c_mat.as_flattened().as_flattened())
+        && finite(qp.d_mat.as_flattened().as_flattened())
+        && no_nan(qp.lg.as_flattened())
+        && no_nan(qp.ug.as_flattened());
     if !ok {
         return Err(QpStatus::NonFiniteData);
     }
@@ -45,6 +55,7 @@ pub(crate) fn check_data<T: Real, const NX: usize, const NU: usize, const N: usi
     if bad(qp.lbu.as_flattened(), qp.ubu.as_flattened())
         || bad(qp.lbx[from..].as_flattened(), qp.ubx[from..].as_flattened())
         || bad(&qp.lbx_n, &qp.ubx_n)
+        || bad(qp.lg.as_flattened(), qp.ug.as_flattened())
     {
         return Err(QpStatus::Infeasible);
     }
@@ -53,8 +64,14 @@ pub(crate) fn check_data<T: Real, const NX: usize, const NU: usize, const N: usi
 
 /// State bounds `(lb, ub)` of node `j` (`1..=N`).
 #[inline(always)]
-pub(crate) fn node_bounds<T: Real, const NX: usize, const NU: usize, const N: usize>(
-    qp: &OcpQp<T, NX, NU, N>,
+pub(crate) fn node_bounds<
+    T: Real,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NC: usize,
+>(
+    qp: &OcpQp<T, NX, NU, N, NC>,
     j: usize,
 ) -> (&[T; NX], &[T; NX]) {
     if j < N {
@@ -66,11 +83,18 @@ pub(crate) fn node_bounds<T: Real, const NX: usize, const NU: usize, const N: us
 
 /// Given `sol.u`, `x0` and the bound multipliers in `sol`, fills the states by forward
 /// simulation and the dynamics multipliers by the backward sweep of the stationarity
-/// conditions in the states (`pi_{k-1} = Q_k x_k + S_k' u_k + q_k + A_k' pi_k + lam_x_k`).
-pub(crate) fn expand_states_and_pi<T: Real, const NX: usize, const NU: usize, const N: usize>(
-    qp: &OcpQp<T, NX, NU, N>,
+/// conditions in the states
+/// (`pi_{k-1} = Q_k x_k + S_k' u_k + q_k + A_k' pi_k + lam_x_k + C_k' lam_g_k`).
+pub(crate) fn expand_states_and_pi<
+    T: Real,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NC: usize,
+>(
+    qp: &OcpQp<T, NX, NU, N, NC>,
     x0: &[T; NX],
-    sol: &mut OcpQpSolution<T, NX, NU, N>,
+    sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
 ) {
     let z = T::ZERO;
     let mut x = *x0;
@@ -100,6 +124,9 @@ pub(crate) fn expand_states_and_pi<T: Real, const NX: usize, const NU: usize, co
             }
             for m in 0..NX {
                 s += qp.a[k][m][i] * pi[m];
+            }
+            for r in 0..NC {
+                s += qp.c_mat[k][r][i] * sol.lam_g[k][r];
             }
             *npi = s;
         }

@@ -13,15 +13,21 @@
 //! `Phi_k x0 + phi_k` (matrix-vector products), iterates, and expands the primal-dual solution by
 //! a forward simulation and a backward multiplier sweep.
 //!
+//! A general row `lg <= C_k x_k + D_k u_k <= ug` condenses like a state-bound row: its dense row
+//! is `C_k Gamma_k + D_k E_k` (pre-multiplied by `L^{-1}`, nonzero on the inputs `u_0..u_k`) and
+//! its offset `C_k (Phi_k x0 + phi_k)`.
+//!
 //! # Soft bounds
 //!
-//! Each soft state bound row `(k, i)` with a finite side gets one slack `s >= 0` shared by both
-//! sides, `lb - s <= x_ki <= ub + s`, with the cost `soft_linear * s + soft_quadratic / 2 * s^2`
-//! (equal to the two-slack formulation of [`OcpQp`] whenever `lb <= ub`). The slacks are extra
-//! dense variables: `NZ` (a const parameter the user picks, checked `NZ >= N * NU` at compile
-//! time) is the number of dense variables, so `NZ - N * NU` slacks fit. A problem with more soft
-//! rows than that, or with a negative `soft_linear`, is refused by `prepare` with
-//! [`QpStatus::NumericalFailure`]. The method needs a strictly convex slack cost; a zero
+//! Each soft row (a state bound `(k, i)` or a general row `(k, r)`) with a finite side gets one
+//! slack `s >= 0` shared by both sides, `lb - s <= x_ki <= ub + s`, with the cost
+//! `soft_linear * s + soft_quadratic / 2 * s^2` (equal to the two-slack formulation of [`OcpQp`]
+//! whenever `lb <= ub`). The slacks are extra dense variables: `NZ` is the number of dense
+//! variables, `N * NU` inputs and `NZ - N * NU` slacks, computed from the problem by
+//! [`dense_variables`](super::dense_variables) and checked `NZ >= N * NU` at compile time. A
+//! problem with more soft rows than fit is refused by `prepare` with
+//! [`QpStatus::SlackCapacity`] (naming the size it needs), one with a negative `soft_linear`
+//! with [`QpStatus::NumericalFailure`]. The method needs a strictly convex slack cost; a zero
 //! `soft_quadratic` is replaced by [`MIN_SLACK_CURVATURE`].
 //!
 //! The slacks' non-negativity rows are kept out of the working set. Minimising over the slack,
@@ -137,7 +143,14 @@ fn propagate_rows<T: Real, const NX: usize, const NU: usize, const N: usize, con
 
 /// The data `prepare` computes: everything that does not depend on `x0`.
 #[derive(Clone)]
-struct Condensed<T, const NX: usize, const NU: usize, const N: usize, const NZ: usize> {
+struct Condensed<
+    T,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NZ: usize,
+    const NC: usize,
+> {
     prepared: bool,
     /// Number of condensed inputs `N * NU`.
     nv: usize,
@@ -175,11 +188,23 @@ struct Condensed<T, const NX: usize, const NU: usize, const N: usize, const NZ: 
     /// `y`-space bounds of state rows in hard mode.
     sbu: [[T; NX]; N],
     sbl: [[T; NX]; N],
+    /// `L^{-1} (C_k Gamma_k + D_k E_k)[r, :]`, nonzero in entries `row_start(k)..nv`.
+    grow: [[[T; NZ]; NC]; N],
+    /// `C_k Phi_k` and `C_k phi_k` (`Phi_0 = I`, `phi_0 = 0`): the offsets of general rows.
+    gphi: [[[T; NX]; NC]; N],
+    gphic: [[T; NC]; N],
+    /// Whether general row `(k, r)` has a finite bound, and its slack index or [`NO_SLACK`].
+    has_g: [[bool; NC]; N],
+    gslack: [[usize; NC]; N],
+    /// `y`-space bounds of general rows in hard mode.
+    gbu: [[T; NC]; N],
+    gbl: [[T; NC]; N],
 }
 
 /// A constraint row of the least-distance problem: `id < nv` is an input bound, `nv <= id < NZ`
 /// the non-negativity of slack coordinate `id` (it only ever enters the working set to turn its
-/// elastic row back to hard), `id >= NZ` state row `id - NZ = k * NX + i` (node `k + 1`).
+/// elastic row back to hard), `NZ <= id < NZ + N * NX` state row `id - NZ = k * NX + i`
+/// (node `k + 1`), `id >= NZ + N * NX` general row `id - NZ - N * NX = k * NC + r` (stage `k`).
 /// `upper` picks the side; `elastic` is the mode of a soft state row (see the module
 /// documentation; always false for other rows).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -200,8 +225,39 @@ impl Entry {
     }
 }
 
-impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
-    Condensed<T, NX, NU, N, NZ>
+/// Where a constraint row with `id >= NZ` lives.
+#[derive(Clone, Copy)]
+enum Located {
+    /// State bound `(k, i)` of node `k + 1`.
+    State(usize, usize),
+    /// General row `(k, r)` of stage `k`.
+    General(usize, usize),
+}
+
+/// The state or general row of `id >= NZ` (see [`Entry`]).
+#[inline(always)]
+const fn locate<const NX: usize, const N: usize, const NZ: usize, const NC: usize>(
+    id: usize,
+) -> Located {
+    let sr = id - NZ;
+    if sr < N * NX {
+        Located::State(sr / NX, sr % NX)
+    } else {
+        let gr = sr - N * NX;
+        // (`NC >= 1` whenever a general row exists.)
+        let nc = if NC == 0 { 1 } else { NC };
+        Located::General(gr / nc, gr % nc)
+    }
+}
+
+impl<
+        T: Real,
+        const NX: usize,
+        const NU: usize,
+        const N: usize,
+        const NZ: usize,
+        const NC: usize,
+    > Condensed<T, NX, NU, N, NZ, NC>
 {
     fn new() -> Self {
         let z = T::ZERO;
@@ -225,6 +281,22 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
             bl: [z; NZ],
             sbu: [[z; NX]; N],
             sbl: [[z; NX]; N],
+            grow: [[[z; NZ]; NC]; N],
+            gphi: [[[z; NX]; NC]; N],
+            gphic: [[z; NC]; N],
+            has_g: [[false; NC]; N],
+            gslack: [[NO_SLACK; NC]; N],
+            gbu: [[z; NC]; N],
+            gbl: [[z; NC]; N],
+        }
+    }
+
+    /// The slack index of row `id >= NZ` ([`NO_SLACK`] for a hard row).
+    #[inline(always)]
+    fn slack_index(&self, id: usize) -> usize {
+        match locate::<NX, N, NZ, NC>(id) {
+            Located::State(k, i) => self.slack[k][i],
+            Located::General(k, r) => self.gslack[k][r],
         }
     }
 
@@ -237,32 +309,30 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         } else if e.id < NZ {
             (&[], 0, e.id)
         } else {
-            let sr = e.id - NZ;
-            let (k, i) = (sr / NX, sr % NX);
-            let lo = row_start::<NU, N>(k);
             let s = if e.elastic {
-                self.slack[k][i]
+                self.slack_index(e.id)
             } else {
                 NO_SLACK
             };
-            (&self.srow[k][i][lo..self.nv], lo, s)
+            let (row, k) = match locate::<NX, N, NZ, NC>(e.id) {
+                Located::State(k, i) => (&self.srow[k][i], k),
+                Located::General(k, r) => (&self.grow[k][r], k),
+            };
+            let lo = row_start::<NU, N>(k);
+            (&row[lo..self.nv], lo, s)
         }
     }
 
     /// Whether `e` is a soft state row (one that has a mode).
     #[inline(always)]
     fn is_soft(&self, e: Entry) -> bool {
-        e.id >= NZ && {
-            let sr = e.id - NZ;
-            self.slack[sr / NX][sr % NX] != NO_SLACK
-        }
+        e.id >= NZ && self.slack_index(e.id) != NO_SLACK
     }
 
     /// The slack coordinate of soft row `e` (whatever its mode).
     #[inline(always)]
     fn slack_of(&self, e: Entry) -> usize {
-        let sr = e.id - NZ;
-        self.slack[sr / NX][sr % NX]
+        self.slack_index(e.id)
     }
 
     /// The Gram diagonal term of an elastic row's slack coordinate.
@@ -326,13 +396,11 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                 self.bl[e.id]
             }
         } else {
-            let sr = e.id - NZ;
-            let (k, i) = (sr / NX, sr % NX);
-            let b = if e.upper {
-                self.sbu[k][i]
-            } else {
-                self.sbl[k][i]
+            let (bu, bl) = match locate::<NX, N, NZ, NC>(e.id) {
+                Located::State(k, i) => (self.sbu[k][i], self.sbl[k][i]),
+                Located::General(k, r) => (self.gbu[k][r], self.gbl[k][r]),
             };
+            let b = if e.upper { bu } else { bl };
             if e.elastic {
                 b - self.l_over_q
             } else {
@@ -344,7 +412,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
 
 /// The working set and the feedback workspace.
 #[derive(Clone)]
-struct Work<T, const NX: usize, const N: usize, const NZ: usize> {
+struct Work<T, const NX: usize, const N: usize, const NZ: usize, const NC: usize> {
     /// `L^{-1} g(x0)` (inputs, then slacks).
     f: [T; NZ],
     y: [T; NZ],
@@ -361,9 +429,12 @@ struct Work<T, const NX: usize, const N: usize, const NZ: usize> {
     lw: [[T; NZ]; NZ],
     in_v: [bool; NZ],
     in_s: [[bool; NX]; N],
+    in_g: [[bool; NC]; N],
 }
 
-impl<T: Real, const NX: usize, const N: usize, const NZ: usize> Work<T, NX, N, NZ> {
+impl<T: Real, const NX: usize, const N: usize, const NZ: usize, const NC: usize>
+    Work<T, NX, N, NZ, NC>
+{
     fn new() -> Self {
         let z = T::ZERO;
         Self {
@@ -380,6 +451,7 @@ impl<T: Real, const NX: usize, const N: usize, const NZ: usize> Work<T, NX, N, N
             lw: [[z; NZ]; NZ],
             in_v: [false; NZ],
             in_s: [[false; NX]; N],
+            in_g: [[false; NC]; N],
         }
     }
 
@@ -387,8 +459,10 @@ impl<T: Real, const NX: usize, const N: usize, const NZ: usize> Work<T, NX, N, N
         if id < NZ {
             self.in_v[id] = on;
         } else {
-            let sr = id - NZ;
-            self.in_s[sr / NX][sr % NX] = on;
+            match locate::<NX, N, NZ, NC>(id) {
+                Located::State(k, i) => self.in_s[k][i] = on,
+                Located::General(k, r) => self.in_g[k][r] = on,
+            }
         }
     }
 
@@ -437,28 +511,47 @@ impl<T: Real, const NX: usize, const N: usize, const NZ: usize> Work<T, NX, N, N
 /// Full condensing with a warm-started dual active-set (Goldfarb-Idnani) solver.
 ///
 /// `NZ` is the number of dense variables: the `N * NU` inputs plus room for `NZ - N * NU` soft
-/// bound slacks (use `NZ = N * NU` without soft bounds).
+/// row slacks (use [`dense_variables`](super::dense_variables); `NZ = N * NU` without soft rows).
+/// `NC` is the number of general rows per stage (none by default).
 #[derive(Clone)]
-pub struct CondensingActiveSet<T, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
-{
+pub struct CondensingActiveSet<
+    T,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NZ: usize,
+    const NC: usize = 0,
+> {
     /// Solver settings (`tolerance` is the primal feasibility tolerance; `mode` is ignored).
     pub settings: QpSettings<T>,
     /// Start each feedback from the working set of the previous one.
     pub warm_start: bool,
-    d: Condensed<T, NX, NU, N, NZ>,
-    w: Work<T, NX, N, NZ>,
+    d: Condensed<T, NX, NU, N, NZ, NC>,
+    w: Work<T, NX, N, NZ, NC>,
 }
 
-impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize> Default
-    for CondensingActiveSet<T, NX, NU, N, NZ>
+impl<
+        T: Real,
+        const NX: usize,
+        const NU: usize,
+        const N: usize,
+        const NZ: usize,
+        const NC: usize,
+    > Default for CondensingActiveSet<T, NX, NU, N, NZ, NC>
 {
     fn default() -> Self {
         Self::new(QpSettings::default())
     }
 }
 
-impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
-    CondensingActiveSet<T, NX, NU, N, NZ>
+impl<
+        T: Real,
+        const NX: usize,
+        const NU: usize,
+        const N: usize,
+        const NZ: usize,
+        const NC: usize,
+    > CondensingActiveSet<T, NX, NU, N, NZ, NC>
 {
     /// A solver with the given settings and warm starting on.
     pub fn new(settings: QpSettings<T>) -> Self {
@@ -491,7 +584,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         self.d.ns
     }
 
-    fn prepare_impl(&mut self, qp: &OcpQp<T, NX, NU, N>) -> Result<(), QpStatus> {
+    fn prepare_impl(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) -> Result<(), QpStatus> {
         let d = &mut self.d;
         d.prepared = false;
         check_data(qp)?;
@@ -657,8 +750,57 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                 *v *= dr;
             }
         }
-        // State rows: which exist, slacks, and L^{-1} Gamma.
+        // Slack capacity: one slack per soft row with a finite side.
+        let needed = nv + qp.soft_rows();
+        if needed > NZ {
+            return Err(QpStatus::SlackCapacity { needed });
+        }
+        // General rows (from the raw Gamma_k = srow[k - 1], before its L^{-1} below).
         let mut ns = 0;
+        for k in 0..N {
+            let lo = row_start::<NU, N>(k);
+            for r in 0..NC {
+                let cr = &qp.c_mat[k][r];
+                let has = qp.lg[k][r].is_finite() || qp.ug[k][r].is_finite();
+                d.has_g[k][r] = has;
+                d.gslack[k][r] = NO_SLACK;
+                if !has {
+                    continue;
+                }
+                if qp.soft_g[r] {
+                    d.gslack[k][r] = nv + ns;
+                    ns += 1;
+                }
+                let row = &mut d.grow[k][r];
+                for v in row[lo..nv].iter_mut() {
+                    *v = z;
+                }
+                if k > 0 {
+                    for i in 0..NX {
+                        axpy(cr[i], &d.srow[k - 1][i][lo..nv], &mut row[lo..nv]);
+                    }
+                    for j in 0..NX {
+                        let mut s = z;
+                        for i in 0..NX {
+                            s += cr[i] * d.phi[k - 1][i][j];
+                        }
+                        d.gphi[k][r][j] = s;
+                    }
+                    d.gphic[k][r] = dot(cr, &d.phi_c[k - 1]);
+                } else {
+                    d.gphi[k][r] = *cr;
+                    d.gphic[k][r] = z;
+                }
+                for c in 0..NU {
+                    row[pos::<NU, N>(k, c)] += qp.d_mat[k][r][c];
+                }
+                for i in lo..nv {
+                    let s = row[i] - dot(&lf[i * NZ + lo..i * NZ + i], &row[lo..i]);
+                    row[i] = s * lf[i * NZ + i];
+                }
+            }
+        }
+        // State rows: which exist, slacks, and L^{-1} Gamma.
         for k in 0..N {
             let (lb, ub) = node_bounds(qp, k + 1);
             for i in 0..NX {
@@ -669,9 +811,6 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                     continue;
                 }
                 if qp.soft[i] {
-                    if nv + ns >= NZ {
-                        return Err(QpStatus::NumericalFailure);
-                    }
                     d.slack[k][i] = nv + ns;
                     ns += 1;
                 }
@@ -698,7 +837,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
     }
 
     /// Forms the `y`-space bounds for `x0`.
-    fn embed(&mut self, qp: &OcpQp<T, NX, NU, N>, x0: &[T; NX]) {
+    fn embed(&mut self, qp: &OcpQp<T, NX, NU, N, NC>, x0: &[T; NX]) {
         let d = &mut self.d;
         let w = &mut self.w;
         let nv = d.nv;
@@ -734,6 +873,19 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                 } else {
                     inf
                 };
+            }
+            for r in 0..NC {
+                if !d.has_g[k][r] {
+                    d.gbu[k][r] = inf;
+                    d.gbl[k][r] = inf;
+                    continue;
+                }
+                let off = dot(&d.gphi[k][r], x0) + d.gphic[k][r];
+                let lo = row_start::<NU, N>(k);
+                let mf = dot(&d.grow[k][r][lo..nv], &w.f[lo..nv]);
+                let (lb, ub) = (qp.lg[k][r], qp.ug[k][r]);
+                d.gbu[k][r] = if ub.is_finite() { ub - off + mf } else { inf };
+                d.gbl[k][r] = if lb.is_finite() { off - lb - mf } else { inf };
             }
         }
     }
@@ -772,6 +924,23 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                 let vu = val - d.sbu[k][i];
                 let vl = -val - d.sbl[k][i];
                 let id = NZ + k * NX + i;
+                if vu > worst {
+                    worst = vu;
+                    best = Entry::hard(id, true);
+                }
+                if vl > worst {
+                    worst = vl;
+                    best = Entry::hard(id, false);
+                }
+            }
+            for r in 0..NC {
+                if !d.has_g[k][r] || w.in_g[k][r] {
+                    continue;
+                }
+                let val = dot(&d.grow[k][r][lo..nv], &y[lo..nv]);
+                let vu = val - d.gbu[k][r];
+                let vl = -val - d.gbl[k][r];
+                let id = NZ + N * NX + k * NC + r;
                 if vu > worst {
                     worst = vu;
                     best = Entry::hard(id, true);
@@ -901,9 +1070,13 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
             let mut e = stored;
             let valid = if e.id < NZ {
                 e.id < self.d.nv
+            } else if e.id - NZ < N * (NX + NC) {
+                match locate::<NX, N, NZ, NC>(e.id) {
+                    Located::State(k, i) => self.d.has_row[k][i],
+                    Located::General(k, r) => self.d.has_g[k][r],
+                }
             } else {
-                let sr = e.id - NZ;
-                sr < N * NX && self.d.has_row[sr / NX][sr % NX]
+                false
             };
             if !valid {
                 continue;
@@ -1064,9 +1237,9 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
 
     fn expand(
         &mut self,
-        qp: &OcpQp<T, NX, NU, N>,
+        qp: &OcpQp<T, NX, NU, N, NC>,
         x0: &[T; NX],
-        sol: &mut OcpQpSolution<T, NX, NU, N>,
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
     ) {
         let d = &self.d;
         let w = &mut self.w;
@@ -1084,6 +1257,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                 sol.lam_u[k][c] = z;
             }
             sol.lam_x[k] = [z; NX];
+            sol.lam_g[k] = [z; NC];
         }
         sol.lam_x_n = [z; NX];
         for j in 0..w.nw {
@@ -1093,12 +1267,10 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
                 let (k, c) = stage_of::<NU, N>(e.id);
                 sol.lam_u[k][c] = l;
             } else if e.id >= NZ {
-                let sr = e.id - NZ;
-                let (k, i) = (sr / NX, sr % NX);
-                if k + 1 < N {
-                    sol.lam_x[k + 1][i] = l;
-                } else {
-                    sol.lam_x_n[i] = l;
+                match locate::<NX, N, NZ, NC>(e.id) {
+                    Located::State(k, i) if k + 1 < N => sol.lam_x[k + 1][i] = l,
+                    Located::State(_, i) => sol.lam_x_n[i] = l,
+                    Located::General(k, r) => sol.lam_g[k][r] = l,
                 }
             }
         }
@@ -1106,10 +1278,16 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
     }
 }
 
-impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
-    OcpQpSolver<T, NX, NU, N> for CondensingActiveSet<T, NX, NU, N, NZ>
+impl<
+        T: Real,
+        const NX: usize,
+        const NU: usize,
+        const N: usize,
+        const NZ: usize,
+        const NC: usize,
+    > OcpQpSolver<T, NX, NU, N, NC> for CondensingActiveSet<T, NX, NU, N, NZ, NC>
 {
-    fn prepare(&mut self, qp: &OcpQp<T, NX, NU, N>) -> Result<(), QpStatus> {
+    fn prepare(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) -> Result<(), QpStatus> {
         if N == 0 {
             return Err(QpStatus::NumericalFailure);
         }
@@ -1118,9 +1296,9 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
 
     fn feedback(
         &mut self,
-        qp: &OcpQp<T, NX, NU, N>,
+        qp: &OcpQp<T, NX, NU, N, NC>,
         x0: &[T; NX],
-        sol: &mut OcpQpSolution<T, NX, NU, N>,
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
     ) -> QpStatus {
         sol.iterations = 0;
         if !x0.iter().all(|x| x.is_finite()) {

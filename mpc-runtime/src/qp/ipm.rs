@@ -6,8 +6,8 @@
 //! [`RiccatiIpm::block_size`] stages (1 = no condensing, `N` = full condensing). A block has the
 //! state at its first node and the inputs of its stages as variables; the states inside it are
 //! eliminated (`x_j = Phi_j x_b + Gamma_j u_b + phi_j`), so their bounds become general
-//! constraints of the block. Larger blocks mean fewer, denser stages: fewer Riccati steps,
-//! larger Cholesky factors.
+//! constraints of the block, and so do the QP's general rows `C_k x_k + D_k u_k`. Larger blocks
+//! mean fewer, denser stages: fewer Riccati steps, larger Cholesky factors.
 //!
 //! # Interior point
 //!
@@ -185,7 +185,7 @@ impl<T: Real> Row<T> {
 
 /// Partially condensed Riccati interior-point solver.
 #[derive(Clone)]
-pub struct RiccatiIpm<T, const NX: usize, const NU: usize, const N: usize> {
+pub struct RiccatiIpm<T, const NX: usize, const NU: usize, const N: usize, const NC: usize = 0> {
     /// Tolerance, iteration limit and mode.
     pub settings: QpSettings<T>,
     /// Stages per partial-condensing block (clamped to `1..=N`; read by `prepare`).
@@ -222,6 +222,13 @@ pub struct RiccatiIpm<T, const NX: usize, const NU: usize, const N: usize> {
     urow: [[Row<T>; NU]; N],
     /// State rows of nodes `1..=N` (index `j - 1`).
     xrow: [[Row<T>; NX]; N],
+    /// General rows of stages `0..N`, and their coefficients in the block variables of their
+    /// stage's block `b`: `C_k Phi_k` (on `x_b`), `C_k Gamma_k + D_k E_k` (on `u_b`, the first
+    /// `(k - k0 + 1) NU` entries) and the offset `C_k phi_k`.
+    grow: [[Row<T>; NC]; N],
+    gdx: [[[T; NX]; NC]; N],
+    gdu: [[[[T; NU]; N]; NC]; N],
+    goff: [[T; NC]; N],
     soft_l: T,
     soft_q: T,
     // Iterate: block states (`x_b`, `b < nb`, plus the terminal), inputs, dynamics multipliers.
@@ -252,15 +259,17 @@ pub struct RiccatiIpm<T, const NX: usize, const NU: usize, const N: usize> {
     rt: [[[[T; NU]; N]; NU]; N],
 }
 
-impl<T: Real, const NX: usize, const NU: usize, const N: usize> Default
-    for RiccatiIpm<T, NX, NU, N>
+impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize> Default
+    for RiccatiIpm<T, NX, NU, N, NC>
 {
     fn default() -> Self {
         Self::new(QpSettings::default(), 1)
     }
 }
 
-impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX, NU, N> {
+impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
+    RiccatiIpm<T, NX, NU, N, NC>
+{
     /// A solver with the given settings and partial-condensing block size.
     pub fn new(settings: QpSettings<T>, block_size: usize) -> Self {
         let z = T::ZERO;
@@ -289,6 +298,10 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
             phic: [[z; NX]; N],
             urow: [[Row::new(); NU]; N],
             xrow: [[Row::new(); NX]; N],
+            grow: [[Row::new(); NC]; N],
+            gdx: [[[z; NX]; NC]; N],
+            gdu: [[[[z; NU]; N]; NC]; N],
+            goff: [[z; NC]; N],
             soft_l: z,
             soft_q: z,
             xb: [[z; NX]; N],
@@ -345,7 +358,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
         (self.bend(b) - self.start[b]) * NU
     }
 
-    fn prepare_impl(&mut self, qp: &OcpQp<T, NX, NU, N>) -> Result<(), QpStatus> {
+    fn prepare_impl(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) -> Result<(), QpStatus> {
         self.prepared = false;
         check_data(qp)?;
         let z = T::ZERO;
@@ -409,6 +422,27 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                 let phick = self.phic[k];
                 let gk = self.gam[k];
                 let g = |i: usize, c: usize| gk[i].as_flattened()[c];
+                // General rows of stage k in block variables.
+                for r in 0..NC {
+                    let cr = &qp.c_mat[k][r];
+                    for jj in 0..NX {
+                        let mut s = z;
+                        for l in 0..NX {
+                            s += cr[l] * phik[l][jj];
+                        }
+                        self.gdx[k][r][jj] = s;
+                    }
+                    self.goff[k][r] = dot(cr, &phick);
+                    let du = self.gdu[k][r].as_flattened_mut();
+                    for c in 0..loc {
+                        let mut s = z;
+                        for l in 0..NX {
+                            s += cr[l] * g(l, c);
+                        }
+                        du[c] = s;
+                    }
+                    du[loc..loc + NU].copy_from_slice(&qp.d_mat[k][r]);
+                }
                 let mut qphi = [[z; NX]; NX]; // Q_k Phi_k
                 for i in 0..NX {
                     for jj in 0..NX {
@@ -576,6 +610,17 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                 r.soft = qp.soft[i];
             }
         }
+        for k in 0..N {
+            for c in 0..NC {
+                let r = &mut self.grow[k][c];
+                *r = Row::new();
+                r.lo = qp.lg[k][c];
+                r.hi = qp.ug[k][c];
+                r.side[0].on = r.hi.is_finite();
+                r.side[1].on = r.lo.is_finite();
+                r.soft = qp.soft_g[c];
+            }
+        }
         self.soft_l = qp.soft_linear;
         // A negative curvature would make the QP unbounded in the slack; treat it as zero.
         self.soft_q = qp.soft_quadratic.max(T::ZERO);
@@ -614,6 +659,33 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
             )
     }
 
+    /// The block of stage `k` and the number of its block inputs a general row of `k` reads.
+    #[inline(always)]
+    fn general_span(&self, k: usize) -> (usize, usize) {
+        let b = self.node_block[k];
+        (b, (k - self.start[b] + 1) * NU)
+    }
+
+    /// Adds `f * (coefficients of general row (k, r))` to `gx` (on `x_b`, unless `b = 0`: `x_0`
+    /// is fixed) and `gu` (on `u_b`): the row's `D' lam` or `D' rho`.
+    fn add_general(
+        gx: &mut [[T; NX]; N],
+        gu: &mut [[T; NU]; N],
+        (b, mk, om): (usize, usize, usize),
+        (dx, du): (&[T; NX], &[T]),
+        f: T,
+    ) {
+        if b > 0 {
+            for a in 0..NX {
+                gx[b][a] += f * dx[a];
+            }
+        }
+        let gu = &mut gu.as_flattened_mut()[om..om + mk];
+        for c in 0..mk {
+            gu[c] += f * du[c];
+        }
+    }
+
     /// Constraint values `v` (or `dv` for a step) of every row.
     fn row_values(&mut self, step: bool) {
         let (xb, xt, u) = if step {
@@ -643,6 +715,19 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                 }
             }
         }
+        for k in 0..N {
+            let (b, mk) = self.general_span(k);
+            let uk = &u[self.start[b]..].as_flattened()[..mk];
+            for r in 0..NC {
+                let v =
+                    dot(&self.gdx[k][r], &xb[b]) + dot(&self.gdu[k][r].as_flattened()[..mk], uk);
+                if step {
+                    self.grow[k][r].dv = v;
+                } else {
+                    self.grow[k][r].v = v + self.goff[k][r];
+                }
+            }
+        }
     }
 
     fn for_each_row(&mut self, mut f: impl FnMut(&mut Row<T>)) {
@@ -650,6 +735,9 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
             f(r);
         }
         for r in self.xrow.as_flattened_mut() {
+            f(r);
+        }
+        for r in self.grow.as_flattened_mut() {
             f(r);
         }
     }
@@ -684,7 +772,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
 
     /// Stationarity and dynamics residuals at the iterate (`with_cost = false` gives the
     /// homogeneous part used by the infeasibility certificate). Returns the largest entry.
-    fn residuals(&mut self, qp: &OcpQp<T, NX, NU, N>, x0: &[T; NX], with_cost: bool) -> T {
+    fn residuals(&mut self, qp: &OcpQp<T, NX, NU, N, NC>, x0: &[T; NX], with_cost: bool) -> T {
         let z = T::ZERO;
         let nb = self.nb;
         let mut worst = z;
@@ -757,6 +845,16 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                 let ru = &mut self.ru.as_flattened_mut()[om..om + mj];
                 for c in 0..mj {
                     ru[c] += l * g[c];
+                }
+            }
+        }
+        for k in 0..N {
+            let (b, mk) = self.general_span(k);
+            for r in 0..NC {
+                let l = self.grow[k][r].signed();
+                if l != z {
+                    let coef = (&self.gdx[k][r], &self.gdu[k][r].as_flattened()[..mk]);
+                    Self::add_general(&mut self.rx, &mut self.ru, (b, mk, self.off_m[b]), coef, l);
                 }
             }
         }
@@ -897,7 +995,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
     }
 
     /// Backward Riccati factorisation of the Newton matrix for the current `Sigma`s.
-    fn factorise(&mut self, qp: &OcpQp<T, NX, NU, N>, reg: T) -> bool {
+    fn factorise(&mut self, qp: &OcpQp<T, NX, NU, N, NC>, reg: T) -> bool {
         let z = T::ZERO;
         let nb = self.nb;
         // Terminal P.
@@ -949,6 +1047,31 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                             st[a * NX + c] += f * dx[c];
                         }
                         for c in 0..mj {
+                            rt[a * m + c] += f * du[c];
+                        }
+                    }
+                }
+            }
+            for k in k0..k1 {
+                let mk = (k - k0 + 1) * NU;
+                for r in 0..NC {
+                    let sg = self.grow[k][r].sig_rho().0;
+                    if sg == z {
+                        continue;
+                    }
+                    let dx = &self.gdx[k][r];
+                    let du = &self.gdu[k][r].as_flattened()[..mk];
+                    for a in 0..NX {
+                        for c in 0..NX {
+                            qt[a][c] += sg * dx[a] * dx[c];
+                        }
+                    }
+                    for a in 0..mk {
+                        let f = sg * du[a];
+                        for c in 0..NX {
+                            st[a * NX + c] += f * dx[c];
+                        }
+                        for c in 0..mk {
                             rt[a * m + c] += f * du[c];
                         }
                     }
@@ -1061,6 +1184,22 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                     for c in 0..mj {
                         gu[c] += rho * g[c];
                     }
+                }
+            }
+        }
+        for k in 0..N {
+            let (b, mk) = self.general_span(k);
+            for r in 0..NC {
+                let rho = self.grow[k][r].sig_rho().1;
+                if rho != z {
+                    let coef = (&self.gdx[k][r], &self.gdu[k][r].as_flattened()[..mk]);
+                    Self::add_general(
+                        &mut self.gx,
+                        &mut self.gu,
+                        (b, mk, self.off_m[b]),
+                        coef,
+                        rho,
+                    );
                 }
             }
         }
@@ -1239,7 +1378,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
     }
 
     /// Tests the current (normalised) duals as a Farkas certificate of primal infeasibility.
-    fn infeasibility_certificate(&mut self, qp: &OcpQp<T, NX, NU, N>, x0: &[T; NX]) -> bool {
+    fn infeasibility_certificate(&mut self, qp: &OcpQp<T, NX, NU, N, NC>, x0: &[T; NX]) -> bool {
         let z = T::ZERO;
         let nb = self.nb;
         let mut nu = z;
@@ -1299,7 +1438,29 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
                 }
             }
         }
+        for k in 0..self.bend(0) {
+            for r in 0..NC {
+                let l = self.grow[k][r].signed();
+                for a in 0..NX {
+                    pim1[a] -= l * self.gdx[k][r][a];
+                }
+            }
+        }
         value += dot(&pim1, x0);
+        for k in 0..N {
+            for c in 0..NC {
+                let (r, off) = (&self.grow[k][c], self.goff[k][c]);
+                if r.soft {
+                    continue;
+                }
+                if r.side[0].on {
+                    value += r.side[0].lam * (r.hi - off);
+                }
+                if r.side[1].on {
+                    value += r.side[1].lam * (off - r.lo);
+                }
+            }
+        }
         for j in 1..=N {
             let off_j = !self.is_block_state(j);
             for i in 0..NX {
@@ -1331,7 +1492,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
     /// resulting equality-constrained QP by augmented-Lagrangian refinement on the same Riccati
     /// recursion (fixed penalty, factorised once), and accepts the result only if it satisfies
     /// the KKT conditions to the tolerance. Restores the iterate otherwise.
-    fn polish(&mut self, qp: &OcpQp<T, NX, NU, N>, x0: &[T; NX]) -> bool {
+    fn polish(&mut self, qp: &OcpQp<T, NX, NU, N, NC>, x0: &[T; NX]) -> bool {
         let z = T::ZERO;
         let tol = self.settings.tolerance;
         self.polish_attempts += 1;
@@ -1492,7 +1653,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
         ok
     }
 
-    fn run(&mut self, qp: &OcpQp<T, NX, NU, N>, x0: &[T; NX]) -> (QpStatus, u32) {
+    fn run(&mut self, qp: &OcpQp<T, NX, NU, N, NC>, x0: &[T; NX]) -> (QpStatus, u32) {
         let robust = self.settings.mode == IpmMode::Robust;
         let tol = self.settings.tolerance;
         self.initialise(x0);
@@ -1564,9 +1725,9 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
 
     fn expand(
         &self,
-        qp: &OcpQp<T, NX, NU, N>,
+        qp: &OcpQp<T, NX, NU, N, NC>,
         x0: &[T; NX],
-        sol: &mut OcpQpSolution<T, NX, NU, N>,
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
     ) {
         sol.u = self.u;
         for k in 0..N {
@@ -1583,14 +1744,19 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> RiccatiIpm<T, NX
         for i in 0..NX {
             sol.lam_x_n[i] = self.xrow[N - 1][i].signed();
         }
+        for k in 0..N {
+            for r in 0..NC {
+                sol.lam_g[k][r] = self.grow[k][r].signed();
+            }
+        }
         expand_states_and_pi(qp, x0, sol);
     }
 }
 
-impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpQpSolver<T, NX, NU, N>
-    for RiccatiIpm<T, NX, NU, N>
+impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
+    OcpQpSolver<T, NX, NU, N, NC> for RiccatiIpm<T, NX, NU, N, NC>
 {
-    fn prepare(&mut self, qp: &OcpQp<T, NX, NU, N>) -> Result<(), QpStatus> {
+    fn prepare(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) -> Result<(), QpStatus> {
         if N == 0 {
             return Err(QpStatus::NumericalFailure);
         }
@@ -1599,9 +1765,9 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpQpSolver<T, N
 
     fn feedback(
         &mut self,
-        qp: &OcpQp<T, NX, NU, N>,
+        qp: &OcpQp<T, NX, NU, N, NC>,
         x0: &[T; NX],
-        sol: &mut OcpQpSolution<T, NX, NU, N>,
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
     ) -> QpStatus {
         sol.iterations = 0;
         if !x0.iter().all(|x| x.is_finite()) {

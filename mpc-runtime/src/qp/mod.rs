@@ -7,10 +7,13 @@
 //!      + 1/2 x_N' Q_N x_N + q_N' x_N  + slack penalties
 //! s.t. x_{k+1} = A_k x_k + B_k u_k + c_k,   x_0 = x0 (fixed),
 //!      lbu_k <= u_k <= ubu_k,   lbx_k <= x_k <= ubx_k (k >= 1),   lbx_N <= x_N <= ubx_N
+//!      lg_k <= C_k x_k + D_k u_k <= ug_k   (k = 0..N-1, `NC` general rows per stage)
 //! ```
 //!
-//! An infinite bound is absent. State bounds marked soft get a slack `s >= 0` on each side with
-//! the penalty `soft_linear * s + 1/2 soft_quadratic * s^2`.
+//! An infinite bound is absent. State bounds and general rows marked soft get a slack `s >= 0`
+//! on each side with the penalty `soft_linear * s + 1/2 soft_quadratic * s^2`. The number of
+//! general rows `NC` is a const parameter that defaults to `0`: a problem without them stores and
+//! computes nothing for them.
 //!
 //! Solvers: [`CondensingActiveSet`] (full condensing and a warm-started dual active set: the fast
 //! path for small `N * NU`), [`RiccatiIpm`] (partial condensing and a Riccati interior point, for
@@ -36,11 +39,33 @@ pub enum QpStatus {
     NumericalFailure,
     /// The data contained NaN or an infinite value where a finite one is required.
     NonFiniteData,
+    /// The problem has more soft rows than the solver has slack variables for (see
+    /// [`dense_variables`]); `needed` is the number of dense variables it would take.
+    SlackCapacity {
+        /// Dense variables (inputs plus slacks) the problem needs.
+        needed: usize,
+    },
 }
 
-/// The structured OCP-QP, stored stage by stage with compile-time dimensions.
+/// The number of dense variables of [`CondensingActiveSet`] (its `NZ`) for a problem with `N`
+/// stages, `NU` inputs, `soft_states` soft state bounds per node and `soft_rows` soft general
+/// rows per stage: one slack per soft row and node (`N` nodes each), `N * NU` inputs.
+///
+/// ```
+/// use mpc_runtime::qp::{dense_variables, CondensingActiveSet};
+/// const NZ: usize = dense_variables(20, 2, 0, 1);
+/// let qp = CondensingActiveSet::<f64, 3, 2, 20, NZ, 1>::default();
+/// assert_eq!(NZ, 60);
+/// # let _ = qp;
+/// ```
+pub const fn dense_variables(n: usize, nu: usize, soft_states: usize, soft_rows: usize) -> usize {
+    n * (nu + soft_states + soft_rows)
+}
+
+/// The structured OCP-QP, stored stage by stage with compile-time dimensions (`NC` general
+/// rows per stage, none by default).
 #[derive(Clone, Debug)]
-pub struct OcpQp<T, const NX: usize, const NU: usize, const N: usize> {
+pub struct OcpQp<T, const NX: usize, const NU: usize, const N: usize, const NC: usize = 0> {
     /// Dynamics matrices `A_k`.
     pub a: [[[T; NX]; NX]; N],
     /// Dynamics matrices `B_k`.
@@ -81,9 +106,21 @@ pub struct OcpQp<T, const NX: usize, const NU: usize, const N: usize> {
     pub soft_quadratic: T,
     /// The fixed initial state.
     pub x0: [T; NX],
+    /// State matrices `C_k` of the general rows (`NC x NX`).
+    pub c_mat: [[[T; NX]; NC]; N],
+    /// Input matrices `D_k` of the general rows (`NC x NU`).
+    pub d_mat: [[[T; NU]; NC]; N],
+    /// Lower bounds `lg_k` of the general rows.
+    pub lg: [[T; NC]; N],
+    /// Upper bounds `ug_k` of the general rows.
+    pub ug: [[T; NC]; N],
+    /// Which general rows are soft (per row, at every stage; same penalty as the soft bounds).
+    pub soft_g: [bool; NC],
 }
 
-impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpQp<T, NX, NU, N> {
+impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
+    OcpQp<T, NX, NU, N, NC>
+{
     /// A QP with zero data and no bounds.
     pub fn new() -> Self {
         let z = T::ZERO;
@@ -109,11 +146,37 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpQp<T, NX, NU,
             soft_linear: z,
             soft_quadratic: z,
             x0: [z; NX],
+            c_mat: [[[z; NX]; NC]; N],
+            d_mat: [[[z; NU]; NC]; N],
+            lg: [[-inf; NC]; N],
+            ug: [[inf; NC]; N],
+            soft_g: [false; NC],
         }
+    }
+
+    /// The number of soft rows with a finite side (state bounds on nodes `1..=N`, general rows
+    /// on stages `0..N`): the slacks [`CondensingActiveSet`] needs.
+    pub fn soft_rows(&self) -> usize {
+        let mut n = 0;
+        for j in 1..=N {
+            let (lb, ub) = common::node_bounds(self, j);
+            for i in 0..NX {
+                n += usize::from(self.soft[i] && (lb[i].is_finite() || ub[i].is_finite()));
+            }
+        }
+        for k in 0..N {
+            for r in 0..NC {
+                let finite = self.lg[k][r].is_finite() || self.ug[k][r].is_finite();
+                n += usize::from(self.soft_g[r] && finite);
+            }
+        }
+        n
     }
 }
 
-impl<T: Real, const NX: usize, const NU: usize, const N: usize> Default for OcpQp<T, NX, NU, N> {
+impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize> Default
+    for OcpQp<T, NX, NU, N, NC>
+{
     fn default() -> Self {
         Self::new()
     }
@@ -121,7 +184,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> Default for OcpQ
 
 /// A primal-dual solution of an [`OcpQp`].
 #[derive(Clone, Debug)]
-pub struct OcpQpSolution<T, const NX: usize, const NU: usize, const N: usize> {
+pub struct OcpQpSolution<T, const NX: usize, const NU: usize, const N: usize, const NC: usize = 0> {
     /// States `x_0..x_{N-1}`.
     pub x: [[T; NX]; N],
     /// Terminal state `x_N`.
@@ -136,11 +199,15 @@ pub struct OcpQpSolution<T, const NX: usize, const NU: usize, const N: usize> {
     pub lam_x: [[T; NX]; N],
     /// Signed terminal state-bound multipliers.
     pub lam_x_n: [T; NX],
+    /// Signed multipliers of the general rows.
+    pub lam_g: [[T; NC]; N],
     /// Iterations the solver took.
     pub iterations: u32,
 }
 
-impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpQpSolution<T, NX, NU, N> {
+impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
+    OcpQpSolution<T, NX, NU, N, NC>
+{
     /// An all-zero solution.
     pub fn new() -> Self {
         let z = T::ZERO;
@@ -152,13 +219,14 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpQpSolution<T,
             lam_u: [[z; NU]; N],
             lam_x: [[z; NX]; N],
             lam_x_n: [z; NX],
+            lam_g: [[z; NC]; N],
             iterations: 0,
         }
     }
 }
 
-impl<T: Real, const NX: usize, const NU: usize, const N: usize> Default
-    for OcpQpSolution<T, NX, NU, N>
+impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize> Default
+    for OcpQpSolution<T, NX, NU, N, NC>
 {
     fn default() -> Self {
         Self::new()
@@ -200,16 +268,23 @@ impl<T: Real> Default for QpSettings<T> {
 
 /// A solver of [`OcpQp`]s, split in the SQP-RTI way: [`prepare`](Self::prepare) does all that does
 /// not depend on the initial state, [`feedback`](Self::feedback) the rest.
-pub trait OcpQpSolver<T: Real, const NX: usize, const NU: usize, const N: usize> {
+pub trait OcpQpSolver<
+    T: Real,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NC: usize = 0,
+>
+{
     /// Factorises and condenses everything of `qp` that does not depend on `qp.x0`.
-    fn prepare(&mut self, qp: &OcpQp<T, NX, NU, N>) -> Result<(), QpStatus>;
+    fn prepare(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) -> Result<(), QpStatus>;
     /// Solves the prepared `qp` (the same data as given to `prepare`) for initial state `x0`.
     /// `sol` may hold a warm start on entry.
     fn feedback(
         &mut self,
-        qp: &OcpQp<T, NX, NU, N>,
+        qp: &OcpQp<T, NX, NU, N, NC>,
         x0: &[T; NX],
-        sol: &mut OcpQpSolution<T, NX, NU, N>,
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
     ) -> QpStatus;
     /// Forgets warm-start information, so that the next solve behaves as a new solver's.
     fn reset(&mut self) {}
@@ -217,8 +292,8 @@ pub trait OcpQpSolver<T: Real, const NX: usize, const NU: usize, const N: usize>
     /// [`QpStatus::NonFiniteData`] before any other finding about the data.
     fn solve(
         &mut self,
-        qp: &OcpQp<T, NX, NU, N>,
-        sol: &mut OcpQpSolution<T, NX, NU, N>,
+        qp: &OcpQp<T, NX, NU, N, NC>,
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
     ) -> QpStatus {
         if !qp.x0.iter().all(|x| x.is_finite()) {
             sol.iterations = 0;
