@@ -10,8 +10,13 @@ fn main() -> Result<(), String> {
     let model = cartpole::Model::new(cartpole::PARAMS);
     let def: OcpDefinition<f64, { cartpole::NX }, { cartpole::NU }, N> = cartpole::swing_up();
     let x0 = cartpole::START;
-    let run =
-        rti_closed_loop::<_, 4, 1, N, N>(&model, &def, x0, cartpole::CONTROL_DT, cartpole::STEPS);
+    let run = rti_closed_loop::<_, 4, 1, N, N, 0>(
+        &model,
+        &def,
+        x0,
+        cartpole::CONTROL_DT,
+        cartpole::STEPS,
+    );
     let last = run.x.last().copied().unwrap_or(x0);
     let track = run.x.iter().map(|x| x[0].abs()).fold(0.0, f64::max);
     println!(

@@ -62,10 +62,17 @@ pub mod unicycle {
 
     use mpc_runtime::nlp::OcpDefinition;
 
-    /// The obstacle's centre (m) and the input weights: `p = [ox, oy, r_speed, r_turn]`.
-    pub const PARAMS: [f64; NP] = [-1.0, 0.0, INPUT_WEIGHTS[0], INPUT_WEIGHTS[1]];
+    /// The obstacle's centre (m) and the input weights: `p = [ox, oy, r_speed, r_turn]`. The
+    /// centre lies just below the straight path the unicycle takes without the constraint
+    /// (from [`START`] to the origin).
+    pub const PARAMS: [f64; NP] = [-1.0, 0.45, INPUT_WEIGHTS[0], INPUT_WEIGHTS[1]];
     /// The obstacle's radius (m).
     pub const OBSTACLE_RADIUS: f64 = 0.25;
+    /// L1 penalty of the obstacle's slack: above every multiplier the constraint needs, so that
+    /// the soft constraint holds exactly whenever it can (an exact penalty).
+    pub const OBSTACLE_PENALTY_L1: f64 = 1e3;
+    /// L2 penalty of the obstacle's slack.
+    pub const OBSTACLE_PENALTY_L2: f64 = 1e3;
     /// Control interval and shooting interval (s).
     pub const CONTROL_DT: f64 = 0.1;
     /// Shooting intervals over the horizon (3 s).
@@ -85,8 +92,32 @@ pub mod unicycle {
     /// Input weights.
     pub const INPUT_WEIGHTS: [f64; NU] = [0.1, 0.1];
 
-    /// Parking at the origin, heading along `+x`, over `N` intervals of [`CONTROL_DT`].
-    pub fn parking<const N: usize>() -> OcpDefinition<f64, NX, NU, N> {
+    /// Parking at the origin, heading along `+x`, over `N` intervals of [`CONTROL_DT`], around
+    /// the obstacle (a soft path constraint `h >= radius^2` on every stage).
+    pub fn parking<const N: usize>() -> OcpDefinition<f64, NX, NU, N, NH> {
+        let mut def = parking_anywhere::<N, NH>();
+        def.set_path_bounds([OBSTACLE_RADIUS * OBSTACLE_RADIUS], [f64::INFINITY]);
+        def.soft_h = [true];
+        def.soft_linear = OBSTACLE_PENALTY_L1;
+        def.soft_quadratic = OBSTACLE_PENALTY_L2;
+        def
+    }
+
+    /// The smallest distance of a closed-loop run's states from the obstacle's centre (m).
+    pub fn clearance(run: &super::ClosedLoop<NX, NU>) -> f64 {
+        run.x
+            .iter()
+            .map(|x| obstacle(x, &[0.0; NU], &PARAMS)[0].sqrt())
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The same parking problem without the obstacle (`NC = 0`: the model's path constraint is
+    /// not asked for), the run that shows what the constraint changes.
+    pub fn parking_ignoring_obstacle<const N: usize>() -> OcpDefinition<f64, NX, NU, N> {
+        parking_anywhere::<N, 0>()
+    }
+
+    fn parking_anywhere<const N: usize, const NC: usize>() -> OcpDefinition<f64, NX, NU, N, NC> {
         let mut def = OcpDefinition::new(CONTROL_DT * N as f64);
         def.q = STAGE_WEIGHTS;
         def.q_terminal = TERMINAL_WEIGHTS;
@@ -127,10 +158,18 @@ pub struct ClosedLoop<const NX: usize, const NU: usize> {
 /// Runs `steps` control intervals of length `dt` from `x0`: a full SQP solve first (warm start),
 /// then one SQP-RTI iteration per interval. Preparation moves the iterate one interval ahead
 /// (the time shift is inside the solver's `prepare`), feedback embeds the measured state.
-/// `NZ` is the dense QP's size, at least `N * NU`.
-pub fn rti_closed_loop<M, const NX: usize, const NU: usize, const N: usize, const NZ: usize>(
+/// `NZ` is the dense QP's size (`mpc_runtime::qp::dense_variables`), `NC` the path constraints
+/// per stage of `def`.
+pub fn rti_closed_loop<
+    M,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NZ: usize,
+    const NC: usize,
+>(
     model: &M,
-    def: &OcpDefinition<f64, NX, NU, N>,
+    def: &OcpDefinition<f64, NX, NU, N, NC>,
     x0: [f64; NX],
     dt: f64,
     steps: usize,
@@ -142,7 +181,7 @@ where
         nlp_max_iter: WARM_START_ITERATIONS,
         ..SqpSettings::default()
     };
-    let qp = CondensingActiveSet::<f64, NX, NU, N, NZ>::new(QpSettings::default());
+    let qp = CondensingActiveSet::<f64, NX, NU, N, NZ, NC>::new(QpSettings::default());
     let mut solver = SqpSolver::new(settings, qp);
     let mut guess = Trajectory::constant(&x0);
     guess.roll_out(model, &x0, &def.interval);

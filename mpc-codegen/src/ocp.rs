@@ -30,7 +30,9 @@
 //! - every stage cost term in `(x, u)` ([`Ocp::stage_cost`]) as `<name>(x, u, x_ref, w, p)`
 //!   returning an `mpc_runtime::StageQuadratic`;
 //! - every path constraint `h(x, u)` ([`Ocp::constraint`]) as `<name>(x, u, p)` and
-//!   `<name>_jacobian(x, u, p)`, with its dimension `<NAME>_DIM`;
+//!   `<name>_jacobian(x, u, p)`, with its dimension `<NAME>_DIM`, and, when there are any, their
+//!   total `NH` and `OcpModel::path_constraint` stacking them all (in definition order) for the
+//!   solvers: an `OcpDefinition<T, NX, NU, N, NH>` enforces `lh <= h(x_k, u_k) <= uh`;
 //! - the operation counts `<FUNCTION>_OPS` and `OP_COUNTS` (`mpc_runtime::OpCount`);
 //! - `Model<T>` (the parameter vector) and its `mpc_runtime::OcpModel` implementation.
 //!
@@ -407,8 +409,10 @@ impl Ocp {
         ));
     }
 
-    /// A path constraint `lh <= h(x, u) <= uh` (the bounds are runtime data), emitted as
-    /// `name(x, u, p) -> [T; NH]` and `name_jacobian(x, u, p) -> (dh/dx, dh/du)`.
+    /// A path constraint `lh <= h(x, u) <= uh` (the bounds are runtime data, per stage, in
+    /// `OcpDefinition::lh`, `uh`), emitted as `name(x, u, p) -> [T; D]` and
+    /// `name_jacobian(x, u, p) -> (dh/dx, dh/du)`; the model's `OcpModel::path_constraint` stacks
+    /// every constraint in the order they are defined here (`NH` rows in all).
     pub fn constraint<'a, const NH: usize>(&'a self, name: &str, doc: &str, h: [Ex<'a>; NH]) {
         let named = Named {
             name: name.to_string(),
@@ -871,6 +875,13 @@ impl OcpModule {
             let d = Literal::usize_unsuffixed(h.len());
             quote!(#[doc = #doc] pub const #c: usize = #d;)
         });
+        let nh = (!s.constraints.is_empty()).then(|| {
+            let total = Literal::usize_unsuffixed(s.constraints.iter().map(|c| c.1.len()).sum());
+            quote! {
+                /// Rows of all path constraints together (`OcpModel::path_constraint`).
+                pub const NH: usize = #total;
+            }
+        });
         let counts = op_count_items(reports);
         let folded = self.folded_indices().into_iter().map(|(i, v)| {
             let i = Literal::usize_unsuffixed(i);
@@ -901,6 +912,7 @@ impl OcpModule {
             /// computes with these values and ignores those entries of `p`.
             pub const FOLDED_PARAMS: &[(usize, f64)] = &[#(#folded),*];
             #(#dims)*
+            #nh
             #counts
         }
     }
@@ -922,6 +934,42 @@ impl OcpModule {
                 fn undefined_cost<T: Real>() -> StateQuadratic<T, NX> {
                     let nan = T::lit(f64::NAN);
                     StateQuadratic { value: nan, grad: [nan; NX], hess: [[nan; NX]; NX] }
+                }
+            }
+        });
+        let stacked = self.spec.constraints.iter().map(|(n, _)| {
+            let f = format_ident!("{}", n.name);
+            let fj = format_ident!("{}_jacobian", n.name);
+            let dim = format_ident!("{}_DIM", n.name.to_uppercase());
+            quote! {
+                let h = #f(x, u, &self.p);
+                let (jx, ju) = #fj(x, u, &self.p);
+                for (j, v) in h.into_iter().enumerate() {
+                    let i = row + j;
+                    if i < NC {
+                        c.h[i] = v;
+                        c.dh_dx[i] = jx[j];
+                        c.dh_du[i] = ju[j];
+                    }
+                }
+                row += #dim;
+            }
+        });
+        let path_constraint = (!self.spec.constraints.is_empty()).then(|| {
+            quote! {
+                fn path_constraint<const NC: usize>(
+                    &self,
+                    x: &[T; NX],
+                    u: &[T; NU],
+                ) -> Option<mpc_runtime::PathConstraint<T, NX, NU, NC>> {
+                    if NC != NH {
+                        return None;
+                    }
+                    let mut c = mpc_runtime::PathConstraint::zero();
+                    let mut row = 0;
+                    #(#stacked)*
+                    let _ = row;
+                    Some(c)
                 }
             }
         });
@@ -963,6 +1011,7 @@ impl OcpModule {
                         #(#arms)*
                     }
                 }
+                #path_constraint
             }
         }
     }

@@ -46,7 +46,9 @@ pub mod real;
 mod serde_array;
 
 pub use codegen::OpCount;
-pub use problem::{OcpModel, Sensitivity, StageQuadratic, StateCost, StateQuadratic};
+pub use problem::{
+    OcpModel, PathConstraint, Sensitivity, StageQuadratic, StateCost, StateQuadratic,
+};
 pub use qp::{
     CondensingActiveSet, IpmMode, OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus,
     RiccatiIpm,

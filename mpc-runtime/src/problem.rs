@@ -48,6 +48,29 @@ pub struct StageQuadratic<T, const NX: usize, const NU: usize> {
     pub hess_uu: [[T; NU]; NU],
 }
 
+/// The path constraints `h(x, u)` of a model (all of them, stacked in the order the model
+/// defines them) and their Jacobians, at one point.
+#[derive(Clone, Copy, Debug)]
+pub struct PathConstraint<T, const NX: usize, const NU: usize, const NC: usize> {
+    /// `h(x, u)`.
+    pub h: [T; NC],
+    /// `dh_dx[r][j] = d h_r / d x_j`.
+    pub dh_dx: [[T; NX]; NC],
+    /// `dh_du[r][j] = d h_r / d u_j`.
+    pub dh_du: [[T; NU]; NC],
+}
+
+impl<T: Real, const NX: usize, const NU: usize, const NC: usize> PathConstraint<T, NX, NU, NC> {
+    /// All zero.
+    pub fn zero() -> Self {
+        Self {
+            h: [T::ZERO; NC],
+            dh_dx: [[T::ZERO; NX]; NC],
+            dh_du: [[T::ZERO; NU]; NC],
+        }
+    }
+}
+
 /// Which residual a state cost term is built on (the seed's cost options).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum StateCost {
@@ -80,6 +103,19 @@ pub trait OcpModel<T: Real, const NX: usize, const NU: usize> {
         x_ref: &[T; NX],
         w: &[T; NX],
     ) -> StateQuadratic<T, NX>;
+
+    /// The model's path constraints `h(x, u)` with their Jacobians when it has exactly `NC`
+    /// rows of them (`mpc-codegen` emits this for `Ocp::constraint`), `None` otherwise (the
+    /// default: no path constraints). The solvers ask for the `NC` of their
+    /// [`OcpDefinition`](crate::nlp::OcpDefinition) and report a mismatch as
+    /// `NlpStatus::InvalidInput`.
+    fn path_constraint<const NC: usize>(
+        &self,
+        _x: &[T; NX],
+        _u: &[T; NU],
+    ) -> Option<PathConstraint<T, NX, NU, NC>> {
+        None
+    }
 
     /// One shooting interval with the constant joint-torque disturbance `d` (N m on each joint,
     /// added to the torques of the inputs) in place of the model's own, with the sensitivities

@@ -116,6 +116,19 @@ fn modules_match_the_examples_and_name_their_symbols() {
     assert_eq!(cartpole::OP_COUNTS, own_model::cartpole::OP_COUNTS);
     assert_eq!(unicycle::OP_COUNTS, own_model::unicycle::OP_COUNTS);
     assert_eq!(unicycle::OBSTACLE_DIM, 1);
+    assert_eq!(unicycle::NH, 1);
+    // The model's stacked path constraints are the obstacle function and its Jacobians.
+    let (p, x, u) = (own_model::unicycle::PARAMS, [0.3, -0.2, 1.0], [0.5, 0.1]);
+    let model = unicycle::Model::new(p);
+    let pc = model
+        .path_constraint::<1>(&x, &u)
+        .expect("one path constraint row");
+    let (jx, ju) = unicycle::obstacle_jacobian(&x, &u, &p);
+    assert_eq!(pc.h, unicycle::obstacle(&x, &u, &p));
+    assert_eq!((pc.dh_dx, pc.dh_du), (jx, ju));
+    assert!(model.path_constraint::<2>(&x, &u).is_none());
+    let cart = cartpole::Model::new(own_model::cartpole::PARAMS);
+    assert!(cart.path_constraint::<1>(&[0.0; 4], &[0.0]).is_none());
 }
 
 /// Shooting intervals of the cart-pole's horizon (as in the example).
@@ -133,7 +146,7 @@ fn cartpole_swings_up_in_closed_loop_within_the_track() {
     let model = cartpole::Model::new(PARAMS);
     let x0 = own_model::cartpole::START;
     let def = swing_up::<CARTPOLE_N>();
-    let run = rti_closed_loop::<_, 4, 1, CARTPOLE_N, CARTPOLE_N>(
+    let run = rti_closed_loop::<_, 4, 1, CARTPOLE_N, CARTPOLE_N, 0>(
         &model,
         &def,
         x0,
@@ -161,18 +174,28 @@ const UNICYCLE_N: usize = own_model::unicycle::INTERVALS;
 const UNICYCLE_STEPS: usize = own_model::unicycle::STEPS;
 /// Largest distance from the parking pose at the end: position (m), heading (rad).
 const UNICYCLE_TOLERANCE: [f64; 2] = [0.05, 0.05];
+/// How far inside the obstacle's radius the closed loop's states may come (m): the constraint
+/// holds at the controller's nodes, the plant is integrated between them.
+const OBSTACLE_TOLERANCE: f64 = 0.01;
+/// The unicycle's dense QP: its inputs and one slack per stage for the soft obstacle row.
+const UNICYCLE_NZ: usize = mpc_runtime::qp::dense_variables(UNICYCLE_N, 2, 0, unicycle::NH);
 
 #[test]
-fn unicycle_parks_in_closed_loop_within_the_corridor() {
-    use own_model::unicycle::{parking, CONTROL_DT, CORRIDOR, PARAMS};
+fn unicycle_parks_in_closed_loop_within_the_corridor_around_the_obstacle() {
+    use own_model::unicycle::{clearance, parking, CONTROL_DT, CORRIDOR, OBSTACLE_RADIUS, PARAMS};
     let model = unicycle::Model::new(PARAMS);
     let def = parking::<UNICYCLE_N>();
-    let run = rti_closed_loop::<_, 3, 2, UNICYCLE_N, { 2 * UNICYCLE_N }>(
+    let run = rti_closed_loop::<_, 3, 2, UNICYCLE_N, UNICYCLE_NZ, { unicycle::NH }>(
         &model,
         &def,
         own_model::unicycle::START,
         CONTROL_DT,
         UNICYCLE_STEPS,
+    );
+    let closest = clearance(&run);
+    assert!(
+        closest >= OBSTACLE_RADIUS - OBSTACLE_TOLERANCE,
+        "came {closest} m from the obstacle's centre (radius {OBSTACLE_RADIUS} m)"
     );
     let end = run.x.last().unwrap();
     assert_eq!(run.failed, 0);
@@ -186,6 +209,50 @@ fn unicycle_parks_in_closed_loop_within_the_corridor() {
             "left the corridor: {x:?}"
         );
     }
+}
+
+/// Without the path constraint the same closed loop drives through the obstacle: the
+/// constraint, not the cost or the corridor, keeps it out.
+#[test]
+fn unicycle_without_the_obstacle_constraint_goes_through_it() {
+    use own_model::unicycle::{clearance, parking_ignoring_obstacle, CONTROL_DT, OBSTACLE_RADIUS};
+    let model = unicycle::Model::new(own_model::unicycle::PARAMS);
+    let run = rti_closed_loop::<_, 3, 2, UNICYCLE_N, { 2 * UNICYCLE_N }, 0>(
+        &model,
+        &parking_ignoring_obstacle::<UNICYCLE_N>(),
+        own_model::unicycle::START,
+        CONTROL_DT,
+        UNICYCLE_STEPS,
+    );
+    let closest = clearance(&run);
+    assert!(
+        closest < OBSTACLE_RADIUS - OBSTACLE_TOLERANCE,
+        "kept {closest} m from the obstacle's centre without the constraint"
+    );
+}
+
+/// An `OcpDefinition` asking for more path constraints than the model has is refused with a
+/// status of its own, not solved with missing rows.
+#[test]
+fn path_constraint_count_mismatch_is_invalid_input() {
+    use mpc_runtime::nlp::sqp::{SqpSettings, SqpSolver};
+    use mpc_runtime::nlp::{NlpStatus, NoClock, OcpDefinition};
+    use mpc_runtime::qp::CondensingActiveSet;
+    let model = unicycle::Model::new(own_model::unicycle::PARAMS);
+    let def = OcpDefinition::<f64, 3, 2, 10, 2>::new(1.0);
+    let qp = CondensingActiveSet::<f64, 3, 2, 10, 20, 2>::default();
+    let mut solver = SqpSolver::new(SqpSettings::default(), qp);
+    let x0 = own_model::unicycle::START;
+    assert_eq!(
+        solver.solve(&model, &def, &x0, &NoClock),
+        NlpStatus::InvalidInput
+    );
+    assert_eq!(solver.prepare(&model, &def, 0.1), NlpStatus::InvalidInput);
+    // The model's own count is accepted.
+    let def = OcpDefinition::<f64, 3, 2, 10, { unicycle::NH }>::new(1.0);
+    let qp = CondensingActiveSet::<f64, 3, 2, 10, 20, { unicycle::NH }>::default();
+    let mut solver = SqpSolver::new(SqpSettings::default(), qp);
+    assert!(solver.solve(&model, &def, &x0, &NoClock).is_usable());
 }
 
 /// The unicycle's stage cost in `(x, u)`: its value is the state cost plus the input term, its

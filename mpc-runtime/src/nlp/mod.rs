@@ -5,10 +5,17 @@
 //! ```text
 //! min  sum_k s_k ( l(x_k; Q) + 1/2 u_k' diag(R) u_k ) + l_N(x_N; Q_N)
 //! s.t. x_{k+1} = F(x_k, u_k, dt_k),  x_0 = x0,
-//!      lbu <= u_k <= ubu,  lbx <= x_k <= ubx (k = 1..N-1),  lbx_N <= x_N <= ubx_N
+//!      lbu <= u_k <= ubu,  lbx <= x_k <= ubx (k = 1..N-1),  lbx_N <= x_N <= ubx_N,
+//!      lh_k <= h(x_k, u_k) <= uh_k (k = 0..N-1)
 //! ```
 //!
-//! where `l` is a Gauss-Newton state cost ([`StateCost`]) and `s_k` the per-node scaling.
+//! where `l` is a Gauss-Newton state cost ([`StateCost`]), `s_k` the per-node scaling and `h`
+//! the model's `NC` path constraints ([`OcpModel::path_constraint`]; `NC = 0` by default), hard
+//! or soft ([`OcpDefinition::soft_h`], with the soft bounds' penalties).
+//!
+//! SQP and SQP-RTI handle path constraints (their QPs carry them as general rows). DDP does not:
+//! [`ddp::DdpSolver`] takes an `OcpDefinition` without path constraints only (`NC = 0`), so a
+//! problem with them is refused at compile time.
 
 pub mod ddp;
 pub mod rti;
@@ -192,9 +199,10 @@ impl Deadline {
     }
 }
 
-/// The runtime data of the NLP: grid, references, weights and bounds.
+/// The runtime data of the NLP: grid, references, weights and bounds (and the bounds of `NC`
+/// path constraints per stage, none by default).
 #[derive(Clone, Debug)]
-pub struct OcpDefinition<T, const NX: usize, const NU: usize, const N: usize> {
+pub struct OcpDefinition<T, const NX: usize, const NU: usize, const N: usize, const NC: usize = 0> {
     /// Shooting-interval lengths `dt_k` (uniform or growing).
     pub interval: [T; N],
     /// Target state.
@@ -229,9 +237,17 @@ pub struct OcpDefinition<T, const NX: usize, const NU: usize, const N: usize> {
     pub soft_linear: T,
     /// L2 penalty on soft-bound slacks.
     pub soft_quadratic: T,
+    /// Lower bounds `lh_k` of the path constraints on stages `0..N-1` (`-inf`: none).
+    pub lh: [[T; NC]; N],
+    /// Upper bounds `uh_k` of the path constraints (`inf`: none).
+    pub uh: [[T; NC]; N],
+    /// Which path constraints are soft (penalised like the soft state bounds).
+    pub soft_h: [bool; NC],
 }
 
-impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpDefinition<T, NX, NU, N> {
+impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
+    OcpDefinition<T, NX, NU, N, NC>
+{
     /// A uniform grid over `horizon` seconds, unit weights and no bounds.
     pub fn new(horizon: T) -> Self {
         let inf = T::INFINITY;
@@ -253,7 +269,16 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpDefinition<T,
             soft: [false; NX],
             soft_linear: T::ZERO,
             soft_quadratic: T::ZERO,
+            lh: [[-inf; NC]; N],
+            uh: [[inf; NC]; N],
+            soft_h: [false; NC],
         }
+    }
+
+    /// Sets the path constraints' bounds `lh <= h(x_k, u_k) <= uh` on every stage.
+    pub fn set_path_bounds(&mut self, lh: [T; NC], uh: [T; NC]) {
+        self.lh = [lh; N];
+        self.uh = [uh; N];
     }
 
     /// True when the definition is valid and `x0` is finite: what every solve checks first.
@@ -278,6 +303,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> OcpDefinition<T,
             && (0..NU).all(|i| ordered(self.lbu[i], self.ubu[i]))
             && (0..NX).all(|i| ordered(self.lbx[i], self.ubx[i]))
             && (0..NX).all(|i| ordered(self.lbx_n[i], self.ubx_n[i]))
+            && (0..N).all(|k| (0..NC).all(|r| ordered(self.lh[k][r], self.uh[k][r])))
             && finite_nonneg(self.soft_linear)
             && finite_nonneg(self.soft_quadratic)
     }
@@ -421,13 +447,13 @@ pub struct SolveStats<T> {
 
 /// The stage cost of node `k` and its Gauss-Newton model, written into the QP's stage `k`
 /// (`Q_k`, `q_k`, `R_k`, `r_k`); returns the cost value.
-fn stage_quadratic<M, T, const NX: usize, const NU: usize, const N: usize>(
+fn stage_quadratic<M, T, const NX: usize, const NU: usize, const N: usize, const NC: usize>(
     model: &M,
-    def: &OcpDefinition<T, NX, NU, N>,
+    def: &OcpDefinition<T, NX, NU, N, NC>,
     k: usize,
     x: &[T; NX],
     u: &[T; NU],
-    qp: &mut OcpQp<T, NX, NU, N>,
+    qp: &mut OcpQp<T, NX, NU, N, NC>,
 ) -> T
 where
     M: OcpModel<T, NX, NU>,
@@ -454,9 +480,9 @@ where
 }
 
 /// The value of the stage cost of node `k`.
-fn stage_value<M, T, const NX: usize, const NU: usize, const N: usize>(
+fn stage_value<M, T, const NX: usize, const NU: usize, const N: usize, const NC: usize>(
     model: &M,
-    def: &OcpDefinition<T, NX, NU, N>,
+    def: &OcpDefinition<T, NX, NU, N, NC>,
     k: usize,
     x: &[T; NX],
     u: &[T; NU],
@@ -476,13 +502,14 @@ where
 
 /// Builds the QP of one SQP iteration at the iterate `w` in delta form (variables are steps),
 /// with Levenberg-Marquardt regularisation `levenberg` added to the Hessians. The initial-state
-/// step `qp.x0` is left for the caller. Returns the cost at `w`, or `None` on a non-finite value.
-pub fn linearize<M, T, const NX: usize, const NU: usize, const N: usize>(
+/// step `qp.x0` is left for the caller. Returns the cost at `w`, or `None` on a non-finite value
+/// (or when the model has no `NC` path constraints: see [`has_path_constraints`]).
+pub fn linearize<M, T, const NX: usize, const NU: usize, const N: usize, const NC: usize>(
     model: &M,
-    def: &OcpDefinition<T, NX, NU, N>,
+    def: &OcpDefinition<T, NX, NU, N, NC>,
     w: &Trajectory<T, NX, NU, N>,
     levenberg: T,
-    qp: &mut OcpQp<T, NX, NU, N>,
+    qp: &mut OcpQp<T, NX, NU, N, NC>,
 ) -> Option<T>
 where
     M: OcpModel<T, NX, NU>,
@@ -510,6 +537,18 @@ where
             qp.lbx[k][i] = def.lbx[i] - w.x[k][i];
             qp.ubx[k][i] = def.ubx[i] - w.x[k][i];
         }
+        if NC > 0 {
+            let pc = model.path_constraint::<NC>(&w.x[k], &w.u[k])?;
+            if !pc.h.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+            qp.c_mat[k] = pc.dh_dx;
+            qp.d_mat[k] = pc.dh_du;
+            for r in 0..NC {
+                qp.lg[k][r] = def.lh[k][r] - pc.h[r];
+                qp.ug[k][r] = def.uh[k][r] - pc.h[r];
+            }
+        }
     }
     let term = model.state_cost(def.terminal_cost, &w.x_n, &def.x_ref, &def.q_terminal);
     cost += term.value;
@@ -521,13 +560,39 @@ where
         qp.ubx_n[i] = def.ubx_n[i] - w.x_n[i];
     }
     qp.soft = def.soft;
+    qp.soft_g = def.soft_h;
     qp.soft_linear = def.soft_linear;
     qp.soft_quadratic = def.soft_quadratic;
     let finite = cost.is_finite()
         && qp.a.iter().flatten().flatten().all(|v| v.is_finite())
         && qp.b.iter().flatten().flatten().all(|v| v.is_finite())
-        && qp.c.iter().flatten().all(|v| v.is_finite());
+        && qp.c.iter().flatten().all(|v| v.is_finite())
+        && qp
+            .c_mat
+            .as_flattened()
+            .as_flattened()
+            .iter()
+            .all(|v| v.is_finite())
+        && qp
+            .d_mat
+            .as_flattened()
+            .as_flattened()
+            .iter()
+            .all(|v| v.is_finite());
     finite.then_some(cost)
+}
+
+/// Whether `model` has the `NC` path constraints an `OcpDefinition<.., NC>` asks for (always
+/// true for `NC = 0`); the solvers return `NlpStatus::InvalidInput` otherwise.
+pub fn has_path_constraints<M, T, const NX: usize, const NU: usize, const NC: usize>(
+    model: &M,
+    x: &[T; NX],
+) -> bool
+where
+    M: OcpModel<T, NX, NU>,
+    T: Real,
+{
+    NC == 0 || model.path_constraint::<NC>(x, &[T::ZERO; NU]).is_some()
 }
 
 /// Cost and constraint violation of an iterate: what the merit function needs.
@@ -535,9 +600,11 @@ where
 pub struct Evaluation<T> {
     /// Objective value.
     pub cost: T,
-    /// L1 norm of the dynamics defects and initial-state residual, plus hard-bound violations.
+    /// L1 norm of the dynamics defects and initial-state residual, plus hard-bound and hard
+    /// path-constraint violations.
     pub violation: T,
-    /// Soft-bound penalty (L1 + L2 on the violations of soft bounds).
+    /// Soft-bound penalty (L1 + L2 on the violations of soft bounds and path constraints; a
+    /// model without the path constraints asked for gives NaN).
     pub soft_penalty: T,
 }
 
@@ -563,9 +630,9 @@ fn bound_violation<T: Real, const NX: usize>(
 }
 
 /// Evaluates cost, defects and bound violations of `w` for initial state `x0`.
-pub fn evaluate<M, T, const NX: usize, const NU: usize, const N: usize>(
+pub fn evaluate<M, T, const NX: usize, const NU: usize, const N: usize, const NC: usize>(
     model: &M,
-    def: &OcpDefinition<T, NX, NU, N>,
+    def: &OcpDefinition<T, NX, NU, N, NC>,
     w: &Trajectory<T, NX, NU, N>,
     x0: &[T; NX],
 ) -> Evaluation<T>
@@ -603,6 +670,21 @@ where
             violation += h;
             soft_penalty += p;
         }
+        if NC > 0 {
+            let (h, p) = match model.path_constraint::<NC>(&w.x[k], &w.u[k]) {
+                Some(pc) => bound_violation(
+                    &pc.h,
+                    &def.lh[k],
+                    &def.uh[k],
+                    &def.soft_h,
+                    def.soft_linear,
+                    def.soft_quadratic,
+                ),
+                None => (T::ZERO, T::lit(f64::NAN)),
+            };
+            violation += h;
+            soft_penalty += p;
+        }
     }
     let (h, p) = bound_violation(
         &w.x_n,
@@ -626,12 +708,12 @@ where
 
 /// The KKT residual of iterate `w` with multipliers `lam`, from the QP data of a linearisation
 /// at `w` made with zero regularisation (`qp.q_vec`, `qp.r_vec` are then the exact gradients).
-pub fn kkt_residual<T, const NX: usize, const NU: usize, const N: usize>(
-    qp: &OcpQp<T, NX, NU, N>,
-    def: &OcpDefinition<T, NX, NU, N>,
+pub fn kkt_residual<T, const NX: usize, const NU: usize, const N: usize, const NC: usize>(
+    qp: &OcpQp<T, NX, NU, N, NC>,
+    def: &OcpDefinition<T, NX, NU, N, NC>,
     w: &Trajectory<T, NX, NU, N>,
     x0: &[T; NX],
-    lam: &OcpQpSolution<T, NX, NU, N>,
+    lam: &OcpQpSolution<T, NX, NU, N, NC>,
 ) -> KktResidual<T>
 where
     T: Real,
@@ -659,10 +741,24 @@ where
         for i in 0..NX {
             res.equality = res.equality.max(qp.c[k][i].abs());
         }
+        for r in 0..NC {
+            // Delta form: the row's value at `w` is zero, its bounds `lh - h`, `uh - h`.
+            bound(
+                &mut res,
+                T::ZERO,
+                qp.lg[k][r],
+                qp.ug[k][r],
+                lam.lam_g[k][r],
+                def.soft_h[r],
+            );
+        }
         for j in 0..NU {
             let mut g = qp.r_vec[k][j] + lam.lam_u[k][j];
             for i in 0..NX {
                 g += qp.b[k][i][j] * lam.pi[k][i];
+            }
+            for r in 0..NC {
+                g += qp.d_mat[k][r][j] * lam.lam_g[k][r];
             }
             res.stationarity = res.stationarity.max(g.abs());
             bound(
@@ -679,6 +775,9 @@ where
                 let mut g = qp.q_vec[k][j] - lam.pi[k - 1][j] + lam.lam_x[k][j];
                 for i in 0..NX {
                     g += qp.a[k][i][j] * lam.pi[k][i];
+                }
+                for r in 0..NC {
+                    g += qp.c_mat[k][r][j] * lam.lam_g[k][r];
                 }
                 res.stationarity = res.stationarity.max(g.abs());
                 bound(
@@ -708,8 +807,14 @@ where
 }
 
 /// The largest multiplier magnitude: the penalty the L1 merit function needs.
-pub(crate) fn max_multiplier<T: Real, const NX: usize, const NU: usize, const N: usize>(
-    lam: &OcpQpSolution<T, NX, NU, N>,
+pub(crate) fn max_multiplier<
+    T: Real,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NC: usize,
+>(
+    lam: &OcpQpSolution<T, NX, NU, N, NC>,
 ) -> T {
     let mut m = T::ZERO;
     for v in lam.pi.iter().flatten() {
@@ -721,16 +826,22 @@ pub(crate) fn max_multiplier<T: Real, const NX: usize, const NU: usize, const N:
     for v in lam.lam_x.iter().flatten() {
         m = m.max(v.abs());
     }
-    for v in lam.lam_x_n.iter() {
+    for v in lam.lam_x_n.iter().chain(lam.lam_g.as_flattened()) {
         m = m.max(v.abs());
     }
     m
 }
 
 /// `w + alpha * step`, with the QP's primal step.
-pub(crate) fn apply_step<T: Real, const NX: usize, const NU: usize, const N: usize>(
+pub(crate) fn apply_step<
+    T: Real,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NC: usize,
+>(
     w: &Trajectory<T, NX, NU, N>,
-    step: &OcpQpSolution<T, NX, NU, N>,
+    step: &OcpQpSolution<T, NX, NU, N, NC>,
     alpha: T,
     out: &mut Trajectory<T, NX, NU, N>,
 ) {
@@ -748,9 +859,15 @@ pub(crate) fn apply_step<T: Real, const NX: usize, const NU: usize, const N: usi
 }
 
 /// Multipliers `lam + alpha (qp - lam)`.
-pub(crate) fn blend_multipliers<T: Real, const NX: usize, const NU: usize, const N: usize>(
-    lam: &mut OcpQpSolution<T, NX, NU, N>,
-    qp: &OcpQpSolution<T, NX, NU, N>,
+pub(crate) fn blend_multipliers<
+    T: Real,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NC: usize,
+>(
+    lam: &mut OcpQpSolution<T, NX, NU, N, NC>,
+    qp: &OcpQpSolution<T, NX, NU, N, NC>,
     alpha: T,
 ) {
     let blend = |a: &mut T, b: T| *a += alpha * (b - *a);
@@ -762,6 +879,9 @@ pub(crate) fn blend_multipliers<T: Real, const NX: usize, const NU: usize, const
         for i in 0..NU {
             blend(&mut lam.lam_u[k][i], qp.lam_u[k][i]);
         }
+        for r in 0..NC {
+            blend(&mut lam.lam_g[k][r], qp.lam_g[k][r]);
+        }
     }
     for i in 0..NX {
         blend(&mut lam.lam_x_n[i], qp.lam_x_n[i]);
@@ -769,9 +889,15 @@ pub(crate) fn blend_multipliers<T: Real, const NX: usize, const NU: usize, const
 }
 
 /// Directional derivative of the cost along the QP step (from the QP's gradients).
-pub(crate) fn cost_slope<T: Real, const NX: usize, const NU: usize, const N: usize>(
-    qp: &OcpQp<T, NX, NU, N>,
-    step: &OcpQpSolution<T, NX, NU, N>,
+pub(crate) fn cost_slope<
+    T: Real,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NC: usize,
+>(
+    qp: &OcpQp<T, NX, NU, N, NC>,
+    step: &OcpQpSolution<T, NX, NU, N, NC>,
 ) -> T {
     let mut d = T::ZERO;
     for k in 0..N {

@@ -2,15 +2,16 @@
 //! that needs no measurement and a short feedback phase.
 
 use super::sqp::SqpSolver;
-use super::{linearize, NlpStatus, OcpDefinition};
+use super::{has_path_constraints, linearize, NlpStatus, OcpDefinition};
 use crate::problem::OcpModel;
 use crate::qp::{OcpQpSolver, QpStatus};
 use crate::real::Real;
 
-impl<T, S, const NX: usize, const NU: usize, const N: usize> SqpSolver<T, S, NX, NU, N>
+impl<T, S, const NX: usize, const NU: usize, const N: usize, const NC: usize>
+    SqpSolver<T, S, NX, NU, N, NC>
 where
     T: Real,
-    S: OcpQpSolver<T, NX, NU, N>,
+    S: OcpQpSolver<T, NX, NU, N, NC>,
 {
     /// Preparation phase: moves the iterate `elapsed` seconds ahead (the time until the next
     /// feedback), linearises, builds the QP and lets the QP solver condense and factorise all that
@@ -18,10 +19,14 @@ where
     pub fn prepare<M: OcpModel<T, NX, NU>>(
         &mut self,
         model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
+        def: &OcpDefinition<T, NX, NU, N, NC>,
         elapsed: T,
     ) -> NlpStatus {
-        if !def.is_valid() || !elapsed.is_finite() {
+        let x = &self.w.x[0];
+        if !def.is_valid()
+            || !elapsed.is_finite()
+            || !has_path_constraints::<M, T, NX, NU, NC>(model, x)
+        {
             return NlpStatus::InvalidInput;
         }
         self.w.shift_time(elapsed, &def.interval);

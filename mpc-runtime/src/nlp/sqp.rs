@@ -2,8 +2,9 @@
 //! real-time iteration).
 
 use super::{
-    apply_step, blend_multipliers, cost, cost_slope, evaluate, kkt_residual, linearize,
-    max_multiplier, Clock, Deadline, Evaluation, NlpStatus, OcpDefinition, SolveStats, Trajectory,
+    apply_step, blend_multipliers, cost, cost_slope, evaluate, has_path_constraints, kkt_residual,
+    linearize, max_multiplier, Clock, Deadline, Evaluation, NlpStatus, OcpDefinition, SolveStats,
+    Trajectory,
 };
 use crate::problem::OcpModel;
 use crate::qp::{OcpQp, OcpQpSolution, OcpQpSolver, QpStatus};
@@ -45,7 +46,7 @@ impl<T: Real> Default for SqpSettings<T> {
 /// The SQP and SQP-RTI solver: the iterate, its multipliers, the QP and its solver, all sized at
 /// compile time and reused by every solve.
 #[derive(Clone, Debug)]
-pub struct SqpSolver<T, S, const NX: usize, const NU: usize, const N: usize> {
+pub struct SqpSolver<T, S, const NX: usize, const NU: usize, const N: usize, const NC: usize = 0> {
     /// Settings.
     pub settings: SqpSettings<T>,
     /// The QP solver.
@@ -53,19 +54,20 @@ pub struct SqpSolver<T, S, const NX: usize, const NU: usize, const N: usize> {
     /// The current iterate (the solution after a solve).
     pub w: Trajectory<T, NX, NU, N>,
     /// The NLP multipliers (dynamics and bounds) at `w`.
-    pub lam: OcpQpSolution<T, NX, NU, N>,
+    pub lam: OcpQpSolution<T, NX, NU, N, NC>,
     /// Statistics of the last solve.
     pub stats: SolveStats<T>,
-    pub(super) qp: OcpQp<T, NX, NU, N>,
-    pub(super) step: OcpQpSolution<T, NX, NU, N>,
+    pub(super) qp: OcpQp<T, NX, NU, N, NC>,
+    pub(super) step: OcpQpSolution<T, NX, NU, N, NC>,
     trial: Trajectory<T, NX, NU, N>,
     merit_penalty: T,
 }
 
-impl<T, S, const NX: usize, const NU: usize, const N: usize> SqpSolver<T, S, NX, NU, N>
+impl<T, S, const NX: usize, const NU: usize, const N: usize, const NC: usize>
+    SqpSolver<T, S, NX, NU, N, NC>
 where
     T: Real,
-    S: OcpQpSolver<T, NX, NU, N>,
+    S: OcpQpSolver<T, NX, NU, N, NC>,
 {
     /// A solver with a zero initial guess.
     pub fn new(settings: SqpSettings<T>, qp_solver: S) -> Self {
@@ -91,7 +93,7 @@ where
     }
 
     /// The QP of the last linearisation.
-    pub fn qp(&self) -> &OcpQp<T, NX, NU, N> {
+    pub fn qp(&self) -> &OcpQp<T, NX, NU, N, NC> {
         &self.qp
     }
 
@@ -100,7 +102,7 @@ where
     pub fn solve<M, C>(
         &mut self,
         model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
+        def: &OcpDefinition<T, NX, NU, N, NC>,
         x0: &[T; NX],
         clock: &C,
     ) -> NlpStatus
@@ -117,7 +119,7 @@ where
     pub fn solve_within<M, C>(
         &mut self,
         model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
+        def: &OcpDefinition<T, NX, NU, N, NC>,
         x0: &[T; NX],
         clock: &C,
         deadline: &mut Deadline,
@@ -127,7 +129,7 @@ where
         C: Clock,
     {
         self.stats = SolveStats::default();
-        if !def.accepts(x0) {
+        if !def.accepts(x0) || !has_path_constraints::<M, T, NX, NU, NC>(model, x0) {
             return NlpStatus::InvalidInput;
         }
         if !self.w.is_finite() {
@@ -190,7 +192,7 @@ where
     fn line_search<M: OcpModel<T, NX, NU>, C: Clock>(
         &mut self,
         model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
+        def: &OcpDefinition<T, NX, NU, N, NC>,
         x0: &[T; NX],
         here: &Evaluation<T>,
         clock: &C,
