@@ -45,12 +45,10 @@ pub mod cartpole {
         def.q = STAGE_WEIGHTS;
         def.q_terminal = TERMINAL_WEIGHTS;
         def.r = [INPUT_WEIGHT];
-        def.lbu = [-FORCE_LIMIT];
-        def.ubu = [FORCE_LIMIT];
-        def.lbx[0] = -TRACK_LIMIT;
-        def.ubx[0] = TRACK_LIMIT;
-        def.lbx_n[0] = -TRACK_LIMIT;
-        def.ubx_n[0] = TRACK_LIMIT;
+        def.set_input_bounds([-FORCE_LIMIT], [FORCE_LIMIT]);
+        let inf = f64::INFINITY;
+        let track = [TRACK_LIMIT, inf, inf, inf];
+        def.set_state_bounds(track.map(|b| -b), track, true);
         def
     }
 }
@@ -122,15 +120,9 @@ pub mod unicycle {
         def.q = STAGE_WEIGHTS;
         def.q_terminal = TERMINAL_WEIGHTS;
         def.r = INPUT_WEIGHTS;
-        def.lbu = INPUT_LIMITS.map(|l| -l);
-        def.ubu = INPUT_LIMITS;
-        for (lb, ub) in [
-            (&mut def.lbx, &mut def.ubx),
-            (&mut def.lbx_n, &mut def.ubx_n),
-        ] {
-            lb[1] = CORRIDOR[0];
-            ub[1] = CORRIDOR[1];
-        }
+        def.set_input_bounds(INPUT_LIMITS.map(|l| -l), INPUT_LIMITS);
+        let inf = f64::INFINITY;
+        def.set_state_bounds([-inf, CORRIDOR[0], -inf], [inf, CORRIDOR[1], inf], true);
         def
     }
 }
@@ -206,7 +198,7 @@ where
         if status.is_usable() {
             u = solver.w.u[0];
             for i in 0..NU {
-                u[i] = u[i].clamp(def.lbu[i], def.ubu[i]);
+                u[i] = u[i].clamp(def.lbu[0][i], def.ubu[0][i]);
             }
         } else {
             run.failed += 1;

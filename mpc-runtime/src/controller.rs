@@ -748,7 +748,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     pub fn ocp(&self) -> OcpDefinition<T, NX, NU, N> {
         let mut def = OcpDefinition::new(self.prediction_horizon);
         def.interval = self.grid();
-        def.x_ref = self.x_target;
+        def.set_x_ref(&self.x_target);
         def.stage_cost = if self.wrap_angle {
             StateCost::Embedding
         } else {
@@ -772,12 +772,16 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
             } else {
                 T::ZERO
             };
-            def.lbu[i] = -limit;
-            def.ubu[i] = limit;
+            for k in 0..N {
+                def.lbu[k][i] = -limit;
+                def.ubu[k][i] = limit;
+            }
         }
         for i in 2..NX {
-            def.lbx[i] = -self.velocity_max;
-            def.ubx[i] = self.velocity_max;
+            for k in 0..N {
+                def.lbx[k][i] = -self.velocity_max;
+                def.ubx[k][i] = self.velocity_max;
+            }
             def.lbx_n[i] = -self.velocity_max_final;
             def.ubx_n[i] = self.velocity_max_final;
             def.soft[i] = self.soft_velocity_bounds;
@@ -1082,7 +1086,7 @@ where
         self.u_hold = [T::ZERO; NU];
         self.pid_integral = T::ZERO;
         self.last_status = ControlStatus::Held;
-        self.ocp.x_ref = self.options.x_target;
+        self.ocp.set_x_ref(&self.options.x_target);
         self.inputs.clear();
         self.ekf.reset();
         if self.options.disturbance_estimation {
@@ -1284,7 +1288,7 @@ where
         let mut changed = false;
         for i in 0..2 {
             let base = self.options.x_target[i];
-            let current = self.ocp.x_ref[i];
+            let current = self.ocp.x_ref_n[i];
             let keep =
                 !jumped && current.abs() <= room && (x[i] - current).abs() <= T::lit(HYSTERESIS);
             if keep {
@@ -1303,7 +1307,10 @@ where
             };
             let target = base + turns * two_pi;
             if target != current {
-                self.ocp.x_ref[i] = target;
+                for x_ref in self.ocp.x_ref.iter_mut() {
+                    x_ref[i] = target;
+                }
+                self.ocp.x_ref_n[i] = target;
                 changed = true;
             }
         }
@@ -1316,7 +1323,7 @@ where
     /// The upright target the solves aim at now (`x_target`, or with an angle window the one
     /// nearest the raw angles).
     pub fn target(&self) -> &[T; NX] {
-        &self.ocp.x_ref
+        &self.ocp.x_ref_n
     }
 
     /// True once the state has rested away from the target for a while.
@@ -1492,7 +1499,7 @@ where
             let mut guess = Trajectory::constant(x);
             for u in guess.u.iter_mut() {
                 for (i, ui) in u.iter_mut().enumerate() {
-                    *ui = T::lit(push) * self.ocp.ubu[i];
+                    *ui = T::lit(push) * self.ocp.ubu[0][i];
                 }
             }
             clock.charge(cost::EVALUATION_US);
@@ -1591,7 +1598,7 @@ where
         let mut out = [T::ZERO; NU];
         for i in 0..NU {
             let v = if u[i].is_finite() { u[i] } else { T::ZERO };
-            out[i] = v.clamp(self.ocp.lbu[i], self.ocp.ubu[i]);
+            out[i] = v.clamp(self.ocp.lbu[0][i], self.ocp.ubu[0][i]);
         }
         out
     }
@@ -1674,9 +1681,9 @@ mod tests {
         assert_eq!(a.actuation, Actuation::Elbow);
         assert_eq!(a.r, [1e-6]);
         let ocp = a.ocp();
-        assert_eq!((ocp.lbu[0], ocp.ubu[0]), (-6.0, 6.0));
-        assert_eq!((ocp.lbx[2], ocp.ubx[3]), (-30.0, 30.0));
-        assert!(ocp.lbx[0].is_infinite());
+        assert_eq!((ocp.lbu[0][0], ocp.ubu[19][0]), (-6.0, 6.0));
+        assert_eq!((ocp.lbx[1][2], ocp.ubx[19][3]), (-30.0, 30.0));
+        assert!(ocp.lbx[1][0].is_infinite());
     }
 
     /// The error of `o.validate()`, as (option, value), or a panic naming what it was.

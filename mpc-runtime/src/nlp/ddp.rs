@@ -150,7 +150,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
             for i in 0..NU {
                 let u = self.w.u[k][i];
                 self.w.u[k][i] =
-                    if u.is_finite() { u } else { T::ZERO }.clamp(def.lbu[i], def.ubu[i]);
+                    if u.is_finite() { u } else { T::ZERO }.clamp(def.lbu[k][i], def.ubu[k][i]);
             }
         }
         self.w.roll_out(model, x0, &def.interval);
@@ -287,19 +287,26 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
         let mut cost = T::ZERO;
         for k in 0..N {
             let mut v = model
-                .state_cost(def.stage_cost, &w.x[k], &def.x_ref, &def.q)
+                .state_cost(def.stage_cost, &w.x[k], &def.x_ref[k], &def.q)
                 .value;
             for i in 0..NU {
-                v += T::lit(0.5) * def.r[i] * w.u[k][i] * w.u[k][i];
+                let du = w.u[k][i] - def.u_ref[k][i];
+                v += T::lit(0.5) * def.r[i] * du * du;
             }
             cost += def.scaling[k] * v;
             if k > 0 {
-                cost +=
-                    self.bound_terms(def, &w.x[k], &def.lbx, &def.ubx, &self.multipliers[k], None);
+                cost += self.bound_terms(
+                    def,
+                    &w.x[k],
+                    &def.lbx[k],
+                    &def.ubx[k],
+                    &self.multipliers[k],
+                    None,
+                );
             }
         }
         cost += model
-            .state_cost(def.terminal_cost, &w.x_n, &def.x_ref, &def.q_terminal)
+            .state_cost(def.terminal_cost, &w.x_n, &def.x_ref_n, &def.q_terminal)
             .value;
         cost += self.bound_terms(
             def,
@@ -317,7 +324,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
         let mut v = T::ZERO;
         for k in 0..=N {
             let (x, lb, ub) = if k < N {
-                (&w.x[k], &def.lbx, &def.ubx)
+                (&w.x[k], &def.lbx[k], &def.ubx[k])
             } else {
                 (&w.x_n, &def.lbx_n, &def.ubx_n)
             };
@@ -346,7 +353,12 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
             }
         };
         for k in 1..N {
-            update(&mut self.multipliers[k], &self.w.x[k], &def.lbx, &def.ubx);
+            update(
+                &mut self.multipliers[k],
+                &self.w.x[k],
+                &def.lbx[k],
+                &def.ubx[k],
+            );
         }
         update(&mut self.multipliers_n, &self.w.x_n, &def.lbx_n, &def.ubx_n);
     }
@@ -359,7 +371,12 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
         model: &M,
         def: &OcpDefinition<T, NX, NU, N>,
     ) -> Option<(T, (T, T))> {
-        let term = model.state_cost(def.terminal_cost, &self.w.x_n, &def.x_ref, &def.q_terminal);
+        let term = model.state_cost(
+            def.terminal_cost,
+            &self.w.x_n,
+            &def.x_ref_n,
+            &def.q_terminal,
+        );
         let mut v = Quadratic {
             grad: term.grad,
             hess: term.hess,
@@ -380,7 +397,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
             let sens = model.discrete_sensitivity(&x, &u, def.interval[k]);
             let (a, b) = (&sens.a, &sens.b);
             let scale = def.scaling[k];
-            let sq = model.state_cost(def.stage_cost, &x, &def.x_ref, &def.q);
+            let sq = model.state_cost(def.stage_cost, &x, &def.x_ref[k], &def.q);
             let mut l = Quadratic {
                 grad: sq.grad,
                 hess: sq.hess,
@@ -395,8 +412,8 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
                 self.bound_terms(
                     def,
                     &x,
-                    &def.lbx,
-                    &def.ubx,
+                    &def.lbx[k],
+                    &def.ubx[k],
                     &self.multipliers[k],
                     Some(&mut l),
                 );
@@ -438,7 +455,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
             let mut quu = [[T::ZERO; NU]; NU];
             let mut qux = [[T::ZERO; NX]; NU];
             for i in 0..NU {
-                qu[i] = scale * def.r[i] * u[i];
+                qu[i] = scale * def.r[i] * (u[i] - def.u_ref[k][i]);
                 quu[i][i] = scale * def.r[i] + self.regularization;
                 for m in 0..NX {
                     qu[i] += b[m][i] * v.grad[m];
@@ -461,8 +478,8 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
             let mut lo = [T::ZERO; NU];
             let mut hi = [T::ZERO; NU];
             for i in 0..NU {
-                lo[i] = def.lbu[i] - u[i];
-                hi[i] = def.ubu[i] - u[i];
+                lo[i] = def.lbu[k][i] - u[i];
+                hi[i] = def.ubu[k][i] - u[i];
             }
             let (du, free) = box_qp(&quu, &qu, &lo, &hi, &self.feedforward[k])?;
             // Projected gradient at the nominal inputs.
@@ -540,7 +557,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
                     for j in 0..NX {
                         u += self.gain[k][i][j] * (x[j] - self.w.x[k][j]);
                     }
-                    self.trial.u[k][i] = u.clamp(def.lbu[i], def.ubu[i]);
+                    self.trial.u[k][i] = u.clamp(def.lbu[k][i], def.ubu[k][i]);
                 }
                 x = model.discrete(&x, &self.trial.u[k], def.interval[k]);
             }
@@ -732,12 +749,11 @@ mod tests {
 
     fn swing_up() -> OcpDefinition<f64, 2, 1, N> {
         let mut def = OcpDefinition::new(2.0);
-        def.x_ref = [core::f64::consts::PI, 0.0];
+        def.set_x_ref(&[core::f64::consts::PI, 0.0]);
         def.q = [1.0, 0.1];
         def.r = [0.01];
         def.q_terminal = [100.0, 10.0];
-        def.lbu = [-UMAX];
-        def.ubu = [UMAX];
+        def.set_input_bounds([-UMAX], [UMAX]);
         def
     }
 
@@ -762,8 +778,7 @@ mod tests {
     fn respects_state_bounds_through_the_augmented_lagrangian() {
         let model = Pendulum { g: 9.81 };
         let mut def = swing_up();
-        def.lbx = [-10.0, -2.5];
-        def.ubx = [10.0, 2.5];
+        def.set_state_bounds([-10.0, -2.5], [10.0, 2.5], false);
         let mut ddp = DdpSolver::<f64, 2, 1, N>::new(DdpSettings::default());
         let status = ddp.solve(&model, &def, &[0.0, 0.0], &NoClock);
         assert_eq!(status, NlpStatus::Success, "{:?}", ddp.stats);

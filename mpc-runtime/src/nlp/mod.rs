@@ -3,11 +3,14 @@
 //! The NLP, for a model `F` (one shooting interval) with `N` intervals of lengths `dt_k`:
 //!
 //! ```text
-//! min  sum_k s_k ( l(x_k; Q) + 1/2 u_k' diag(R) u_k ) + l_N(x_N; Q_N)
+//! min  sum_k s_k ( l(x_k; x_ref_k, Q) + 1/2 (u_k - u_ref_k)' diag(R) (u_k - u_ref_k) )
+//!      + l_N(x_N; x_ref_N, Q_N)
 //! s.t. x_{k+1} = F(x_k, u_k, dt_k),  x_0 = x0,
-//!      lbu <= u_k <= ubu,  lbx <= x_k <= ubx (k = 1..N-1),  lbx_N <= x_N <= ubx_N,
+//!      lbu_k <= u_k <= ubu_k,  lbx_k <= x_k <= ubx_k (k = 1..N-1),  lbx_N <= x_N <= ubx_N,
 //!      lh_k <= h(x_k, u_k) <= uh_k (k = 0..N-1)
 //! ```
+//!
+//! References and bounds are per node ([`OcpDefinition`]; `set_*` helpers set every node).
 //!
 //! where `l` is a Gauss-Newton state cost ([`StateCost`]), `s_k` the per-node scaling and `h`
 //! the model's `NC` path constraints ([`OcpModel::path_constraint`]; `NC = 0` by default), hard
@@ -205,8 +208,12 @@ impl Deadline {
 pub struct OcpDefinition<T, const NX: usize, const NU: usize, const N: usize, const NC: usize = 0> {
     /// Shooting-interval lengths `dt_k` (uniform or growing).
     pub interval: [T; N],
-    /// Target state.
-    pub x_ref: [T; NX],
+    /// State references `x_ref_k` of the stage costs, per node `0..N-1`.
+    pub x_ref: [[T; NX]; N],
+    /// State reference `x_ref_N` of the terminal cost.
+    pub x_ref_n: [T; NX],
+    /// Input references `u_ref_k` of the input cost, per stage.
+    pub u_ref: [[T; NU]; N],
     /// Residual of the stage state cost.
     pub stage_cost: StateCost,
     /// Residual of the terminal cost.
@@ -219,14 +226,14 @@ pub struct OcpDefinition<T, const NX: usize, const NU: usize, const N: usize, co
     pub q_terminal: [T; NX],
     /// Per-node cost scaling `s_k`.
     pub scaling: [T; N],
-    /// Input lower bounds.
-    pub lbu: [T; NU],
-    /// Input upper bounds.
-    pub ubu: [T; NU],
-    /// State lower bounds on nodes `1..N-1`.
-    pub lbx: [T; NX],
-    /// State upper bounds on nodes `1..N-1`.
-    pub ubx: [T; NX],
+    /// Input lower bounds, per stage.
+    pub lbu: [[T; NU]; N],
+    /// Input upper bounds, per stage.
+    pub ubu: [[T; NU]; N],
+    /// State lower bounds of nodes `1..N-1` (entry 0 is ignored: `x_0` is the measurement).
+    pub lbx: [[T; NX]; N],
+    /// State upper bounds of nodes `1..N-1` (entry 0 is ignored).
+    pub ubx: [[T; NX]; N],
     /// Terminal state lower bounds.
     pub lbx_n: [T; NX],
     /// Terminal state upper bounds.
@@ -253,17 +260,19 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
         let inf = T::INFINITY;
         Self {
             interval: [horizon / T::lit(N as f64); N],
-            x_ref: [T::ZERO; NX],
+            x_ref: [[T::ZERO; NX]; N],
+            x_ref_n: [T::ZERO; NX],
+            u_ref: [[T::ZERO; NU]; N],
             stage_cost: StateCost::Linear,
             terminal_cost: StateCost::Linear,
             q: [T::ONE; NX],
             r: [T::ONE; NU],
             q_terminal: [T::ONE; NX],
             scaling: [T::ONE; N],
-            lbu: [-inf; NU],
-            ubu: [inf; NU],
-            lbx: [-inf; NX],
-            ubx: [inf; NX],
+            lbu: [[-inf; NU]; N],
+            ubu: [[inf; NU]; N],
+            lbx: [[-inf; NX]; N],
+            ubx: [[inf; NX]; N],
             lbx_n: [-inf; NX],
             ubx_n: [inf; NX],
             soft: [false; NX],
@@ -272,6 +281,28 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
             lh: [[-inf; NC]; N],
             uh: [[inf; NC]; N],
             soft_h: [false; NC],
+        }
+    }
+
+    /// Sets the state reference of every node, the terminal one included.
+    pub fn set_x_ref(&mut self, x_ref: &[T; NX]) {
+        self.x_ref = [*x_ref; N];
+        self.x_ref_n = *x_ref;
+    }
+
+    /// Sets the input bounds of every stage.
+    pub fn set_input_bounds(&mut self, lbu: [T; NU], ubu: [T; NU]) {
+        self.lbu = [lbu; N];
+        self.ubu = [ubu; N];
+    }
+
+    /// Sets the state bounds of every node `1..N-1` and, when `terminal`, of `x_N` too.
+    pub fn set_state_bounds(&mut self, lbx: [T; NX], ubx: [T; NX], terminal: bool) {
+        self.lbx = [lbx; N];
+        self.ubx = [ubx; N];
+        if terminal {
+            self.lbx_n = lbx;
+            self.ubx_n = ubx;
         }
     }
 
@@ -295,13 +326,15 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
         self.interval
             .iter()
             .all(|&dt| dt.is_finite() && dt > T::ZERO)
-            && self.x_ref.iter().all(|v| v.is_finite())
+            && self.x_ref.as_flattened().iter().all(|v| v.is_finite())
+            && self.x_ref_n.iter().all(|v| v.is_finite())
+            && self.u_ref.as_flattened().iter().all(|v| v.is_finite())
             && self.q.iter().all(|&v| finite_nonneg(v))
             && self.r.iter().all(|&v| finite_nonneg(v))
             && self.q_terminal.iter().all(|&v| finite_nonneg(v))
             && self.scaling.iter().all(|&v| finite_nonneg(v))
-            && (0..NU).all(|i| ordered(self.lbu[i], self.ubu[i]))
-            && (0..NX).all(|i| ordered(self.lbx[i], self.ubx[i]))
+            && (0..N).all(|k| (0..NU).all(|i| ordered(self.lbu[k][i], self.ubu[k][i])))
+            && (1..N).all(|k| (0..NX).all(|i| ordered(self.lbx[k][i], self.ubx[k][i])))
             && (0..NX).all(|i| ordered(self.lbx_n[i], self.ubx_n[i]))
             && (0..N).all(|k| (0..NC).all(|r| ordered(self.lh[k][r], self.uh[k][r])))
             && finite_nonneg(self.soft_linear)
@@ -460,7 +493,7 @@ where
     T: Real,
 {
     let scale = def.scaling[k];
-    let sq = model.state_cost(def.stage_cost, x, &def.x_ref, &def.q);
+    let sq = model.state_cost(def.stage_cost, x, &def.x_ref[k], &def.q);
     let mut value = sq.value;
     for i in 0..NX {
         qp.q_vec[k][i] = scale * sq.grad[i];
@@ -469,8 +502,9 @@ where
         }
     }
     for i in 0..NU {
-        value += T::lit(0.5) * def.r[i] * u[i] * u[i];
-        qp.r_vec[k][i] = scale * def.r[i] * u[i];
+        let du = u[i] - def.u_ref[k][i];
+        value += T::lit(0.5) * def.r[i] * du * du;
+        qp.r_vec[k][i] = scale * def.r[i] * du;
         for j in 0..NU {
             qp.r_mat[k][i][j] = if i == j { scale * def.r[i] } else { T::ZERO };
         }
@@ -492,10 +526,11 @@ where
     T: Real,
 {
     let mut value = model
-        .state_cost(def.stage_cost, x, &def.x_ref, &def.q)
+        .state_cost(def.stage_cost, x, &def.x_ref[k], &def.q)
         .value;
     for i in 0..NU {
-        value += T::lit(0.5) * def.r[i] * u[i] * u[i];
+        let du = u[i] - def.u_ref[k][i];
+        value += T::lit(0.5) * def.r[i] * du * du;
     }
     def.scaling[k] * value
 }
@@ -530,12 +565,12 @@ where
         }
         for i in 0..NU {
             qp.r_mat[k][i][i] += levenberg;
-            qp.lbu[k][i] = def.lbu[i] - w.u[k][i];
-            qp.ubu[k][i] = def.ubu[i] - w.u[k][i];
+            qp.lbu[k][i] = def.lbu[k][i] - w.u[k][i];
+            qp.ubu[k][i] = def.ubu[k][i] - w.u[k][i];
         }
         for i in 0..NX {
-            qp.lbx[k][i] = def.lbx[i] - w.x[k][i];
-            qp.ubx[k][i] = def.ubx[i] - w.x[k][i];
+            qp.lbx[k][i] = def.lbx[k][i] - w.x[k][i];
+            qp.ubx[k][i] = def.ubx[k][i] - w.x[k][i];
         }
         if NC > 0 {
             let pc = model.path_constraint::<NC>(&w.x[k], &w.u[k])?;
@@ -550,7 +585,7 @@ where
             }
         }
     }
-    let term = model.state_cost(def.terminal_cost, &w.x_n, &def.x_ref, &def.q_terminal);
+    let term = model.state_cost(def.terminal_cost, &w.x_n, &def.x_ref_n, &def.q_terminal);
     cost += term.value;
     qp.q_mat_n = term.hess;
     qp.q_vec_n = term.grad;
@@ -654,15 +689,15 @@ where
             violation += (next[i] - target[i]).abs();
         }
         for i in 0..NU {
-            violation += (def.lbu[i] - w.u[k][i])
-                .max(w.u[k][i] - def.ubu[i])
+            violation += (def.lbu[k][i] - w.u[k][i])
+                .max(w.u[k][i] - def.ubu[k][i])
                 .max(T::ZERO);
         }
         if k > 0 {
             let (h, p) = bound_violation(
                 &w.x[k],
-                &def.lbx,
-                &def.ubx,
+                &def.lbx[k],
+                &def.ubx[k],
                 &def.soft,
                 def.soft_linear,
                 def.soft_quadratic,
@@ -697,7 +732,7 @@ where
     violation += h;
     soft_penalty += p;
     cost += model
-        .state_cost(def.terminal_cost, &w.x_n, &def.x_ref, &def.q_terminal)
+        .state_cost(def.terminal_cost, &w.x_n, &def.x_ref_n, &def.q_terminal)
         .value;
     Evaluation {
         cost,
@@ -764,8 +799,8 @@ where
             bound(
                 &mut res,
                 w.u[k][j],
-                def.lbu[j],
-                def.ubu[j],
+                def.lbu[k][j],
+                def.ubu[k][j],
                 lam.lam_u[k][j],
                 false,
             );
@@ -783,8 +818,8 @@ where
                 bound(
                     &mut res,
                     w.x[k][j],
-                    def.lbx[j],
-                    def.ubx[j],
+                    def.lbx[k][j],
+                    def.ubx[k][j],
                     lam.lam_x[k][j],
                     def.soft[j],
                 );

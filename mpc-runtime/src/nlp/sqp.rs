@@ -295,11 +295,59 @@ mod tests {
 
     fn pendulum_swing_up() -> OcpDefinition<f64, 2, 1, N> {
         let mut def = OcpDefinition::new(1.5);
-        def.x_ref = [core::f64::consts::PI, 0.0];
+        def.set_x_ref(&[core::f64::consts::PI, 0.0]);
         def.q = [1.0, 0.1];
         def.r = [0.05];
         def.q_terminal = [50.0, 5.0];
         def
+    }
+
+    /// References and bounds differ from node to node: each node's own bound holds (and binds
+    /// where the run without it goes past), each stage's input reference pulls its input, and a
+    /// single bad node makes the definition invalid.
+    #[test]
+    fn references_and_bounds_are_per_node() {
+        let model = Pendulum { g: 9.81 };
+        let x0 = [0.3, 0.0];
+        let free = pendulum_swing_up();
+        let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
+        assert_eq!(sqp.solve(&model, &free, &x0, &NoClock), NlpStatus::Success);
+        let u_free = sqp.w.u;
+        // A bound on the stages 5..10 only, tighter than what the free run uses there.
+        let mut def = pendulum_swing_up();
+        let cap = 0.5 * (5..10).map(|k| u_free[k][0].abs()).fold(0.0, f64::max);
+        assert!(cap > 0.1, "the free run hardly moves: {u_free:?}");
+        for k in 5..10 {
+            def.lbu[k] = [-cap];
+            def.ubu[k] = [cap];
+        }
+        let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
+        assert_eq!(sqp.solve(&model, &def, &x0, &NoClock), NlpStatus::Success);
+        let u = sqp.w.u;
+        assert!((5..10).all(|k| u[k][0].abs() <= cap + 1e-9), "{u:?}");
+        assert!(
+            (5..10).any(|k| (u[k][0].abs() - cap).abs() < 1e-9),
+            "no bound active"
+        );
+        assert!((0..N)
+            .filter(|k| !(5..10).contains(k))
+            .any(|k| u[k][0].abs() > cap));
+        // An input reference on one stage, with a weight that dominates there.
+        let mut def = pendulum_swing_up();
+        def.r = [1e4];
+        def.u_ref[3] = [0.7];
+        let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
+        assert_eq!(sqp.solve(&model, &def, &x0, &NoClock), NlpStatus::Success);
+        assert!((sqp.w.u[3][0] - 0.7).abs() < 1e-2, "{:?}", sqp.w.u[3]);
+        assert!(sqp.w.u[4][0].abs() < 1e-2, "{:?}", sqp.w.u[4]);
+        // One node out of order is enough to refuse the definition.
+        let mut bad = pendulum_swing_up();
+        bad.lbx[7] = [1.0, f64::NEG_INFINITY];
+        bad.ubx[7] = [0.0, f64::INFINITY];
+        assert!(!bad.is_valid());
+        let mut bad = pendulum_swing_up();
+        bad.x_ref[N - 1][1] = f64::NAN;
+        assert!(!bad.is_valid());
     }
 
     #[test]
