@@ -37,7 +37,10 @@
 //! ```
 //!
 //! `cartpole::Model::new(p)` is an `mpc_runtime::OcpModel`: hand it to `SqpSolver` (SQP or
-//! SQP-RTI) or `DdpSolver`. The whole example, closed loop and plot, is
+//! SQP-RTI) or `DdpSolver`. Path constraints `ocp.constraint(name, doc, [h..])` are emitted
+//! with their Jacobians and stacked in `OcpModel::path_constraint` (`NH` rows), which SQP and
+//! SQP-RTI enforce for an `OcpDefinition` with `NC = NH` (the unicycle's obstacle,
+//! `--example unicycle`). The whole example, closed loop and plot, is
 //! `cargo run --release --example cartpole`; the README's "Your own model" walks through it.
 //! What a module holds is listed in [`ocp`].
 //!

@@ -16,9 +16,11 @@
 //! let mut def = OcpDefinition::<f64, 4, 1, 20>::new(1.0); // 1 s in 20 intervals
 //! def.q = [10.0, 10.0, 0.1, 0.1];
 //! def.r = [1e-3];
-//! (def.lbu, def.ubu) = ([-80.0], [80.0]);
-//! (def.lbx[0], def.ubx[0]) = (-1.0, 1.0); // the track
-//! let qp = CondensingActiveSet::<f64, 4, 1, 20, 20>::new(QpSettings::default());
+//! def.set_input_bounds([-80.0], [80.0]); // references and bounds are per node
+//! let inf = f64::INFINITY;
+//! def.set_state_bounds([-1.0, -inf, -inf, -inf], [1.0, inf, inf, inf], true); // the track
+//! const NZ: usize = qp::dense_variables(20, 1, 0, 0); // inputs plus soft-row slacks
+//! let qp = CondensingActiveSet::<f64, 4, 1, 20, NZ>::new(QpSettings::default());
 //! let mut solver = SqpSolver::new(SqpSettings::default(), qp);
 //! solver.solve(&model, &def, &x, &NoClock); // a full SQP solve first
 //! loop {
@@ -27,6 +29,11 @@
 //!     solver.feedback(&x);
 //! }
 //! ```
+//!
+//! Path constraints `lh_k <= h(x_k, u_k) <= uh_k` (`Ocp::constraint` in the model, hard or soft)
+//! are enforced by SQP and SQP-RTI with an `OcpDefinition<T, NX, NU, N, NC>` (`NC` rows, 0 by
+//! default) and both QP solvers' general rows; the unicycle example keeps out of an obstacle
+//! this way (`docs/own-models.md` §3).
 //!
 //! All memory is sized at compile time from the problem's dimensions (const generics), built
 //! once and reused by every solve. Solvers return statuses and never panic.

@@ -321,22 +321,29 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
     /// and weights are valid.
     pub fn is_valid(&self) -> bool {
         let finite_nonneg = |v: T| v.is_finite() && v >= T::ZERO;
-        // False for NaN too.
-        let ordered = |lo: T, hi: T| lo <= hi;
+        // Without short-circuiting (passes the compiler vectorises: every prepare checks the
+        // per-node data); `<=` is false for NaN too.
+        let finite = |s: &[T]| s.iter().fold(true, |ok, v| ok & v.is_finite());
+        let nonneg = |s: &[T]| s.iter().fold(true, |ok, &v| ok & finite_nonneg(v));
+        let ordered = |lo: &[T], hi: &[T]| lo.iter().zip(hi).fold(true, |ok, (l, h)| ok & (l <= h));
+        let from = 1.min(N);
         self.interval
             .iter()
             .all(|&dt| dt.is_finite() && dt > T::ZERO)
-            && self.x_ref.as_flattened().iter().all(|v| v.is_finite())
-            && self.x_ref_n.iter().all(|v| v.is_finite())
-            && self.u_ref.as_flattened().iter().all(|v| v.is_finite())
-            && self.q.iter().all(|&v| finite_nonneg(v))
-            && self.r.iter().all(|&v| finite_nonneg(v))
-            && self.q_terminal.iter().all(|&v| finite_nonneg(v))
-            && self.scaling.iter().all(|&v| finite_nonneg(v))
-            && (0..N).all(|k| (0..NU).all(|i| ordered(self.lbu[k][i], self.ubu[k][i])))
-            && (1..N).all(|k| (0..NX).all(|i| ordered(self.lbx[k][i], self.ubx[k][i])))
-            && (0..NX).all(|i| ordered(self.lbx_n[i], self.ubx_n[i]))
-            && (0..N).all(|k| (0..NC).all(|r| ordered(self.lh[k][r], self.uh[k][r])))
+            && finite(self.x_ref.as_flattened())
+            && finite(&self.x_ref_n)
+            && finite(self.u_ref.as_flattened())
+            && nonneg(&self.q)
+            && nonneg(&self.r)
+            && nonneg(&self.q_terminal)
+            && nonneg(&self.scaling)
+            && ordered(self.lbu.as_flattened(), self.ubu.as_flattened())
+            && ordered(
+                self.lbx[from..].as_flattened(),
+                self.ubx[from..].as_flattened(),
+            )
+            && ordered(&self.lbx_n, &self.ubx_n)
+            && ordered(self.lh.as_flattened(), self.uh.as_flattened())
             && finite_nonneg(self.soft_linear)
             && finite_nonneg(self.soft_quadratic)
     }

@@ -240,7 +240,8 @@ const fn locate<const NX: usize, const N: usize, const NZ: usize, const NC: usiz
     id: usize,
 ) -> Located {
     let sr = id - NZ;
-    if sr < N * NX {
+    // (`NC == 0` first: without general rows the branch folds away.)
+    if NC == 0 || sr < N * NX {
         Located::State(sr / NX, sr % NX)
     } else {
         let gr = sr - N * NX;
