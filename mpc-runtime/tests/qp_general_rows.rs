@@ -228,20 +228,28 @@ fn interior_point_agrees_with_clarabel_on_general_rows() {
 
 #[test]
 fn too_many_soft_rows_is_a_capacity_error() {
+    // Input bounds only, and one soft general row with finite bounds on each of the 10 stages
+    // (the other row unbounded): 10 inputs and 10 slacks.
     let mut rng = Rng::new(7);
-    let qp = random_general::<4, 1, 10>(&mut rng, Kind::Soft, 1.0, true);
-    let needed = 10 + qp.soft_rows();
-    assert!(qp.soft_rows() > 0);
-    // One dense variable short.
-    let mut short = CondensingActiveSet::<f64, 4, 1, 10, 10, NC>::new(settings());
+    let mut qp = random_general::<4, 1, 10>(&mut rng, Kind::Box, 1.0, true);
+    qp.soft_g = [true, false];
+    for k in 0..10 {
+        qp.lg[k] = [qp.lg[k][0].max(-1.0), f64::NEG_INFINITY];
+        qp.ug[k] = [qp.ug[k][0].min(1.0).max(qp.lg[k][0]), f64::INFINITY];
+    }
+    assert_eq!(qp.soft_rows(), 10);
+    assert_eq!(dense_variables(10, 1, 0, 1), 20);
     let mut sol = OcpQpSolution::new();
-    assert_eq!(
-        short.solve(&qp, &mut sol),
-        QpStatus::SlackCapacity { needed }
-    );
-    // The computed size always fits.
-    let mut fits = CondensingActiveSet::<f64, 4, 1, 10, { dense_variables(10, 1, 4, NC) }, NC>::new(
-        settings(),
-    );
+    // One dense variable short.
+    let mut short = CondensingActiveSet::<f64, 4, 1, 10, 19, NC>::new(settings());
+    assert_eq!(short.solve(&qp, &mut sol), QpStatus::SlackCapacity);
+    // The computed size fits.
+    let mut fits =
+        CondensingActiveSet::<f64, 4, 1, 10, { dense_variables(10, 1, 0, 1) }, NC>::new(settings());
     assert_eq!(fits.solve(&qp, &mut sol), QpStatus::Solved);
+    // And so does the worst case of the random problems' kind (4 soft states, 2 soft rows).
+    let qp = random_general::<4, 1, 10>(&mut rng, Kind::Soft, 1.0, true);
+    let mut worst =
+        CondensingActiveSet::<f64, 4, 1, 10, { dense_variables(10, 1, 4, NC) }, NC>::new(settings());
+    assert_eq!(worst.solve(&qp, &mut sol), QpStatus::Solved);
 }

@@ -70,7 +70,7 @@ fn check<S: OcpQpSolver<f64, 4, 1, 20>>(solver: &mut S, seed: u64) -> [usize; 5]
             QpStatus::NumericalFailure => 3,
             QpStatus::NonFiniteData => 4,
             // NZ = 100 holds every soft row of these problems (4 states on 20 nodes).
-            QpStatus::SlackCapacity { needed } => panic!("case {case}: needs {needed} slacks"),
+            QpStatus::SlackCapacity => panic!("case {case}: more soft rows than slacks"),
         }] += 1;
         // A NaN anywhere but in a bound is always reported as such.
         let nan_data =

@@ -26,7 +26,8 @@
 //! variables, `N * NU` inputs and `NZ - N * NU` slacks, computed from the problem by
 //! [`dense_variables`](super::dense_variables) and checked `NZ >= N * NU` at compile time. A
 //! problem with more soft rows than fit is refused by `prepare` with
-//! [`QpStatus::SlackCapacity`] (naming the size it needs), one with a negative `soft_linear`
+//! [`QpStatus::SlackCapacity`] (it needs `N * NU + qp.soft_rows()`), one with a negative
+//! `soft_linear`
 //! with [`QpStatus::NumericalFailure`]. The method needs a strictly convex slack cost; a zero
 //! `soft_quadratic` is replaced by [`MIN_SLACK_CURVATURE`].
 //!
@@ -310,15 +311,11 @@ impl<
         } else if e.id < NZ {
             (&[], 0, e.id)
         } else {
-            let s = if e.elastic {
-                self.slack_index(e.id)
-            } else {
-                NO_SLACK
+            let (row, k, s) = match locate::<NX, N, NZ, NC>(e.id) {
+                Located::State(k, i) => (&self.srow[k][i], k, self.slack[k][i]),
+                Located::General(k, r) => (&self.grow[k][r], k, self.gslack[k][r]),
             };
-            let (row, k) = match locate::<NX, N, NZ, NC>(e.id) {
-                Located::State(k, i) => (&self.srow[k][i], k),
-                Located::General(k, r) => (&self.grow[k][r], k),
-            };
+            let s = if e.elastic { s } else { NO_SLACK };
             let lo = row_start::<NU, N>(k);
             (&row[lo..self.nv], lo, s)
         }
@@ -397,11 +394,11 @@ impl<
                 self.bl[e.id]
             }
         } else {
-            let (bu, bl) = match locate::<NX, N, NZ, NC>(e.id) {
-                Located::State(k, i) => (self.sbu[k][i], self.sbl[k][i]),
-                Located::General(k, r) => (self.gbu[k][r], self.gbl[k][r]),
+            let (upper, lower) = match locate::<NX, N, NZ, NC>(e.id) {
+                Located::State(k, i) => (&self.sbu[k][i], &self.sbl[k][i]),
+                Located::General(k, r) => (&self.gbu[k][r], &self.gbl[k][r]),
             };
-            let b = if e.upper { bu } else { bl };
+            let b = if e.upper { *upper } else { *lower };
             if e.elastic {
                 b - self.l_over_q
             } else {
@@ -751,11 +748,6 @@ impl<
                 *v *= dr;
             }
         }
-        // Slack capacity: one slack per soft row with a finite side.
-        let needed = nv + qp.soft_rows();
-        if needed > NZ {
-            return Err(QpStatus::SlackCapacity { needed });
-        }
         // General rows (from the raw Gamma_k = srow[k - 1], before its L^{-1} below).
         let mut ns = 0;
         for k in 0..N {
@@ -769,6 +761,9 @@ impl<
                     continue;
                 }
                 if qp.soft_g[r] {
+                    if nv + ns >= NZ {
+                        return Err(QpStatus::SlackCapacity);
+                    }
                     d.gslack[k][r] = nv + ns;
                     ns += 1;
                 }
@@ -812,6 +807,9 @@ impl<
                     continue;
                 }
                 if qp.soft[i] {
+                    if nv + ns >= NZ {
+                        return Err(QpStatus::SlackCapacity);
+                    }
                     d.slack[k][i] = nv + ns;
                     ns += 1;
                 }

@@ -39,12 +39,10 @@ pub enum QpStatus {
     NumericalFailure,
     /// The data contained NaN or an infinite value where a finite one is required.
     NonFiniteData,
-    /// The problem has more soft rows than the solver has slack variables for (see
-    /// [`dense_variables`]); `needed` is the number of dense variables it would take.
-    SlackCapacity {
-        /// Dense variables (inputs plus slacks) the problem needs.
-        needed: usize,
-    },
+    /// The problem has more soft rows than the solver has slack variables for: it needs
+    /// `N * NU + qp.soft_rows()` dense variables ([`OcpQp::soft_rows`], [`dense_variables`]).
+    /// (A unit variant: a payload would widen every status the solvers pass around.)
+    SlackCapacity,
 }
 
 /// The number of dense variables of [`CondensingActiveSet`] (its `NZ`) for a problem with `N`
