@@ -142,6 +142,27 @@ fn propagate_rows<T: Real, const NX: usize, const NU: usize, const N: usize, con
     }
 }
 
+/// The next free slack coordinate (`nv + ns`, counting it), or [`QpStatus::SlackCapacity`]
+/// when all `NZ - nv` are taken.
+#[inline(always)]
+fn next_slack<const NZ: usize>(nv: usize, ns: &mut usize) -> Result<usize, QpStatus> {
+    if nv + *ns >= NZ {
+        return Err(QpStatus::SlackCapacity);
+    }
+    *ns += 1;
+    Ok(nv + *ns - 1)
+}
+
+/// `row = L^{-1} row` on positions `lo..nv` (`lf` the factor, `NZ` per row): leading zeros stay
+/// zero under `L^{-1}`, so only the trailing block is solved.
+#[inline(always)]
+fn solve_trailing<T: Real, const NZ: usize>(lf: &[T], row: &mut [T; NZ], lo: usize, nv: usize) {
+    for r in lo..nv {
+        let s = row[r] - dot(&lf[r * NZ + lo..r * NZ + r], &row[lo..r]);
+        row[r] = s * lf[r * NZ + r];
+    }
+}
+
 /// The data `prepare` computes: everything that does not depend on `x0`.
 #[derive(Clone)]
 struct Condensed<
@@ -761,11 +782,7 @@ impl<
                     continue;
                 }
                 if qp.soft_g[r] {
-                    if nv + ns >= NZ {
-                        return Err(QpStatus::SlackCapacity);
-                    }
-                    d.gslack[k][r] = nv + ns;
-                    ns += 1;
+                    d.gslack[k][r] = next_slack::<NZ>(nv, &mut ns)?;
                 }
                 let row = &mut d.grow[k][r];
                 for v in row[lo..nv].iter_mut() {
@@ -790,10 +807,7 @@ impl<
                 for c in 0..NU {
                     row[pos::<NU, N>(k, c)] += qp.d_mat[k][r][c];
                 }
-                for i in lo..nv {
-                    let s = row[i] - dot(&lf[i * NZ + lo..i * NZ + i], &row[lo..i]);
-                    row[i] = s * lf[i * NZ + i];
-                }
+                solve_trailing::<T, NZ>(lf, row, lo, nv);
             }
         }
         // State rows: which exist, slacks, and L^{-1} Gamma.
@@ -807,19 +821,9 @@ impl<
                     continue;
                 }
                 if qp.soft[i] {
-                    if nv + ns >= NZ {
-                        return Err(QpStatus::SlackCapacity);
-                    }
-                    d.slack[k][i] = nv + ns;
-                    ns += 1;
+                    d.slack[k][i] = next_slack::<NZ>(nv, &mut ns)?;
                 }
-                // Leading zeros stay zero under L^{-1}: solve the trailing block only.
-                let lo = row_start::<NU, N>(k);
-                let row = &mut d.srow[k][i];
-                for r in lo..nv {
-                    let s = row[r] - dot(&lf[r * NZ + lo..r * NZ + r], &row[lo..r]);
-                    row[r] = s * lf[r * NZ + r];
-                }
+                solve_trailing::<T, NZ>(lf, &mut d.srow[k][i], row_start::<NU, N>(k), nv);
             }
         }
         d.ns = ns;

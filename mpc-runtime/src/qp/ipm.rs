@@ -66,6 +66,33 @@ const POLISH_EPSILONS: f64 = 10.0;
 /// Tolerance of the Farkas certificate test (relative to the normalised duals).
 const CERTIFICATE_TOL: f64 = 1e-7;
 
+/// Adds the eliminated curvature `sg d d'` of a general row `d = (dx, du)` of a block to its
+/// `Q~` (`qt`), `S~` (`st`, `m x NX` packed) and `R~` (`rt`, `m x m` packed).
+#[inline(always)]
+fn add_curvature<T: Real, const NX: usize>(
+    qt: &mut [[T; NX]; NX],
+    st: &mut [T],
+    rt: &mut [T],
+    m: usize,
+    sg: T,
+    (dx, du): (&[T; NX], &[T]),
+) {
+    for a in 0..NX {
+        for c in 0..NX {
+            qt[a][c] += sg * dx[a] * dx[c];
+        }
+    }
+    for a in 0..du.len() {
+        let f = sg * du[a];
+        for c in 0..NX {
+            st[a * NX + c] += f * dx[c];
+        }
+        for c in 0..du.len() {
+            rt[a * m + c] += f * du[c];
+        }
+    }
+}
+
 /// Interior-point variables of one bound side.
 #[derive(Clone, Copy, Debug)]
 struct Side<T> {
@@ -157,6 +184,17 @@ impl<T: Real> Row<T> {
             side: [Side::new(); 2],
         }
     }
+    /// A fresh row `lo <= . <= hi` with a side for each finite bound.
+    fn bounded(lo: T, hi: T, soft: bool) -> Self {
+        let mut r = Self::new();
+        r.lo = lo;
+        r.hi = hi;
+        r.side[0].on = hi.is_finite();
+        r.side[1].on = lo.is_finite();
+        r.soft = soft;
+        r
+    }
+
     /// Signed multiplier `lam_upper - lam_lower`.
     fn signed(&self) -> T {
         let mut l = T::ZERO;
@@ -590,35 +628,18 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
         // Bound rows.
         for k in 0..N {
             for c in 0..NU {
-                let r = &mut self.urow[k][c];
-                *r = Row::new();
-                r.lo = qp.lbu[k][c];
-                r.hi = qp.ubu[k][c];
-                r.side[0].on = r.hi.is_finite();
-                r.side[1].on = r.lo.is_finite();
+                self.urow[k][c] = Row::bounded(qp.lbu[k][c], qp.ubu[k][c], false);
             }
         }
         for j in 1..=N {
             let (lb, ub) = node_bounds(qp, j);
             for i in 0..NX {
-                let r = &mut self.xrow[j - 1][i];
-                *r = Row::new();
-                r.lo = lb[i];
-                r.hi = ub[i];
-                r.side[0].on = r.hi.is_finite();
-                r.side[1].on = r.lo.is_finite();
-                r.soft = qp.soft[i];
+                self.xrow[j - 1][i] = Row::bounded(lb[i], ub[i], qp.soft[i]);
             }
         }
         for k in 0..N {
             for c in 0..NC {
-                let r = &mut self.grow[k][c];
-                *r = Row::new();
-                r.lo = qp.lg[k][c];
-                r.hi = qp.ug[k][c];
-                r.side[0].on = r.hi.is_finite();
-                r.side[1].on = r.lo.is_finite();
-                r.soft = qp.soft_g[c];
+                self.grow[k][c] = Row::bounded(qp.lg[k][c], qp.ug[k][c], qp.soft_g[c]);
             }
         }
         self.soft_l = qp.soft_linear;
@@ -1034,22 +1055,8 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
                     if sg == z {
                         continue;
                     }
-                    let dx = &self.phi[j][i];
-                    let du = &self.gam[j][i].as_flattened()[..mj];
-                    for a in 0..NX {
-                        for c in 0..NX {
-                            qt[a][c] += sg * dx[a] * dx[c];
-                        }
-                    }
-                    for a in 0..mj {
-                        let f = sg * du[a];
-                        for c in 0..NX {
-                            st[a * NX + c] += f * dx[c];
-                        }
-                        for c in 0..mj {
-                            rt[a * m + c] += f * du[c];
-                        }
-                    }
+                    let row = (&self.phi[j][i], &self.gam[j][i].as_flattened()[..mj]);
+                    add_curvature(&mut qt, st, rt, m, sg, row);
                 }
             }
             for k in k0..k1 {
@@ -1059,22 +1066,8 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
                     if sg == z {
                         continue;
                     }
-                    let dx = &self.gdx[k][r];
-                    let du = &self.gdu[k][r].as_flattened()[..mk];
-                    for a in 0..NX {
-                        for c in 0..NX {
-                            qt[a][c] += sg * dx[a] * dx[c];
-                        }
-                    }
-                    for a in 0..mk {
-                        let f = sg * du[a];
-                        for c in 0..NX {
-                            st[a * NX + c] += f * dx[c];
-                        }
-                        for c in 0..mk {
-                            rt[a * m + c] += f * du[c];
-                        }
-                    }
+                    let row = (&self.gdx[k][r], &self.gdu[k][r].as_flattened()[..mk]);
+                    add_curvature(&mut qt, st, rt, m, sg, row);
                 }
             }
             // B'P (m x NX), then R~ + B'PB, S~ + B'PA.
