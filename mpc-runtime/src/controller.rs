@@ -84,11 +84,11 @@ impl<T: Real, const NU: usize> Default for WarmStarts<T, NU> {
 
 /// What the controller's user knows of the model beyond the OCP. Every method has a default
 /// that knows nothing ([`NoHooks`]).
-pub trait Hooks<T: Real, const NX: usize, const NU: usize, const N: usize> {
+pub trait Hooks<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize = 0> {
     /// The constant inputs a warm start from `x` tries (default: zero input alone).
     fn warm_start_inputs(
         &self,
-        _ocp: &OcpDefinition<T, NX, NU, N>,
+        _ocp: &OcpDefinition<T, NX, NU, N, NC>,
         _x: &[T; NX],
     ) -> WarmStarts<T, NU> {
         let mut guesses = WarmStarts::new();
@@ -111,7 +111,10 @@ pub trait Hooks<T: Real, const NX: usize, const NU: usize, const N: usize> {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct NoHooks;
 
-impl<T: Real, const NX: usize, const NU: usize, const N: usize> Hooks<T, NX, NU, N> for NoHooks {}
+impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
+    Hooks<T, NX, NU, N, NC> for NoHooks
+{
+}
 
 /// What happened in the last call of [`Mpc::step`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -130,9 +133,9 @@ pub enum ControlStatus {
 
 /// The MPC controller: model, OCP, solver and the state kept between calls.
 #[derive(Clone, Debug)]
-pub struct Mpc<T, M, S, const NX: usize, const NU: usize, const N: usize> {
+pub struct Mpc<T, M, S, const NX: usize, const NU: usize, const N: usize, const NC: usize = 0> {
     settings: MpcSettings<T>,
-    ocp: OcpDefinition<T, NX, NU, N>,
+    ocp: OcpDefinition<T, NX, NU, N, NC>,
     model: M,
     solver: S,
     /// The last good solution (for the fallback) and whether it exists.
@@ -158,11 +161,12 @@ pub struct Mpc<T, M, S, const NX: usize, const NU: usize, const N: usize> {
     feedback_us: u64,
 }
 
-impl<T, M, S, const NX: usize, const NU: usize, const N: usize> Mpc<T, M, S, NX, NU, N>
+impl<T, M, S, const NX: usize, const NU: usize, const N: usize, const NC: usize>
+    Mpc<T, M, S, NX, NU, N, NC>
 where
     T: Real,
     M: OcpModel<T, NX, NU>,
-    S: NlpSolver<T, NX, NU, N>,
+    S: NlpSolver<T, NX, NU, N, NC>,
 {
     /// The controller of `model` on the OCP `ocp` with `solver` (its budget, from
     /// [`NlpSolver::max_solve_time_us`], is the budget of a whole call). Inlined, so that a
@@ -171,7 +175,7 @@ where
     pub fn new(
         settings: MpcSettings<T>,
         model: M,
-        ocp: OcpDefinition<T, NX, NU, N>,
+        ocp: OcpDefinition<T, NX, NU, N, NC>,
         solver: S,
     ) -> Self {
         Self {
@@ -200,7 +204,7 @@ where
         slot: &mut core::mem::MaybeUninit<Self>,
         settings: MpcSettings<T>,
         model: M,
-        ocp: OcpDefinition<T, NX, NU, N>,
+        ocp: OcpDefinition<T, NX, NU, N, NC>,
         solver: S,
     ) -> &mut Self {
         slot.write(Self::new(settings, model, ocp, solver))
@@ -222,14 +226,14 @@ where
     }
 
     /// The OCP the solves are given.
-    pub fn ocp(&self) -> &OcpDefinition<T, NX, NU, N> {
+    pub fn ocp(&self) -> &OcpDefinition<T, NX, NU, N, NC> {
         &self.ocp
     }
 
     /// The OCP, to be changed between calls (a new reference, say); call
     /// [`invalidate_preparation`](Self::invalidate_preparation) if an RTI preparation made for
     /// the old one must not be used.
-    pub fn ocp_mut(&mut self) -> &mut OcpDefinition<T, NX, NU, N> {
+    pub fn ocp_mut(&mut self) -> &mut OcpDefinition<T, NX, NU, N, NC> {
         &mut self.ocp
     }
 
@@ -312,7 +316,7 @@ where
     /// [`reject_measurement`](Self::reject_measurement)). After a jump in time
     /// ([`jumped`](Self::jumped)), or with `restart` (the caller's reason), the solver starts
     /// over from `x`. Always finite and within the input bounds.
-    pub fn step<C: Clock, H: Hooks<T, NX, NU, N>>(
+    pub fn step<C: Clock, H: Hooks<T, NX, NU, N, NC>>(
         &mut self,
         x: &[T; NX],
         t: T,
@@ -366,7 +370,7 @@ where
         let mut out = [T::ZERO; NU];
         for i in 0..NU {
             let v = if u[i].is_finite() { u[i] } else { T::ZERO };
-            out[i] = v.clamp(self.ocp.lbu[i], self.ocp.ubu[i]);
+            out[i] = v.clamp(self.ocp.lbu[0][i], self.ocp.ubu[0][i]);
         }
         out
     }
@@ -406,7 +410,7 @@ where
         self.last_solve = None;
     }
 
-    fn solve_step<C: Clock, H: Hooks<T, NX, NU, N>>(
+    fn solve_step<C: Clock, H: Hooks<T, NX, NU, N, NC>>(
         &mut self,
         x: &[T; NX],
         elapsed: T,
@@ -488,7 +492,7 @@ where
     /// The warm start after a (re)start: full solves from several constant-input guesses,
     /// keeping the cheapest plausible solution. One guess alone can stall in a symmetric local
     /// minimum (a pendulum hanging at rest).
-    fn warm_start<C: Clock, H: Hooks<T, NX, NU, N>>(
+    fn warm_start<C: Clock, H: Hooks<T, NX, NU, N, NC>>(
         &mut self,
         x: &[T; NX],
         clock: &C,
@@ -836,7 +840,7 @@ mod tests {
             ) -> WarmStarts<f64, 1> {
                 let mut w = WarmStarts::new();
                 for push in [0.0, 0.5, -0.5] {
-                    assert!(w.push([push * ocp.ubu[0]]));
+                    assert!(w.push([push * ocp.ubu[0][0]]));
                 }
                 w
             }

@@ -112,7 +112,7 @@ impl<T: Real, const NU: usize, const N: usize> Hooks<T, NX, NU, N> for PendulumH
             }
             let mut u = [T::ZERO; NU];
             for (i, ui) in u.iter_mut().enumerate() {
-                *ui = T::lit(push) * ocp.ubu[i];
+                *ui = T::lit(push) * ocp.ubu[0][i];
             }
             guesses.push(u);
         }
@@ -293,7 +293,7 @@ where
         self.stall_since = None;
         self.unstick = false;
         self.pid_integral = T::ZERO;
-        self.mpc.ocp_mut().x_ref = self.options.x_target;
+        self.mpc.ocp_mut().set_x_ref(&self.options.x_target);
         self.inputs.clear();
         self.ekf.reset();
         if self.options.disturbance_estimation {
@@ -315,7 +315,7 @@ where
     /// The upright target the solves aim at now (`x_target`, or with an angle window the one
     /// nearest the raw angles).
     pub fn target(&self) -> &[T; NX] {
-        &self.mpc.ocp().x_ref
+        &self.mpc.ocp().x_ref_n
     }
 
     /// The torque for both joints at time `t` for the measured state `x`. Always finite and
@@ -460,7 +460,7 @@ where
         let mut changed = false;
         for i in 0..2 {
             let base = self.options.x_target[i];
-            let current = self.mpc.ocp().x_ref[i];
+            let current = self.mpc.ocp().x_ref_n[i];
             let keep =
                 !jumped && current.abs() <= room && (x[i] - current).abs() <= T::lit(HYSTERESIS);
             if keep {
@@ -479,7 +479,11 @@ where
             };
             let target = base + turns * two_pi;
             if target != current {
-                self.mpc.ocp_mut().x_ref[i] = target;
+                let ocp = self.mpc.ocp_mut();
+                for x_ref in ocp.x_ref.iter_mut() {
+                    x_ref[i] = target;
+                }
+                ocp.x_ref_n[i] = target;
                 changed = true;
             }
         }

@@ -741,7 +741,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     pub fn ocp(&self) -> OcpDefinition<T, NX, NU, N> {
         let mut def = OcpDefinition::new(self.prediction_horizon);
         def.interval = self.grid();
-        def.x_ref = self.x_target;
+        def.set_x_ref(&self.x_target);
         def.stage_cost = if self.wrap_angle {
             StateCost::Embedding
         } else {
@@ -765,12 +765,16 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
             } else {
                 T::ZERO
             };
-            def.lbu[i] = -limit;
-            def.ubu[i] = limit;
+            for k in 0..N {
+                def.lbu[k][i] = -limit;
+                def.ubu[k][i] = limit;
+            }
         }
         for i in 2..NX {
-            def.lbx[i] = -self.velocity_max;
-            def.ubx[i] = self.velocity_max;
+            for k in 0..N {
+                def.lbx[k][i] = -self.velocity_max;
+                def.ubx[k][i] = self.velocity_max;
+            }
             def.lbx_n[i] = -self.velocity_max_final;
             def.ubx_n[i] = self.velocity_max_final;
             def.soft[i] = self.soft_velocity_bounds;
@@ -819,9 +823,9 @@ mod tests {
         assert_eq!(a.actuation, Actuation::Elbow);
         assert_eq!(a.r, [1e-6]);
         let ocp = a.ocp();
-        assert_eq!((ocp.lbu[0], ocp.ubu[0]), (-6.0, 6.0));
-        assert_eq!((ocp.lbx[2], ocp.ubx[3]), (-30.0, 30.0));
-        assert!(ocp.lbx[0].is_infinite());
+        assert_eq!((ocp.lbu[0][0], ocp.ubu[19][0]), (-6.0, 6.0));
+        assert_eq!((ocp.lbx[1][2], ocp.ubx[19][3]), (-30.0, 30.0));
+        assert!(ocp.lbx[1][0].is_infinite());
     }
 
     /// The error of `o.validate()`, as (option, value), or a panic naming what it was.

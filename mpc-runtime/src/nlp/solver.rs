@@ -15,7 +15,8 @@ use crate::real::Real;
 
 /// An NLP solver of the OCP `def` for model `M`: a full solve within a deadline, the real-time
 /// iteration's two phases, warm start and reset, the iterate and the statistics.
-pub trait NlpSolver<T: Real, const NX: usize, const NU: usize, const N: usize> {
+pub trait NlpSolver<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize = 0>
+{
     /// The time budget of one [`solve`](Self::solve), us (`0`: none).
     fn max_solve_time_us(&self) -> u64;
 
@@ -25,7 +26,7 @@ pub trait NlpSolver<T: Real, const NX: usize, const NU: usize, const N: usize> {
     fn solve_within<M: OcpModel<T, NX, NU>, C: Clock>(
         &mut self,
         model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
+        def: &OcpDefinition<T, NX, NU, N, NC>,
         x0: &[T; NX],
         elapsed: T,
         clock: &C,
@@ -37,7 +38,7 @@ pub trait NlpSolver<T: Real, const NX: usize, const NU: usize, const N: usize> {
     fn solve<M: OcpModel<T, NX, NU>, C: Clock>(
         &mut self,
         model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
+        def: &OcpDefinition<T, NX, NU, N, NC>,
         x0: &[T; NX],
         elapsed: T,
         clock: &C,
@@ -52,7 +53,7 @@ pub trait NlpSolver<T: Real, const NX: usize, const NU: usize, const N: usize> {
     fn prepare<M: OcpModel<T, NX, NU>, C: Clock>(
         &mut self,
         model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
+        def: &OcpDefinition<T, NX, NU, N, NC>,
         elapsed: T,
         clock: &C,
     ) -> NlpStatus;
@@ -63,7 +64,7 @@ pub trait NlpSolver<T: Real, const NX: usize, const NU: usize, const N: usize> {
     fn feedback<M: OcpModel<T, NX, NU>, C: Clock>(
         &mut self,
         model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
+        def: &OcpDefinition<T, NX, NU, N, NC>,
         x0: &[T; NX],
         clock: &C,
     ) -> NlpStatus;
@@ -89,7 +90,7 @@ pub trait NlpSolver<T: Real, const NX: usize, const NU: usize, const N: usize> {
 /// The methods SQP and DDP implement alike: the budget, the full solve (shift, then the
 /// solver's own iterations, `iterate_within`), the iterate and the statistics.
 macro_rules! common_solver_methods {
-    () => {
+    ($nc:tt) => {
         fn max_solve_time_us(&self) -> u64 {
             self.settings.max_solve_time_us
         }
@@ -97,7 +98,7 @@ macro_rules! common_solver_methods {
         fn solve_within<M: OcpModel<T, NX, NU>, C: Clock>(
             &mut self,
             model: &M,
-            def: &OcpDefinition<T, NX, NU, N>,
+            def: &OcpDefinition<T, NX, NU, N, $nc>,
             x0: &[T; NX],
             elapsed: T,
             clock: &C,
@@ -121,19 +122,19 @@ macro_rules! common_solver_methods {
     };
 }
 
-impl<T, S, const NX: usize, const NU: usize, const N: usize> NlpSolver<T, NX, NU, N>
-    for SqpSolver<T, S, NX, NU, N>
+impl<T, S, const NX: usize, const NU: usize, const N: usize, const NC: usize>
+    NlpSolver<T, NX, NU, N, NC> for SqpSolver<T, S, NX, NU, N, NC>
 where
     T: Real,
-    S: OcpQpSolver<T, NX, NU, N>,
+    S: OcpQpSolver<T, NX, NU, N, NC>,
 {
-    common_solver_methods!();
+    common_solver_methods!(NC);
 
     /// Shifts, linearises, builds the QP and lets the QP solver condense and factorise.
     fn prepare<M: OcpModel<T, NX, NU>, C: Clock>(
         &mut self,
         model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
+        def: &OcpDefinition<T, NX, NU, N, NC>,
         elapsed: T,
         clock: &C,
     ) -> NlpStatus {
@@ -145,7 +146,7 @@ where
     fn feedback<M: OcpModel<T, NX, NU>, C: Clock>(
         &mut self,
         _model: &M,
-        _def: &OcpDefinition<T, NX, NU, N>,
+        _def: &OcpDefinition<T, NX, NU, N, NC>,
         x0: &[T; NX],
         clock: &C,
     ) -> NlpStatus {
@@ -170,7 +171,7 @@ where
 impl<T: Real, const NX: usize, const NU: usize, const N: usize> NlpSolver<T, NX, NU, N>
     for DdpSolver<T, NX, NU, N>
 {
-    common_solver_methods!();
+    common_solver_methods!(0);
 
     /// DDP has no measurement-free half of an iteration (its backward pass starts from the
     /// roll-out from `x0`): the preparation only shifts the iterate.

@@ -2,8 +2,9 @@
 //! real-time iteration).
 
 use super::{
-    apply_step, blend_multipliers, cost, cost_slope, evaluate, kkt_residual, linearize,
-    max_multiplier, Clock, Deadline, Evaluation, NlpStatus, OcpDefinition, SolveStats, Trajectory,
+    apply_step, blend_multipliers, cost, cost_slope, evaluate, has_path_constraints, kkt_residual,
+    linearize, max_multiplier, Clock, Deadline, Evaluation, NlpStatus, OcpDefinition, SolveStats,
+    Trajectory,
 };
 use crate::problem::OcpModel;
 use crate::qp::{OcpQp, OcpQpSolution, OcpQpSolver, QpStatus};
@@ -45,7 +46,7 @@ impl<T: Real> Default for SqpSettings<T> {
 /// The SQP and SQP-RTI solver: the iterate, its multipliers, the QP and its solver, all sized at
 /// compile time and reused by every solve.
 #[derive(Clone, Debug)]
-pub struct SqpSolver<T, S, const NX: usize, const NU: usize, const N: usize> {
+pub struct SqpSolver<T, S, const NX: usize, const NU: usize, const N: usize, const NC: usize = 0> {
     /// Settings.
     pub settings: SqpSettings<T>,
     /// The QP solver.
@@ -53,19 +54,20 @@ pub struct SqpSolver<T, S, const NX: usize, const NU: usize, const N: usize> {
     /// The current iterate (the solution after a solve).
     pub w: Trajectory<T, NX, NU, N>,
     /// The NLP multipliers (dynamics and bounds) at `w`.
-    pub lam: OcpQpSolution<T, NX, NU, N>,
+    pub lam: OcpQpSolution<T, NX, NU, N, NC>,
     /// Statistics of the last solve.
     pub stats: SolveStats<T>,
-    pub(super) qp: OcpQp<T, NX, NU, N>,
-    pub(super) step: OcpQpSolution<T, NX, NU, N>,
+    pub(super) qp: OcpQp<T, NX, NU, N, NC>,
+    pub(super) step: OcpQpSolution<T, NX, NU, N, NC>,
     trial: Trajectory<T, NX, NU, N>,
     merit_penalty: T,
 }
 
-impl<T, S, const NX: usize, const NU: usize, const N: usize> SqpSolver<T, S, NX, NU, N>
+impl<T, S, const NX: usize, const NU: usize, const N: usize, const NC: usize>
+    SqpSolver<T, S, NX, NU, N, NC>
 where
     T: Real,
-    S: OcpQpSolver<T, NX, NU, N>,
+    S: OcpQpSolver<T, NX, NU, N, NC>,
 {
     /// A solver with a zero initial guess.
     pub fn new(settings: SqpSettings<T>, qp_solver: S) -> Self {
@@ -91,7 +93,7 @@ where
     }
 
     /// The QP of the last linearisation.
-    pub fn qp(&self) -> &OcpQp<T, NX, NU, N> {
+    pub fn qp(&self) -> &OcpQp<T, NX, NU, N, NC> {
         &self.qp
     }
 
@@ -101,7 +103,7 @@ where
     pub(super) fn iterate_within<M, C>(
         &mut self,
         model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
+        def: &OcpDefinition<T, NX, NU, N, NC>,
         x0: &[T; NX],
         clock: &C,
         deadline: &mut Deadline,
@@ -111,7 +113,7 @@ where
         C: Clock,
     {
         self.stats = SolveStats::default();
-        if !def.accepts(x0) {
+        if !def.accepts(x0) || !has_path_constraints::<M, T, NX, NU, NC>(model, x0) {
             return NlpStatus::InvalidInput;
         }
         if !self.w.is_finite() {
@@ -174,7 +176,7 @@ where
     fn line_search<M: OcpModel<T, NX, NU>, C: Clock>(
         &mut self,
         model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
+        def: &OcpDefinition<T, NX, NU, N, NC>,
         x0: &[T; NX],
         here: &Evaluation<T>,
         clock: &C,
@@ -277,11 +279,68 @@ mod tests {
 
     fn pendulum_swing_up() -> OcpDefinition<f64, 2, 1, N> {
         let mut def = OcpDefinition::new(1.5);
-        def.x_ref = [core::f64::consts::PI, 0.0];
+        def.set_x_ref(&[core::f64::consts::PI, 0.0]);
         def.q = [1.0, 0.1];
         def.r = [0.05];
         def.q_terminal = [50.0, 5.0];
         def
+    }
+
+    /// References and bounds differ from node to node: each node's own bound holds (and binds
+    /// where the run without it goes past), each stage's input reference pulls its input, and a
+    /// single bad node makes the definition invalid.
+    #[test]
+    fn references_and_bounds_are_per_node() {
+        let model = Pendulum { g: 9.81 };
+        let x0 = [0.3, 0.0];
+        let free = pendulum_swing_up();
+        let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
+        assert_eq!(
+            sqp.solve(&model, &free, &x0, 0.0, &NoClock),
+            NlpStatus::Success
+        );
+        let u_free = sqp.w.u;
+        // A bound on the stages 5..10 only, tighter than what the free run uses there.
+        let mut def = pendulum_swing_up();
+        let cap = 0.5 * (5..10).map(|k| u_free[k][0].abs()).fold(0.0, f64::max);
+        assert!(cap > 0.1, "the free run hardly moves: {u_free:?}");
+        for k in 5..10 {
+            def.lbu[k] = [-cap];
+            def.ubu[k] = [cap];
+        }
+        let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
+        assert_eq!(
+            sqp.solve(&model, &def, &x0, 0.0, &NoClock),
+            NlpStatus::Success
+        );
+        let u = sqp.w.u;
+        assert!((5..10).all(|k| u[k][0].abs() <= cap + 1e-9), "{u:?}");
+        assert!(
+            (5..10).any(|k| (u[k][0].abs() - cap).abs() < 1e-9),
+            "no bound active"
+        );
+        assert!((0..N)
+            .filter(|k| !(5..10).contains(k))
+            .any(|k| u[k][0].abs() > cap));
+        // An input reference on one stage, with a weight that dominates there.
+        let mut def = pendulum_swing_up();
+        def.r = [1e4];
+        def.u_ref[3] = [0.7];
+        let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
+        assert_eq!(
+            sqp.solve(&model, &def, &x0, 0.0, &NoClock),
+            NlpStatus::Success
+        );
+        assert!((sqp.w.u[3][0] - 0.7).abs() < 1e-2, "{:?}", sqp.w.u[3]);
+        assert!(sqp.w.u[4][0].abs() < 1e-2, "{:?}", sqp.w.u[4]);
+        // One node out of order is enough to refuse the definition.
+        let mut bad = pendulum_swing_up();
+        bad.lbx[7] = [1.0, f64::NEG_INFINITY];
+        bad.ubx[7] = [0.0, f64::INFINITY];
+        assert!(!bad.is_valid());
+        let mut bad = pendulum_swing_up();
+        bad.x_ref[N - 1][1] = f64::NAN;
+        assert!(!bad.is_valid());
     }
 
     #[test]

@@ -77,11 +77,10 @@ pub const UMAX: f64 = 8.0;
 /// The [`Pendulum`]'s swing-up to upright over 1.5 s with inputs bounded by [`UMAX`].
 pub fn swing_up<const N: usize>() -> OcpDefinition<f64, 2, 1, N> {
     let mut def = OcpDefinition::new(1.5);
-    def.x_ref = [core::f64::consts::PI, 0.0];
+    def.set_x_ref(&[core::f64::consts::PI, 0.0]);
     def.q = [1.0, 0.1];
     def.r = [0.05];
     def.q_terminal = [50.0, 5.0];
-    def.lbu = [-UMAX];
-    def.ubu = [UMAX];
+    def.set_input_bounds([-UMAX], [UMAX]);
     def
 }
