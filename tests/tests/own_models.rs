@@ -293,3 +293,72 @@ fn unicycle_stage_cost_in_state_and_input() {
         assert_eq!(q.hess_uu, [[r[0], 0.0], [0.0, r[1]]]);
     }
 }
+
+/// One full SQP solve of the unicycle's parking problem from the start with the obstacle as a
+/// hard path constraint (stages 1.., the first stage's row depends on the measurement only) and
+/// as the example's soft one, with both QP solvers: each converges to the KKT tolerance, keeps
+/// the obstacle's radius at every node, and the two QP solvers give the same optimum.
+#[test]
+fn unicycle_sqp_keeps_the_obstacle_with_both_qp_solvers() {
+    use mpc_runtime::nlp::sqp::{SqpSettings, SqpSolver};
+    use mpc_runtime::nlp::{NlpStatus, NoClock, Trajectory};
+    use mpc_runtime::qp::{CondensingActiveSet, RiccatiIpm};
+    use own_model::unicycle::{parking, OBSTACLE_RADIUS, PARAMS, START};
+    const NH: usize = unicycle::NH;
+    /// Agreement of the two QP solvers' SQP optima (inputs).
+    const SAME_OPTIMUM: f64 = 1e-6;
+    /// SQP's KKT tolerance here: with the soft row, the interior point's QP steps are exact to
+    /// about its own tolerance only, and SQP's stationarity stalls near 3e-7 (the active set
+    /// reaches 6e-9).
+    const KKT_TOLERANCE: f64 = 1e-6;
+    let model = unicycle::Model::new(PARAMS);
+    let soft = parking::<UNICYCLE_N>();
+    let mut hard = soft.clone();
+    hard.soft_h = [false];
+    hard.lh[0] = [f64::NEG_INFINITY];
+    for def in [soft, hard] {
+        let settings = SqpSettings {
+            nlp_max_iter: 200,
+            kkt_tolerance: KKT_TOLERANCE,
+            ..SqpSettings::default()
+        };
+        let mut guess = Trajectory::constant(&START);
+        guess.roll_out(&model, &START, &def.interval);
+        let qp = CondensingActiveSet::<f64, 3, 2, UNICYCLE_N, UNICYCLE_NZ, NH>::default();
+        let mut active_set = SqpSolver::new(settings, qp);
+        active_set.set_guess(&guess);
+        let qp = RiccatiIpm::<f64, 3, 2, UNICYCLE_N, NH>::new(Default::default(), 5);
+        let mut ipm = SqpSolver::new(settings, qp);
+        ipm.set_guess(&guess);
+        let tag = format!("soft {:?}", def.soft_h);
+        assert_eq!(
+            active_set.solve(&model, &def, &START, &NoClock),
+            NlpStatus::Success,
+            "{tag}"
+        );
+        assert_eq!(
+            ipm.solve(&model, &def, &START, &NoClock),
+            NlpStatus::Success,
+            "{tag}"
+        );
+        let w = &active_set.w;
+        for x in w.x.iter().skip(1) {
+            let d = unicycle::obstacle(x, &[0.0; 2], &PARAMS)[0].sqrt();
+            assert!(
+                d >= OBSTACLE_RADIUS - 1e-6,
+                "{tag}: node at {d} m from the centre"
+            );
+        }
+        // The constraint is active somewhere (else this would prove little).
+        assert!(
+            active_set.lam.lam_g.iter().any(|l| l[0].abs() > 1e-6),
+            "{tag}"
+        );
+        let diff =
+            w.u.iter()
+                .zip(&ipm.w.u)
+                .flat_map(|(a, b)| a.iter().zip(b).map(|(p, q)| (p - q).abs()))
+                .fold(0.0, f64::max);
+        assert!(diff < SAME_OPTIMUM, "{tag}: inputs differ by {diff}");
+    }
+}
