@@ -1,7 +1,8 @@
 //! No heap allocation during any solve: a counting global allocator watches this thread while
 //! the controller runs closed-loop steps with every NLP solver and both QP backends, for both
 //! robots, in f64 and f32, without a clock and with a real clock and a tiny time budget (the
-//! timeout path).
+//! timeout path); and SQP and SQP-RTI with a path constraint (the unicycle's obstacle) on both
+//! QP solvers.
 
 use generated::PendulumParams;
 use mpc_runtime::controller::{
@@ -270,4 +271,65 @@ fn estimated_run<T: Real>(solver: SolverType) -> usize {
         c.reset();
         c.control(&[T::lit(0.1), T::ZERO, T::ZERO, T::ZERO], T::ZERO, &NoClock);
     })
+}
+
+/// The unicycle as compiled in this crate: a model with a path constraint (the test uses part
+/// of it).
+#[allow(dead_code)]
+mod unicycle {
+    mpc_runtime::include_model!("unicycle");
+}
+
+/// Shooting intervals of the unicycle's problem.
+const UN: usize = examples::own_model::unicycle::INTERVALS;
+/// SQP-RTI steps of the path-constrained runs.
+const PATH_STEPS: usize = 40;
+
+/// A full SQP solve, then [`PATH_STEPS`] SQP-RTI steps on the unicycle with its obstacle as a
+/// soft path constraint; returns the allocations and how many steps were usable.
+fn path_constrained_run<S>(
+    solver: &mut mpc_runtime::nlp::sqp::SqpSolver<f64, S, 3, 2, UN, { unicycle::NH }>,
+) -> (usize, usize)
+where
+    S: mpc_runtime::OcpQpSolver<f64, 3, 2, UN, { unicycle::NH }>,
+{
+    use examples::own_model::unicycle::{parking, CONTROL_DT, PARAMS, START};
+    let model = unicycle::Model::new(PARAMS);
+    let def = parking::<UN>();
+    let mut usable = 0;
+    let n = allocations_in(|| {
+        let mut x = START;
+        usable += usize::from(solver.solve(&model, &def, &x, &NoClock).is_usable());
+        for _ in 0..PATH_STEPS {
+            x = model.discrete(&x, &solver.w.u[0], CONTROL_DT);
+            if solver.prepare(&model, &def, CONTROL_DT) == NlpStatus::Success {
+                usable += usize::from(solver.feedback(&x).is_usable());
+            }
+        }
+    });
+    (n, usable)
+}
+
+#[test]
+fn no_allocation_with_path_constraints() {
+    use mpc_runtime::nlp::sqp::{SqpSettings, SqpSolver};
+    use mpc_runtime::qp::{dense_variables, CondensingActiveSet, RiccatiIpm};
+    use mpc_runtime::QpSettings;
+    const NZ: usize = dense_variables(UN, 2, 0, unicycle::NH);
+    let settings = SqpSettings {
+        nlp_max_iter: 30,
+        ..SqpSettings::default()
+    };
+    // Built before the watch (and boxed: the solvers are large).
+    let qp = CondensingActiveSet::<f64, 3, 2, UN, NZ, { unicycle::NH }>::default();
+    let mut active_set = Box::new(SqpSolver::new(settings, qp));
+    let qp = RiccatiIpm::<f64, 3, 2, UN, { unicycle::NH }>::new(QpSettings::default(), 5);
+    let mut ipm = Box::new(SqpSolver::new(settings, qp));
+    for (name, (n, usable)) in [
+        ("active set", path_constrained_run(&mut active_set)),
+        ("interior point", path_constrained_run(&mut ipm)),
+    ] {
+        assert_eq!(n, 0, "{name}: {n} allocations");
+        assert_eq!(usable, PATH_STEPS + 1, "{name}: unusable steps");
+    }
 }
