@@ -294,16 +294,17 @@ where
     S: mpc_runtime::OcpQpSolver<f64, 3, 2, UN, { unicycle::NH }>,
 {
     use examples::own_model::unicycle::{parking, CONTROL_DT, PARAMS, START};
+    use mpc_runtime::nlp::NlpSolver;
     let model = unicycle::Model::new(PARAMS);
     let def = parking::<UN>();
     let mut usable = 0;
     let n = allocations_in(|| {
         let mut x = START;
-        usable += usize::from(solver.solve(&model, &def, &x, &NoClock).is_usable());
+        usable += usize::from(solver.solve(&model, &def, &x, 0.0, &NoClock).is_usable());
         for _ in 0..PATH_STEPS {
-            x = model.discrete(&x, &solver.w.u[0], CONTROL_DT);
-            if solver.prepare(&model, &def, CONTROL_DT) == NlpStatus::Success {
-                usable += usize::from(solver.feedback(&x).is_usable());
+            x = model.discrete(&x, &solver.iterate().u[0], CONTROL_DT);
+            if solver.prepare(&model, &def, CONTROL_DT, &NoClock) == NlpStatus::Success {
+                usable += usize::from(solver.feedback(&model, &def, &x, &NoClock).is_usable());
             }
         }
     });

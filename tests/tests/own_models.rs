@@ -304,7 +304,7 @@ fn unicycle_stage_cost_in_state_and_input() {
 #[test]
 fn unicycle_sqp_keeps_the_obstacle_with_both_qp_solvers() {
     use mpc_runtime::nlp::sqp::{SqpSettings, SqpSolver};
-    use mpc_runtime::nlp::{NlpStatus, NoClock, Trajectory};
+    use mpc_runtime::nlp::{NlpSolver, NlpStatus, NoClock, Trajectory};
     use mpc_runtime::qp::{CondensingActiveSet, RiccatiIpm};
     use own_model::unicycle::{parking, OBSTACLE_RADIUS, PARAMS, START};
     const NH: usize = unicycle::NH;
@@ -329,18 +329,18 @@ fn unicycle_sqp_keeps_the_obstacle_with_both_qp_solvers() {
         guess.roll_out(&model, &START, &def.interval);
         let qp = CondensingActiveSet::<f64, 3, 2, UNICYCLE_N, UNICYCLE_NZ, NH>::default();
         let mut active_set = SqpSolver::new(settings, qp);
-        active_set.set_guess(&guess);
+        NlpSolver::set_guess(&mut active_set, &guess);
         let qp = RiccatiIpm::<f64, 3, 2, UNICYCLE_N, NH>::new(Default::default(), 5);
         let mut ipm = SqpSolver::new(settings, qp);
-        ipm.set_guess(&guess);
+        NlpSolver::set_guess(&mut ipm, &guess);
         let tag = format!("soft {:?}", def.soft_h);
         assert_eq!(
-            active_set.solve(&model, &def, &START, &NoClock),
+            active_set.solve(&model, &def, &START, 0.0, &NoClock),
             NlpStatus::Success,
             "{tag}"
         );
         assert_eq!(
-            ipm.solve(&model, &def, &START, &NoClock),
+            ipm.solve(&model, &def, &START, 0.0, &NoClock),
             NlpStatus::Success,
             "{tag}"
         );
