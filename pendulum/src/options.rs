@@ -465,8 +465,13 @@ mod noise {
 mod tuned {
     /// One solve per RealAIGym simulator step of 2 ms (500 Hz).
     pub const MPC_CYCLE_DT: f64 = 0.002;
-    /// Acrobot prediction horizon, s.
-    pub const ACROBOT_HORIZON: f64 = 0.9;
+    /// Acrobot prediction horizon, s. Measured 2026-12-15 (mean scores, seeds 0-9 unless
+    /// said): simulation stage 0.75 / 0.8 / 0.85 / 0.9 / 1.0 s scored 0.745 / 0.751 / 0.747 /
+    /// 0.736 / 0.684, and 0.8 against 0.9 s 0.756 against 0.735 on seeds 10-19 and 0.745
+    /// against 0.729 within a 1.5 ms budget; real-system stage (hardware preset) 0.7 / 0.75 /
+    /// 0.8 / 0.85 / 0.9 / 1.0 s scored 0.688 / 0.689 / 0.694 / 0.681 / 0.678 / 0.656, and 0.8
+    /// against 0.9 s 0.693 against 0.662 on seeds 10-19.
+    pub const ACROBOT_HORIZON: f64 = 0.8;
     /// Stage weights: the seed's angle weights, velocity weights a tenth.
     pub const Q: [f64; 4] = [100.0, 100.0, 1.0, 1.0];
     /// Pendubot terminal weights.
@@ -496,11 +501,6 @@ mod hardware {
     /// 0.672, 0.670, 0.667; pendubot 0.724, 0.726 with 4 and 8, seeds 0-3), at a tenth of the
     /// work; SQP-RTI scored 0.522 and 0.709.
     pub const NLP_MAX_ITER: u32 = 4;
-    /// The acrobot's horizon on the robot, s: shorter than the simulation's 0.9 s. Measured on
-    /// the real-system stage (hardware preset, 2026-12-15): 0.7 / 0.75 / 0.8 / 0.85 / 0.9 / 1.0
-    /// s scored 0.688 / 0.689 / 0.694 / 0.681 / 0.678 / 0.656 on seeds 0-9, and 0.8 s against
-    /// 0.9 s 0.693 against 0.662 on seeds 10-19.
-    pub const ACROBOT_HORIZON: f64 = 0.8;
 }
 
 impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
@@ -599,12 +599,10 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// What we would run on the real robot (`docs/protocols.md` §5), for the acrobot: the tuned
     /// acrobot with the robot's limits kept with margin (raw angles inside the `3.5 pi` window,
     /// soft speed bounds below the 20 rad/s check), in bounded time (SQP of at most
-    /// `hardware::NLP_MAX_ITER` iterations within a 1.5 ms budget) and a horizon of
-    /// `hardware::ACROBOT_HORIZON`. The host predicts with model 1.0.
+    /// `hardware::NLP_MAX_ITER` iterations within a 1.5 ms budget). The host predicts with
+    /// model 1.0.
     pub fn hardware_acrobot() -> Self {
-        let mut o = Self::hardware(Self::tuned_acrobot());
-        o.prediction_horizon = T::lit(hardware::ACROBOT_HORIZON);
-        o
+        Self::hardware(Self::tuned_acrobot())
     }
 
     /// What we would run on the real robot, for the pendubot (see
