@@ -251,6 +251,24 @@ where
     }
 }
 
+/// A covariance option in a settings line: its diagonal, `diag(a, b, ..)`, or every row when an
+/// entry off the diagonal is not zero.
+fn covariance_text<const K: usize>(m: &[[f64; K]; K]) -> String {
+    let list = |v: &mut dyn Iterator<Item = f64>| {
+        v.map(|x| format!("{x:e}")).collect::<Vec<_>>().join(", ")
+    };
+    let diagonal = (0..K).all(|i| (0..K).all(|j| i == j || m[i][j] == 0.0));
+    if diagonal {
+        format!("diag({})", list(&mut (0..K).map(|i| m[i][i])))
+    } else {
+        let rows: Vec<String> = m
+            .iter()
+            .map(|r| format!("[{}]", list(&mut r.iter().copied())))
+            .collect();
+        format!("[{}]", rows.join(", "))
+    }
+}
+
 /// The estimation options in a settings line: empty when off.
 fn estimation_settings<const NU: usize>(o: &ControllerOptions<f64, NU, SHOOTING_NODES>) -> String {
     let mut text = String::new();
@@ -260,6 +278,15 @@ fn estimation_settings<const NU: usize>(o: &ControllerOptions<f64, NU, SHOOTING_
         } else {
             ", EKF"
         });
+        text.push_str(&format!(
+            " (Q {} /s, R {}",
+            covariance_text(&o.process_noise),
+            covariance_text(&o.measurement_noise)
+        ));
+        if o.disturbance_estimation {
+            text.push_str(&format!(", W {} /s", covariance_text(&o.disturbance_noise)));
+        }
+        text.push(')');
     }
     if o.delay_compensation > 0.0 {
         text.push_str(&format!(
@@ -681,12 +708,24 @@ mod tests {
             settings.contains("EKF + disturbance") && settings.contains("delay compensation 20 ms"),
             "{settings}"
         );
+        // The noise model is named: a full matrix row by row, a diagonal one by its diagonal.
+        let config = "process_noise = [[1.0, 0.5, 0.0, 0.0], [0.5, 1.0, 0.0, 0.0], \
+                      [0.0, 0.0, 3.0, 0.0], [0.0, 0.0, 0.0, 3.0]]\n\
+                      measurement_noise = [[1e-6, 0.0, 0.0, 0.0], [0.0, 1e-6, 0.0, 0.0], \
+                      [0.0, 0.0, 0.25, 0.0], [0.0, 0.0, 0.0, 0.25]]";
+        let c = build_mpc(Robot::Pendubot, None, Preset::Tuned, Some(config)).unwrap();
+        let settings = c.settings();
+        assert!(
+            settings.contains("Q [[1e0, 5e-1, 0e0, 0e0], [5e-1, 1e0, 0e0, 0e0], [0e0, 0e0, 3e0, 0e0], [0e0, 0e0, 0e0, 3e0]] /s")
+                && settings.contains("R diag(1e-6, 1e-6, 2.5e-1, 2.5e-1))"),
+            "{settings}"
+        );
         for preset in [Preset::Tuned, Preset::Hardware] {
             let config = EstimatorChoice::None.apply(None).unwrap();
             let c = build_mpc(Robot::Acrobot, None, preset, Some(&config)).unwrap();
             assert!(!c.settings().contains("EKF"), "{}", c.settings());
             let c = build_mpc(Robot::Acrobot, None, preset, None).unwrap();
-            assert!(c.settings().contains(", EKF,"), "{}", c.settings());
+            assert!(c.settings().contains(", EKF (Q diag("), "{}", c.settings());
         }
         let e = build_err(Robot::Pendubot, "measurement_noise = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, -1.0]]");
         assert!(

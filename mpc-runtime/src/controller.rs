@@ -487,6 +487,19 @@ mod tuned {
     /// 0.005, and disturbance estimation scored 0.733 on the real-system stage (README,
     /// "Robustness").
     pub const ESTIMATOR: super::Estimator = super::Estimator::Ekf;
+    /// The EKF's process noise variances per second in the tuned presets (`docs/estimator.md`
+    /// §4): the velocities' 10 (rad/s)^2 / s, a hundred times the default, so that the filter
+    /// follows the plant's accelerations where the model is wrong. Measured with
+    /// [`MEASUREMENT_NOISE`] against the defaults (robustness, seed 0, quick grid, model /
+    /// velocity noise / delay): pendubot 0.68 / 1.0 / 0.4 -> 0.74 / 1.0 / 0.6, acrobot
+    /// 0.68 / 0.8 / 0.6 -> 0.72 / 1.0 / 0.6; competition (seeds 0-9) pendubot 0.7445 -> 0.7448,
+    /// acrobot 0.7355 -> 0.7369, real-system stage acrobot 0.6780 -> 0.6815.
+    pub const PROCESS_NOISE: [f64; 4] = [1e-6, 1e-6, 10.0, 10.0];
+    /// The EKF's measurement noise variances in the tuned presets: velocities with a sigma of
+    /// 1 rad/s (twice the robustness sweep's largest), so that the velocity comes mostly from the
+    /// precise angles' change and the noisy measured velocity weighs little (see
+    /// [`PROCESS_NOISE`]).
+    pub const MEASUREMENT_NOISE: [f64; 4] = [1e-6, 1e-6, 1.0, 1.0];
 }
 
 /// The real robot's limits as the hardware presets keep to them (`docs/protocols.md` §5).
@@ -576,7 +589,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// EKF (see [`tuned::ESTIMATOR`]).
     pub fn tuned_acrobot() -> Self {
         let mut o = Self::acrobot();
-        o.estimator = tuned::ESTIMATOR;
+        o.tuned_estimator();
         o.mpc_cycle_dt = T::lit(tuned::MPC_CYCLE_DT);
         o.prediction_horizon = T::lit(tuned::ACROBOT_HORIZON);
         o.solver_type = SolverType::Sqp;
@@ -590,7 +603,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// EKF (see [`tuned::ESTIMATOR`]).
     pub fn tuned_pendubot() -> Self {
         let mut o = Self::pendubot();
-        o.estimator = tuned::ESTIMATOR;
+        o.tuned_estimator();
         o.mpc_cycle_dt = T::lit(tuned::MPC_CYCLE_DT);
         o.wrap_measurement = true;
         o.q = tuned::Q.map(T::lit);
@@ -610,7 +623,20 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// What we would run on the real robot, for the pendubot (see
     /// [`hardware_acrobot`](Self::hardware_acrobot)).
     pub fn hardware_pendubot() -> Self {
-        Self::hardware(Self::tuned_pendubot())
+        let mut o = Self::hardware(Self::tuned_pendubot());
+        // The default noise model: with the tuned presets' the real-system stage scored 0.7340
+        // against 0.7362 (seeds 0-9).
+        o.process_noise = noise::diagonal(noise::PROCESS);
+        o.measurement_noise = noise::diagonal(noise::MEASUREMENT);
+        o
+    }
+
+    /// The tuned presets' estimator and its noise model ([`tuned::ESTIMATOR`],
+    /// [`tuned::PROCESS_NOISE`], [`tuned::MEASUREMENT_NOISE`]).
+    fn tuned_estimator(&mut self) {
+        self.estimator = tuned::ESTIMATOR;
+        self.process_noise = noise::diagonal(tuned::PROCESS_NOISE);
+        self.measurement_noise = noise::diagonal(tuned::MEASUREMENT_NOISE);
     }
 
     fn hardware(mut o: Self) -> Self {

@@ -108,6 +108,52 @@ fn the_ekf_cuts_the_velocity_noise_to_a_third() {
     }
 }
 
+/// Coulomb friction on the elbow in the model-error test, N m: half the robustness sweep's
+/// largest (`docs/protocols.md` §4), absent from the prediction model.
+const ELBOW_FRICTION: f64 = 0.1;
+/// The EKF's velocity error under that model error must be at most this, rad/s: half the
+/// velocity noise of [`VELOCITY_SIGMA`] that the filter is there to remove.
+const MODEL_ERROR_RMS: f64 = 0.5 * VELOCITY_SIGMA;
+
+/// Closed loop, swing-up from hanging down for 4 s with exact measurements, on a plant with
+/// Coulomb friction on the elbow that the prediction model lacks: the velocities the tuned
+/// presets' EKF gives the solver stay within [`MODEL_ERROR_RMS`] (root mean square) of the
+/// true ones. A filter that trusts its model too much lags behind such a plant (with the
+/// default noise model, 0.15 rad/s for both robots; `docs/estimator.md` §4).
+#[test]
+fn the_ekf_follows_a_plant_its_model_gets_wrong() {
+    let mut plant = PendulumParams::<f64>::model_1_1();
+    plant.cf2 = ELBOW_FRICTION;
+    let plant = plant.to_array();
+    for (name, o) in [
+        ("pendubot", ControllerOptions::<f64, 1, N>::tuned_pendubot()),
+        ("acrobot", ControllerOptions::<f64, 1, N>::tuned_acrobot()),
+    ] {
+        assert_eq!(o.estimator, Estimator::Ekf, "{name}");
+        let model = Disturbed::new(generated::two_input::Model { p: params() }, o.actuation);
+        let mut c = build(o, model);
+        let mut x = [0.0; NX];
+        let (mut sum, mut count) = (0.0, 0usize);
+        const STEPS: usize = 2000;
+        /// The filter's first 0.1 s are not counted.
+        const SETTLE: usize = 50;
+        for k in 0..STEPS {
+            let tau = c.control(&x, k as f64 * DT, &NoClock);
+            if k >= SETTLE {
+                let est = c.solver_state();
+                for i in 2..NX {
+                    sum += (est[i] - x[i]).powi(2);
+                    count += 1;
+                }
+            }
+            x = generated::two_input::rk4(&x, &tau, &plant, DT);
+        }
+        let rms = (sum / count as f64).sqrt();
+        eprintln!("{name}: velocity RMS error {rms:.4} rad/s with the elbow's friction unmodelled");
+        assert!(rms <= MODEL_ERROR_RMS, "{name}: {rms} rad/s");
+    }
+}
+
 /// The constant disturbance torque of the test, N m.
 const DISTURBANCE: f64 = 0.3;
 /// Allowed error of its estimate, as a fraction.
@@ -136,6 +182,12 @@ fn a_constant_torque_on_either_joint_is_estimated_within_a_second() {
             let mut o = options.clone();
             o.estimator = Estimator::Ekf;
             o.disturbance_estimation = true;
+            // The default noise model, which disturbance estimation is documented with: the
+            // tuned presets' velocity process noise (a hundred times more) leaves a constant
+            // torque hard to tell from it (`docs/estimator.md` §4).
+            let defaults = ControllerOptions::<f64, 1, N>::defaults(o.actuation);
+            o.process_noise = defaults.process_noise;
+            o.measurement_noise = defaults.measurement_noise;
             let p = params();
             let mut c = build(
                 o.clone(),
@@ -319,4 +371,60 @@ fn f32_and_f64_estimates_agree() {
         e64.disturbance()[1].abs() > 0.1,
         "the disturbance was not seen"
     );
+}
+
+/// The firmware's f32 filter over a long closed loop on the robot's model (its friction, the
+/// hardware preset's noise model, 5 s of a swing-up and balance against a model 1.0 plant with
+/// noisy velocities): the f32 covariance stays symmetric positive definite at every step, and
+/// the f32 estimate agrees with the f64 one fed the same measurements and inputs. (The
+/// firmware's hardware runs, `examples/firmware`, run without the filter for another reason:
+/// `docs/estimator.md` §4.)
+#[test]
+fn the_f32_filter_stays_positive_definite_on_the_robots_model() {
+    use mpc_runtime::estimator::cholesky;
+    let p = PendulumParams::<f64>::model_1_0().to_array();
+    let p32 = PendulumParams::<f32>::model_1_0().to_array();
+    let o64 = ControllerOptions::<f64, 1, N>::hardware_pendubot();
+    let o32 = ControllerOptions::<f32, 1, N>::hardware_pendubot();
+    let (s64, s32) = (o64.ekf_settings(), o32.ekf_settings());
+    let m64 = generated::pendubot_robot::Model { p };
+    let m32 = generated::pendubot_robot::Model { p: p32 };
+    let mut c = build(o64, m64);
+    let (mut e64, mut e32) = (Ekf::<f64>::new(), Ekf::<f32>::new());
+    let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+    let mut x = [0.0; NX];
+    let mut worst = 0.0f64;
+    for k in 0..2500 {
+        let mut z = x;
+        for v in &mut z[2..] {
+            *v += VELOCITY_SIGMA * normal(&mut rng);
+        }
+        let z32 = z.map(|v| v as f32);
+        if k == 0 {
+            e64.restart(&z, &s64);
+            e32.restart(&z32, &s32);
+        } else {
+            assert!(e64.update(&z, &s64) && e32.update(&z32, &s32), "step {k}");
+        }
+        let tau = c.control(&z, k as f64 * DT, &NoClock);
+        assert!(e64.predict(&m64, &[tau[0]], DT, &s64));
+        assert!(e32.predict(&m32, &[tau[0] as f32], DT as f32, &s32));
+        let p32 = e32.covariance();
+        let mut block = [[0.0f32; NX]; NX];
+        for i in 0..NX {
+            for j in 0..NX {
+                assert_eq!(p32[i][j], p32[j][i], "step {k}: asymmetric");
+                block[i][j] = p32[i][j];
+            }
+        }
+        assert!(cholesky(&block).is_some(), "step {k}: {block:?}");
+        let (a, b) = (e64.state(), e32.state());
+        let scale = 1.0 + a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for i in 0..NX {
+            worst = worst.max((a[i] - b[i] as f64).abs() / scale);
+        }
+        x = generated::two_input::rk4(&x, &tau, &p, DT);
+    }
+    eprintln!("largest f32 - f64 difference {worst:e}");
+    assert!(worst <= F32_TOLERANCE, "{worst}");
 }
