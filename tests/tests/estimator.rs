@@ -6,7 +6,7 @@ use generated::PendulumParams;
 use mpc_runtime::controller::{
     Controller, ControllerOptions, Estimator, OptionError, QpBackend, NX,
 };
-use mpc_runtime::estimator::{Disturbed, Ekf};
+use mpc_runtime::estimator::{cholesky, Disturbed, Ekf, EkfSettings};
 use mpc_runtime::nlp::NoClock;
 use mpc_runtime::{OcpModel, Real};
 use rand::{Rng, SeedableRng};
@@ -311,6 +311,60 @@ fn bad_covariances_are_rejected_naming_the_option() {
 /// of the state: f32 resolves about 1e-7, the filter's 1 500 updates lose a few digits.
 const F32_TOLERANCE: f64 = 1e-3;
 
+/// An f64 closed loop (the controller `c` on `plant`, from hanging down, with noisy velocities)
+/// whose measurements and inputs are fed to an f64 filter on `m64` and an f32 filter on `m32`;
+/// `check` sees both after every step. Returns the largest difference of their estimates
+/// (state relative to its size, disturbance absolute) and the f64 filter.
+#[allow(clippy::too_many_arguments)]
+fn f32_beside_f64<C, M64, M32>(
+    c: &mut Mpc<f64, C>,
+    (m64, s64): (&M64, &EkfSettings<f64>),
+    (m32, s32): (&M32, &EkfSettings<f32>),
+    steps: usize,
+    seed: u64,
+    plant: impl Fn(&[f64; NX], &[f64; 2]) -> [f64; NX],
+    mut check: impl FnMut(usize, &Ekf<f32>),
+) -> (f64, Ekf<f64>)
+where
+    C: OcpModel<f64, NX, 1>,
+    M64: OcpModel<f64, NX, 1>,
+    M32: OcpModel<f32, NX, 1>,
+{
+    let (mut e64, mut e32) = (Ekf::<f64>::new(), Ekf::<f32>::new());
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let mut x = [0.0; NX];
+    let mut worst = 0.0f64;
+    for k in 0..steps {
+        let mut z = x;
+        for v in &mut z[2..] {
+            *v += VELOCITY_SIGMA * normal(&mut rng);
+        }
+        let z32 = z.map(|v| v as f32);
+        if k == 0 {
+            e64.restart(&z, s64);
+            e32.restart(&z32, s32);
+        } else {
+            assert!(e64.update(&z, s64) && e32.update(&z32, s32), "step {k}");
+        }
+        let tau = c.control(&z, k as f64 * DT, &NoClock);
+        let u = [tau[0]];
+        assert!(e64.predict(m64, &u, DT, s64));
+        assert!(e32.predict(m32, &[u[0] as f32], DT as f32, s32));
+        check(k, &e32);
+        let (a, b) = (e64.state(), e32.state());
+        let scale = 1.0 + a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for i in 0..NX {
+            worst = worst.max((a[i] - b[i] as f64).abs() / scale);
+        }
+        for (d, d32) in e64.disturbance().iter().zip(e32.disturbance()) {
+            worst = worst.max((d - d32 as f64).abs());
+        }
+        x = plant(&x, &tau);
+    }
+    eprintln!("largest f32 - f64 difference {worst:e}");
+    (worst, e64)
+}
+
 /// The same measurements and inputs (an f64 swing-up with noisy velocities and 0.3 N m on the
 /// passive joint) fed to an f32 and an f64 filter with disturbance states: the estimates agree.
 #[test]
@@ -333,39 +387,16 @@ fn f32_and_f64_estimates_agree() {
     let m64 = Disturbed::<f64, _>::new(generated::two_input::Model { p }, o64.actuation);
     let m32 = Disturbed::<f32, _>::new(generated::two_input::Model { p: p32 }, o32.actuation);
     let mut c = build(o64.clone(), m64);
-    let (mut e64, mut e32) = (Ekf::<f64>::new(), Ekf::<f32>::new());
-    let mut rng = rand::rngs::StdRng::seed_from_u64(3);
-    let mut x = [0.0; NX];
-    let mut worst = 0.0f64;
-    for k in 0..1500 {
-        let mut z = x;
-        for v in &mut z[2..] {
-            *v += VELOCITY_SIGMA * normal(&mut rng);
-        }
-        let z32 = z.map(|v| v as f32);
-        if k == 0 {
-            e64.restart(&z, &s64);
-            e32.restart(&z32, &s32);
-        } else {
-            assert!(e64.update(&z, &s64) && e32.update(&z32, &s32));
-        }
-        let tau = c.control(&z, k as f64 * DT, &NoClock);
-        let u = [tau[0]];
-        assert!(e64.predict(&m64, &u, DT, &s64));
-        assert!(e32.predict(&m32, &[u[0] as f32], DT as f32, &s32));
-        let (a, b) = (e64.state(), e32.state());
-        let scale = 1.0 + a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        for i in 0..NX {
-            worst = worst.max((a[i] - b[i] as f64).abs() / scale);
-        }
-        for (d, d32) in e64.disturbance().iter().zip(e32.disturbance()) {
-            worst = worst.max((d - d32 as f64).abs());
-        }
-        let mut t = tau;
-        t[1] += DISTURBANCE;
-        x = plant_step(&x, &t);
-    }
-    eprintln!("largest f32 - f64 difference {worst:e}");
+    let plant = |x: &[f64; NX], tau: &[f64; 2]| plant_step(x, &[tau[0], tau[1] + DISTURBANCE]);
+    let (worst, e64) = f32_beside_f64(
+        &mut c,
+        (&m64, &s64),
+        (&m32, &s32),
+        1500,
+        3,
+        plant,
+        |_, _| {},
+    );
     assert!(worst <= F32_TOLERANCE, "{worst}");
     assert!(
         e64.disturbance()[1].abs() > 0.1,
@@ -377,11 +408,10 @@ fn f32_and_f64_estimates_agree() {
 /// hardware preset's noise model, 5 s of a swing-up and balance against a model 1.0 plant with
 /// noisy velocities): the f32 covariance stays symmetric positive definite at every step, and
 /// the f32 estimate agrees with the f64 one fed the same measurements and inputs. (The
-/// firmware's hardware runs, `examples/firmware`, run without the filter for another reason:
-/// `docs/estimator.md` §4.)
+/// firmware's hardware pendubot runs without the filter for another reason: `docs/estimator.md`
+/// §4.)
 #[test]
 fn the_f32_filter_stays_positive_definite_on_the_robots_model() {
-    use mpc_runtime::estimator::cholesky;
     let p = PendulumParams::<f64>::model_1_0().to_array();
     let p32 = PendulumParams::<f32>::model_1_0().to_array();
     let o64 = ControllerOptions::<f64, 1, N>::hardware_pendubot();
@@ -390,25 +420,8 @@ fn the_f32_filter_stays_positive_definite_on_the_robots_model() {
     let m64 = generated::pendubot_robot::Model { p };
     let m32 = generated::pendubot_robot::Model { p: p32 };
     let mut c = build(o64, m64);
-    let (mut e64, mut e32) = (Ekf::<f64>::new(), Ekf::<f32>::new());
-    let mut rng = rand::rngs::StdRng::seed_from_u64(5);
-    let mut x = [0.0; NX];
-    let mut worst = 0.0f64;
-    for k in 0..2500 {
-        let mut z = x;
-        for v in &mut z[2..] {
-            *v += VELOCITY_SIGMA * normal(&mut rng);
-        }
-        let z32 = z.map(|v| v as f32);
-        if k == 0 {
-            e64.restart(&z, &s64);
-            e32.restart(&z32, &s32);
-        } else {
-            assert!(e64.update(&z, &s64) && e32.update(&z32, &s32), "step {k}");
-        }
-        let tau = c.control(&z, k as f64 * DT, &NoClock);
-        assert!(e64.predict(&m64, &[tau[0]], DT, &s64));
-        assert!(e32.predict(&m32, &[tau[0] as f32], DT as f32, &s32));
+    let plant = |x: &[f64; NX], tau: &[f64; 2]| generated::two_input::rk4(x, tau, &p, DT);
+    let positive_definite = |k: usize, e32: &Ekf<f32>| {
         let p32 = e32.covariance();
         let mut block = [[0.0f32; NX]; NX];
         for i in 0..NX {
@@ -418,13 +431,15 @@ fn the_f32_filter_stays_positive_definite_on_the_robots_model() {
             }
         }
         assert!(cholesky(&block).is_some(), "step {k}: {block:?}");
-        let (a, b) = (e64.state(), e32.state());
-        let scale = 1.0 + a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        for i in 0..NX {
-            worst = worst.max((a[i] - b[i] as f64).abs() / scale);
-        }
-        x = generated::two_input::rk4(&x, &tau, &p, DT);
-    }
-    eprintln!("largest f32 - f64 difference {worst:e}");
+    };
+    let (worst, _) = f32_beside_f64(
+        &mut c,
+        (&m64, &s64),
+        (&m32, &s32),
+        2500,
+        5,
+        plant,
+        positive_definite,
+    );
     assert!(worst <= F32_TOLERANCE, "{worst}");
 }

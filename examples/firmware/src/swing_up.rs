@@ -5,7 +5,7 @@ use core::cell::Cell;
 use core::f32::consts::{PI, TAU};
 
 use mpc_runtime::controller::{
-    ControlStatus, Controller, ControllerOptions, Estimator, SolverType,
+    Actuation, ControlStatus, Controller, ControllerOptions, Estimator, SolverType,
 };
 use mpc_runtime::nlp::Clock;
 use mpc_runtime::qp::CondensingActiveSet;
@@ -297,14 +297,20 @@ pub fn acrobot_options() -> ControllerOptions<f32, NU, N> {
 /// firmware runs it, with [`options`]' changes and SQP-RTI in place of the preset's SQP of up to
 /// four iterations: one SQP iteration costs about 340 000 instructions here (linearisation,
 /// condensing and a cold QP), more than the 1.5 ms budget of 252 000 at 168 MHz, so the call
-/// does only the RTI feedback and the preparation follows once the torque is out. Without the
-/// presets' EKF: in f32 here it left the pendubot swinging about upright without settling
-/// (final state 0.35 rad and 1.9 rad/s off, against a clean swing-up without it), and its
-/// feedback cost 54 300 instructions against 36 900 (median).
+/// does only the RTI feedback and the preparation follows once the torque is out. The acrobot
+/// runs the preset's EKF (its feedback median 54 300 instructions against 36 900 without). The
+/// pendubot runs without it: this loop (SQP-RTI, hard speed bounds, the plant's steep Coulomb
+/// friction against the model's smoothed one) balances it only while the velocities are exact.
+/// Velocity noise of 0.005 rad/s (f32) or 0.02 rad/s (f64) without any filter already leaves it
+/// swinging about upright, as do the filter's own errors of a few hundredths of a rad/s where
+/// the model's friction is wrong, in f64 as in f32. The f32 filter itself agrees with the f64
+/// one and its covariance stays positive definite (`docs/estimator.md` §4).
 pub fn hardware_options(preset: ControllerOptions<f32, NU, N>) -> ControllerOptions<f32, NU, N> {
     let mut o = options(preset);
     o.solver_type = SolverType::SqpRti;
-    o.estimator = Estimator::None;
+    if o.actuation == Actuation::Shoulder {
+        o.estimator = Estimator::None;
+    }
     o
 }
 
