@@ -611,16 +611,16 @@ fn cmd_robustness(
             .map(|r| r.name())
             .collect::<Vec<_>>()
             .join(" vs ");
-        let settings = &results[0].controller;
+        // The figures name each robot's settings under the title.
         let title = format!(
-            "Robustness ({who}){} - {settings}",
+            "Robustness ({who}){}",
             if quick { ", quick grid" } else { "" }
         );
         output::write_file(&d.join("robustness.png"), |p| {
             plots::plot_robustness_bars(p, &results, &title)
         })?;
         for c in &criteria {
-            let title = format!("{}: success over levels ({who}) - {settings}", c.title());
+            let title = format!("{}: success over levels ({who})", c.title());
             output::write_file(&d.join(format!("robustness_{}.png", c.name())), |p| {
                 plots::plot_criterion_levels(p, *c, &results, &title)
             })?;

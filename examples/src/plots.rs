@@ -385,7 +385,33 @@ pub fn plot_disturbed(path: &Path, run: &RunResult, title: &str) -> Result<(), S
     root.present().map_err(err)
 }
 
-/// The robustness bar chart: one bar per criterion (and the overall score), robots side by side.
+/// Largest font size of the settings lines under a robustness figure's title.
+const SETTINGS_SIZE: u32 = 15;
+/// Font size per pixel of width and character of a settings line that still fits: the
+/// inverse of a character's width (about 0.55 of the font size), with a margin.
+const SETTINGS_WIDTH_PER_SIZE: f64 = 1.7;
+
+/// `root` below the title and one line per robot naming its controller's settings (they differ
+/// between the robots: solver, horizon, estimator).
+fn titled_with_settings<'a>(
+    root: &Area<'a>,
+    title: &str,
+    results: &[RobustnessResult],
+) -> Result<Area<'a>, String> {
+    let mut area = root.titled(title, (FONT, TITLE_SIZE)).map_err(err)?;
+    for r in results {
+        let line = format!("{}: {}", r.robot.name(), r.controller);
+        // Small enough for the line to fit the width (a character is about half the size wide).
+        let width = area.dim_in_pixel().0 as f64;
+        let fit = (SETTINGS_WIDTH_PER_SIZE * width / line.chars().count().max(1) as f64) as u32;
+        let size = SETTINGS_SIZE.min(fit.max(1));
+        area = area.titled(&line, (FONT, size)).map_err(err)?;
+    }
+    Ok(area)
+}
+
+/// The robustness bar chart: one bar per criterion (and the overall score), robots side by side,
+/// each robot's settings named under the title.
 pub fn plot_robustness_bars(
     path: &Path,
     results: &[RobustnessResult],
@@ -404,9 +430,9 @@ pub fn plot_robustness_bars(
     let n = names.len();
     let root = BitMapBackend::new(path, (1400, 800)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
+    let root = titled_with_settings(&root, title, results)?;
     let x_range = -0.5..(n as f64 - 0.5);
     let mut chart = ChartBuilder::on(&root)
-        .caption(title, (FONT, TITLE_SIZE))
         .margin(15)
         .x_label_area_size(50)
         .y_label_area_size(80)
@@ -538,7 +564,8 @@ fn success_chart(
     Ok(())
 }
 
-/// Success over the levels of one criterion (x axis in the criterion's unit), robots overlaid.
+/// Success over the levels of one criterion (x axis in the criterion's unit), robots overlaid,
+/// each robot's settings named under the title.
 /// Model inaccuracy gets one small chart per swept parameter.
 pub fn plot_criterion_levels(
     path: &Path,
@@ -558,7 +585,7 @@ pub fn plot_criterion_levels(
     if criterion == Criterion::Model {
         let root = BitMapBackend::new(path, (1600, 900)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
-        let root = root.titled(title, (FONT, TITLE_SIZE)).map_err(err)?;
+        let root = titled_with_settings(&root, title, results)?;
         let areas = root.split_evenly((2, 5));
         for (area, p) in areas.iter().zip(ModelParam::ALL) {
             let curves: Vec<(Robot, Vec<(f64, f64)>)> = results
@@ -578,6 +605,7 @@ pub fn plot_criterion_levels(
     }
     let root = BitMapBackend::new(path, (1000, 650)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
+    let root = titled_with_settings(&root, title, results)?;
     let curves: Vec<(Robot, Vec<(f64, f64)>)> = results
         .iter()
         .map(|r| {
@@ -592,7 +620,7 @@ pub fn plot_criterion_levels(
         .collect();
     let majority =
         crate::robustness::CriterionSpec::new(criterion, true).rule == PassRule::Majority;
-    success_chart(&root, title, criterion.level_label(), &curves, majority)?;
+    success_chart(&root, "", criterion.level_label(), &curves, majority)?;
     root.present().map_err(err)
 }
 
