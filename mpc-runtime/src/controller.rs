@@ -500,6 +500,12 @@ mod tuned {
     /// precise angles' change and the noisy measured velocity weighs little (see
     /// [`PROCESS_NOISE`]).
     pub const MEASUREMENT_NOISE: [f64; 4] = [1e-6, 1e-6, 1.0, 1.0];
+    /// The pendubot's `delay_compensation`, s: with the noise model above, on the robustness
+    /// benchmark (seed 0, full grid) 0.884 -> 0.960 overall (time delay 57.1 % -> 100 %, model
+    /// inaccuracy 78.1 % -> 80.5 %; with 20 ms 0.944), and its competition score (seeds 0-9)
+    /// 0.7448 -> 0.7484 (20 ms: 0.7451). The acrobot's competition score fell to 0.6834 with
+    /// 20 ms (0.7369 without), so the acrobot has none.
+    pub const PENDUBOT_DELAY_COMPENSATION: f64 = 0.025;
 }
 
 /// The real robot's limits as the hardware presets keep to them (`docs/protocols.md` §5).
@@ -599,8 +605,9 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     }
 
     /// Our pendubot tuning: the submission with a solve every simulator step (500 Hz), lighter
-    /// velocity weights, a heavier terminal cost, measured angles taken near the target, and the
-    /// EKF (see [`tuned::ESTIMATOR`]).
+    /// velocity weights, a heavier terminal cost, measured angles taken near the target, the EKF
+    /// (see [`tuned::ESTIMATOR`]) and 25 ms of delay compensation
+    /// ([`tuned::PENDUBOT_DELAY_COMPENSATION`]).
     pub fn tuned_pendubot() -> Self {
         let mut o = Self::pendubot();
         o.tuned_estimator();
@@ -608,6 +615,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         o.wrap_measurement = true;
         o.q = tuned::Q.map(T::lit);
         o.q_final = tuned::PENDUBOT_Q_FINAL.map(T::lit);
+        o.delay_compensation = T::lit(tuned::PENDUBOT_DELAY_COMPENSATION);
         o
     }
 
@@ -625,9 +633,11 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     pub fn hardware_pendubot() -> Self {
         let mut o = Self::hardware(Self::tuned_pendubot());
         // The default noise model: with the tuned presets' the real-system stage scored 0.7340
-        // against 0.7362 (seeds 0-9).
+        // against 0.7362 (seeds 0-9). No delay compensation: the stage's simulation has no
+        // delay, and it was not measured there.
         o.process_noise = noise::diagonal(noise::PROCESS);
         o.measurement_noise = noise::diagonal(noise::MEASUREMENT);
+        o.delay_compensation = T::ZERO;
         o
     }
 

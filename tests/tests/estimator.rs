@@ -66,6 +66,9 @@ fn the_ekf_cuts_the_velocity_noise_to_a_third() {
     ] {
         let mut o = options;
         o.estimator = Estimator::Ekf;
+        // The filter alone: the tuned pendubot's delay compensation hands the solver a state
+        // ahead of the measured one by design.
+        o.delay_compensation = 0.0;
         let p = params();
         let mut c: Box<Mpc<f64, Disturbed<f64, generated::two_input::Model<f64>>>> = build(
             o.clone(),
@@ -130,6 +133,9 @@ fn the_ekf_follows_a_plant_its_model_gets_wrong() {
         ("acrobot", ControllerOptions::<f64, 1, N>::tuned_acrobot()),
     ] {
         assert_eq!(o.estimator, Estimator::Ekf, "{name}");
+        // The filter alone (see `the_ekf_cuts_the_velocity_noise_to_a_third`).
+        let mut o = o;
+        o.delay_compensation = 0.0;
         let model = Disturbed::new(generated::two_input::Model { p: params() }, o.actuation);
         let mut c = build(o, model);
         let mut x = [0.0; NX];
@@ -188,6 +194,8 @@ fn a_constant_torque_on_either_joint_is_estimated_within_a_second() {
             let defaults = ControllerOptions::<f64, 1, N>::defaults(o.actuation);
             o.process_noise = defaults.process_noise;
             o.measurement_noise = defaults.measurement_noise;
+            // The filter alone (see `the_ekf_cuts_the_velocity_noise_to_a_third`).
+            o.delay_compensation = 0.0;
             let p = params();
             let mut c = build(
                 o.clone(),
