@@ -482,10 +482,9 @@ mod tuned {
     /// benchmark's velocity noise (quick grid, pendubot) 40 % -> 100 %, with competition scores
     /// (seeds 0-9) of 0.7465 (pendubot, against 0.744) and 0.737 (acrobot, against 0.735), and
     /// on the real-system stage with the hardware preset 0.7345 (against 0.733) and 0.681
-    /// (against 0.680). Delay compensation and disturbance estimation stay off: in the
-    /// competition's undelayed simulation 10 or 20 ms of delay compensation cost the pendubot
-    /// 0.005, and disturbance estimation scored 0.733 on the real-system stage (README,
-    /// "Robustness").
+    /// (against 0.680), measured with the default noise model. Disturbance estimation stays off:
+    /// it lowered the quick grid's model inaccuracy (README, "Robustness"). Delay compensation:
+    /// see [`PENDUBOT_DELAY_COMPENSATION`].
     pub const ESTIMATOR: super::Estimator = super::Estimator::Ekf;
     /// The EKF's process noise variances per second in the tuned presets (`docs/estimator.md`
     /// §4): the velocities' 10 (rad/s)^2 / s, a hundred times the default, so that the filter
@@ -607,7 +606,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// Our pendubot tuning: the submission with a solve every simulator step (500 Hz), lighter
     /// velocity weights, a heavier terminal cost, measured angles taken near the target, the EKF
     /// (see [`tuned::ESTIMATOR`]) and 25 ms of delay compensation
-    /// ([`tuned::PENDUBOT_DELAY_COMPENSATION`]).
+    /// (`tuned::PENDUBOT_DELAY_COMPENSATION`).
     pub fn tuned_pendubot() -> Self {
         let mut o = Self::pendubot();
         o.tuned_estimator();
