@@ -428,9 +428,9 @@ pub fn plot_robustness_bars(
         .collect();
     names.push("Overall".into());
     let n = names.len();
-    let root = BitMapBackend::new(path, (1400, 800)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
-    let root = titled_with_settings(&root, title, results)?;
+    let figure = BitMapBackend::new(path, (1400, 800)).into_drawing_area();
+    figure.fill(&WHITE).map_err(err)?;
+    let root = titled_with_settings(&figure, title, results)?;
     let x_range = -0.5..(n as f64 - 0.5);
     let mut chart = ChartBuilder::on(&root)
         .margin(15)
@@ -456,8 +456,10 @@ pub fn plot_robustness_bars(
             plotters::style::text_anchor::VPos::Top,
         ));
     for (i, name) in names.iter().enumerate() {
+        // In the figure's pixels: the chart's backend coordinates are the figure's.
         let (px, py) = chart.backend_coord(&(i as f64, 0.0));
-        root.draw(&Text::new(name.clone(), (px, py + 8), label_style.clone()))
+        figure
+            .draw(&Text::new(name.clone(), (px, py + 8), label_style.clone()))
             .map_err(err)?;
     }
     let m = results.len() as f64;
@@ -486,13 +488,14 @@ pub fn plot_robustness_bars(
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        // Upper left: above the model-inaccuracy bars, clear of the overall score's label.
+        .position(SeriesLabelPosition::UpperLeft)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.3))
         .label_font((FONT, 18))
         .draw()
         .map_err(err)?;
-    root.present().map_err(err)
+    figure.present().map_err(err)
 }
 
 fn success_chart(
