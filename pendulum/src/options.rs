@@ -480,11 +480,29 @@ mod tuned {
     /// benchmark's velocity noise (quick grid, pendubot) 40 % -> 100 %, with competition scores
     /// (seeds 0-9) of 0.7465 (pendubot, against 0.744) and 0.737 (acrobot, against 0.735), and
     /// on the real-system stage with the hardware preset 0.7345 (against 0.733) and 0.681
-    /// (against 0.680). Delay compensation and disturbance estimation stay off: in the
-    /// competition's undelayed simulation 10 or 20 ms of delay compensation cost the pendubot
-    /// 0.005, and disturbance estimation scored 0.733 on the real-system stage (README,
-    /// "Robustness").
+    /// (against 0.680), measured with the default noise model. Disturbance estimation stays off:
+    /// it lowered the quick grid's model inaccuracy (README, "Robustness"). Delay compensation:
+    /// see [`PENDUBOT_DELAY_COMPENSATION`].
     pub const ESTIMATOR: super::Estimator = super::Estimator::Ekf;
+    /// The EKF's process noise variances per second in the tuned presets (`docs/estimator.md`
+    /// §4): the velocities' 10 (rad/s)^2 / s, a hundred times the default, so that the filter
+    /// follows the plant's accelerations where the model is wrong. Measured with
+    /// [`MEASUREMENT_NOISE`] against the defaults (robustness, seed 0, quick grid, model /
+    /// velocity noise / delay): pendubot 0.68 / 1.0 / 0.4 -> 0.74 / 1.0 / 0.6, acrobot
+    /// 0.68 / 0.8 / 0.6 -> 0.72 / 1.0 / 0.6; competition (seeds 0-9) pendubot 0.7445 -> 0.7448,
+    /// acrobot 0.7355 -> 0.7369, real-system stage acrobot 0.6780 -> 0.6815.
+    pub const PROCESS_NOISE: [f64; 4] = [1e-6, 1e-6, 10.0, 10.0];
+    /// The EKF's measurement noise variances in the tuned presets: velocities with a sigma of
+    /// 1 rad/s (twice the robustness sweep's largest), so that the velocity comes mostly from the
+    /// precise angles' change and the noisy measured velocity weighs little (see
+    /// [`PROCESS_NOISE`]).
+    pub const MEASUREMENT_NOISE: [f64; 4] = [1e-6, 1e-6, 1.0, 1.0];
+    /// The pendubot's `delay_compensation`, s: with the noise model above, on the robustness
+    /// benchmark (seed 0, full grid) 0.884 -> 0.960 overall (time delay 57.1 % -> 100 %, model
+    /// inaccuracy 78.1 % -> 80.5 %; with 20 ms 0.944), and its competition score (seeds 0-9)
+    /// 0.7448 -> 0.7484 (20 ms: 0.7451). The acrobot's competition score fell to 0.6834 with
+    /// 20 ms (0.7369 without), so the acrobot has none.
+    pub const PENDUBOT_DELAY_COMPENSATION: f64 = 0.025;
 }
 
 /// The real robot's limits as the hardware presets keep to them (`docs/protocols.md` §5).
@@ -574,7 +592,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// EKF (see [`tuned::ESTIMATOR`]).
     pub fn tuned_acrobot() -> Self {
         let mut o = Self::acrobot();
-        o.estimator = tuned::ESTIMATOR;
+        o.tuned_estimator();
         o.mpc_cycle_dt = T::lit(tuned::MPC_CYCLE_DT);
         o.prediction_horizon = T::lit(tuned::ACROBOT_HORIZON);
         o.solver_type = SolverType::Sqp;
@@ -584,15 +602,17 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     }
 
     /// Our pendubot tuning: the submission with a solve every simulator step (500 Hz), lighter
-    /// velocity weights, a heavier terminal cost, measured angles taken near the target, and the
-    /// EKF (see [`tuned::ESTIMATOR`]).
+    /// velocity weights, a heavier terminal cost, measured angles taken near the target, the EKF
+    /// (see [`tuned::ESTIMATOR`]) and 25 ms of delay compensation
+    /// (`tuned::PENDUBOT_DELAY_COMPENSATION`).
     pub fn tuned_pendubot() -> Self {
         let mut o = Self::pendubot();
-        o.estimator = tuned::ESTIMATOR;
+        o.tuned_estimator();
         o.mpc_cycle_dt = T::lit(tuned::MPC_CYCLE_DT);
         o.wrap_measurement = true;
         o.q = tuned::Q.map(T::lit);
         o.q_final = tuned::PENDUBOT_Q_FINAL.map(T::lit);
+        o.delay_compensation = T::lit(tuned::PENDUBOT_DELAY_COMPENSATION);
         o
     }
 
@@ -608,7 +628,22 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// What we would run on the real robot, for the pendubot (see
     /// [`hardware_acrobot`](Self::hardware_acrobot)).
     pub fn hardware_pendubot() -> Self {
-        Self::hardware(Self::tuned_pendubot())
+        let mut o = Self::hardware(Self::tuned_pendubot());
+        // The default noise model: with the tuned presets' the real-system stage scored 0.7340
+        // against 0.7362 (seeds 0-9). No delay compensation: the stage's simulation has no
+        // delay, and it was not measured there.
+        o.process_noise = noise::diagonal(noise::PROCESS);
+        o.measurement_noise = noise::diagonal(noise::MEASUREMENT);
+        o.delay_compensation = T::ZERO;
+        o
+    }
+
+    /// The tuned presets' estimator and its noise model ([`tuned::ESTIMATOR`],
+    /// [`tuned::PROCESS_NOISE`], [`tuned::MEASUREMENT_NOISE`]).
+    fn tuned_estimator(&mut self) {
+        self.estimator = tuned::ESTIMATOR;
+        self.process_noise = noise::diagonal(tuned::PROCESS_NOISE);
+        self.measurement_noise = noise::diagonal(tuned::MEASUREMENT_NOISE);
     }
 
     fn hardware(mut o: Self) -> Self {

@@ -5,7 +5,7 @@
 use generated::PendulumParams;
 use mpc_runtime::nlp::NoClock;
 use mpc_runtime::{OcpModel, Real};
-use pendulum_controller::estimator::{Disturbed, Ekf};
+use pendulum_controller::estimator::{cholesky, Disturbed, Ekf, EkfSettings};
 use pendulum_controller::{Controller, ControllerOptions, Estimator, OptionError, QpBackend, NX};
 use rand::{Rng, SeedableRng};
 
@@ -64,6 +64,9 @@ fn the_ekf_cuts_the_velocity_noise_to_a_third() {
     ] {
         let mut o = options;
         o.estimator = Estimator::Ekf;
+        // The filter alone: the tuned pendubot's delay compensation hands the solver a state
+        // ahead of the measured one by design.
+        o.delay_compensation = 0.0;
         let p = params();
         let mut c: Box<Mpc<f64, Disturbed<f64, generated::two_input::Model<f64>>>> = build(
             o.clone(),
@@ -106,6 +109,55 @@ fn the_ekf_cuts_the_velocity_noise_to_a_third() {
     }
 }
 
+/// Coulomb friction on the elbow in the model-error test, N m: half the robustness sweep's
+/// largest (`docs/protocols.md` §4), absent from the prediction model.
+const ELBOW_FRICTION: f64 = 0.1;
+/// The EKF's velocity error under that model error must be at most this, rad/s: half the
+/// velocity noise of [`VELOCITY_SIGMA`] that the filter is there to remove.
+const MODEL_ERROR_RMS: f64 = 0.5 * VELOCITY_SIGMA;
+
+/// Closed loop, swing-up from hanging down for 4 s with exact measurements, on a plant with
+/// Coulomb friction on the elbow that the prediction model lacks: the velocities the tuned
+/// presets' EKF gives the solver stay within [`MODEL_ERROR_RMS`] (root mean square) of the
+/// true ones. A filter that trusts its model too much lags behind such a plant (with the
+/// default noise model, 0.15 rad/s for both robots; `docs/estimator.md` §4).
+#[test]
+fn the_ekf_follows_a_plant_its_model_gets_wrong() {
+    let mut plant = PendulumParams::<f64>::model_1_1();
+    plant.cf2 = ELBOW_FRICTION;
+    let plant = plant.to_array();
+    for (name, o) in [
+        ("pendubot", ControllerOptions::<f64, 1, N>::tuned_pendubot()),
+        ("acrobot", ControllerOptions::<f64, 1, N>::tuned_acrobot()),
+    ] {
+        assert_eq!(o.estimator, Estimator::Ekf, "{name}");
+        // The filter alone (see `the_ekf_cuts_the_velocity_noise_to_a_third`).
+        let mut o = o;
+        o.delay_compensation = 0.0;
+        let model = Disturbed::new(generated::two_input::Model { p: params() }, o.actuation);
+        let mut c = build(o, model);
+        let mut x = [0.0; NX];
+        let (mut sum, mut count) = (0.0, 0usize);
+        const STEPS: usize = 2000;
+        /// The filter's first 0.1 s are not counted.
+        const SETTLE: usize = 50;
+        for k in 0..STEPS {
+            let tau = c.control(&x, k as f64 * DT, &NoClock);
+            if k >= SETTLE {
+                let est = c.solver_state();
+                for i in 2..NX {
+                    sum += (est[i] - x[i]).powi(2);
+                    count += 1;
+                }
+            }
+            x = generated::two_input::rk4(&x, &tau, &plant, DT);
+        }
+        let rms = (sum / count as f64).sqrt();
+        eprintln!("{name}: velocity RMS error {rms:.4} rad/s with the elbow's friction unmodelled");
+        assert!(rms <= MODEL_ERROR_RMS, "{name}: {rms} rad/s");
+    }
+}
+
 /// The constant disturbance torque of the test, N m.
 const DISTURBANCE: f64 = 0.3;
 /// Allowed error of its estimate, as a fraction.
@@ -134,6 +186,14 @@ fn a_constant_torque_on_either_joint_is_estimated_within_a_second() {
             let mut o = options.clone();
             o.estimator = Estimator::Ekf;
             o.disturbance_estimation = true;
+            // The default noise model, which disturbance estimation is documented with: the
+            // tuned presets' velocity process noise (a hundred times more) leaves a constant
+            // torque hard to tell from it (`docs/estimator.md` §4).
+            let defaults = ControllerOptions::<f64, 1, N>::defaults(o.actuation);
+            o.process_noise = defaults.process_noise;
+            o.measurement_noise = defaults.measurement_noise;
+            // The filter alone (see `the_ekf_cuts_the_velocity_noise_to_a_third`).
+            o.delay_compensation = 0.0;
             let p = params();
             let mut c = build(
                 o.clone(),
@@ -257,6 +317,60 @@ fn bad_covariances_are_rejected_naming_the_option() {
 /// of the state: f32 resolves about 1e-7, the filter's 1 500 updates lose a few digits.
 const F32_TOLERANCE: f64 = 1e-3;
 
+/// An f64 closed loop (the controller `c` on `plant`, from hanging down, with noisy velocities)
+/// whose measurements and inputs are fed to an f64 filter on `m64` and an f32 filter on `m32`;
+/// `check` sees both after every step. Returns the largest difference of their estimates
+/// (state relative to its size, disturbance absolute) and the f64 filter.
+#[allow(clippy::too_many_arguments)]
+fn f32_beside_f64<C, M64, M32>(
+    c: &mut Mpc<f64, C>,
+    (m64, s64): (&M64, &EkfSettings<f64>),
+    (m32, s32): (&M32, &EkfSettings<f32>),
+    steps: usize,
+    seed: u64,
+    plant: impl Fn(&[f64; NX], &[f64; 2]) -> [f64; NX],
+    mut check: impl FnMut(usize, &Ekf<f32>),
+) -> (f64, Ekf<f64>)
+where
+    C: OcpModel<f64, NX, 1>,
+    M64: OcpModel<f64, NX, 1>,
+    M32: OcpModel<f32, NX, 1>,
+{
+    let (mut e64, mut e32) = (Ekf::<f64>::new(), Ekf::<f32>::new());
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let mut x = [0.0; NX];
+    let mut worst = 0.0f64;
+    for k in 0..steps {
+        let mut z = x;
+        for v in &mut z[2..] {
+            *v += VELOCITY_SIGMA * normal(&mut rng);
+        }
+        let z32 = z.map(|v| v as f32);
+        if k == 0 {
+            e64.restart(&z, s64);
+            e32.restart(&z32, s32);
+        } else {
+            assert!(e64.update(&z, s64) && e32.update(&z32, s32), "step {k}");
+        }
+        let tau = c.control(&z, k as f64 * DT, &NoClock);
+        let u = [tau[0]];
+        assert!(e64.predict(m64, &u, DT, s64));
+        assert!(e32.predict(m32, &[u[0] as f32], DT as f32, s32));
+        check(k, &e32);
+        let (a, b) = (e64.state(), e32.state());
+        let scale = 1.0 + a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for i in 0..NX {
+            worst = worst.max((a[i] - b[i] as f64).abs() / scale);
+        }
+        for (d, d32) in e64.disturbance().iter().zip(e32.disturbance()) {
+            worst = worst.max((d - d32 as f64).abs());
+        }
+        x = plant(&x, &tau);
+    }
+    eprintln!("largest f32 - f64 difference {worst:e}");
+    (worst, e64)
+}
+
 /// The same measurements and inputs (an f64 swing-up with noisy velocities and 0.3 N m on the
 /// passive joint) fed to an f32 and an f64 filter with disturbance states: the estimates agree.
 #[test]
@@ -279,42 +393,59 @@ fn f32_and_f64_estimates_agree() {
     let m64 = Disturbed::<f64, _>::new(generated::two_input::Model { p }, o64.actuation);
     let m32 = Disturbed::<f32, _>::new(generated::two_input::Model { p: p32 }, o32.actuation);
     let mut c = build(o64.clone(), m64);
-    let (mut e64, mut e32) = (Ekf::<f64>::new(), Ekf::<f32>::new());
-    let mut rng = rand::rngs::StdRng::seed_from_u64(3);
-    let mut x = [0.0; NX];
-    let mut worst = 0.0f64;
-    for k in 0..1500 {
-        let mut z = x;
-        for v in &mut z[2..] {
-            *v += VELOCITY_SIGMA * normal(&mut rng);
-        }
-        let z32 = z.map(|v| v as f32);
-        if k == 0 {
-            e64.restart(&z, &s64);
-            e32.restart(&z32, &s32);
-        } else {
-            assert!(e64.update(&z, &s64) && e32.update(&z32, &s32));
-        }
-        let tau = c.control(&z, k as f64 * DT, &NoClock);
-        let u = [tau[0]];
-        assert!(e64.predict(&m64, &u, DT, &s64));
-        assert!(e32.predict(&m32, &[u[0] as f32], DT as f32, &s32));
-        let (a, b) = (e64.state(), e32.state());
-        let scale = 1.0 + a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        for i in 0..NX {
-            worst = worst.max((a[i] - b[i] as f64).abs() / scale);
-        }
-        for (d, d32) in e64.disturbance().iter().zip(e32.disturbance()) {
-            worst = worst.max((d - d32 as f64).abs());
-        }
-        let mut t = tau;
-        t[1] += DISTURBANCE;
-        x = plant_step(&x, &t);
-    }
-    eprintln!("largest f32 - f64 difference {worst:e}");
+    let plant = |x: &[f64; NX], tau: &[f64; 2]| plant_step(x, &[tau[0], tau[1] + DISTURBANCE]);
+    let (worst, e64) = f32_beside_f64(
+        &mut c,
+        (&m64, &s64),
+        (&m32, &s32),
+        1500,
+        3,
+        plant,
+        |_, _| {},
+    );
     assert!(worst <= F32_TOLERANCE, "{worst}");
     assert!(
         e64.disturbance()[1].abs() > 0.1,
         "the disturbance was not seen"
     );
+}
+
+/// The firmware's f32 filter over a long closed loop on the robot's model (its friction, the
+/// hardware preset's noise model, 5 s of a swing-up and balance against a model 1.0 plant with
+/// noisy velocities): the f32 covariance stays symmetric positive definite at every step, and
+/// the f32 estimate agrees with the f64 one fed the same measurements and inputs. (The
+/// firmware's hardware pendubot runs without the filter for another reason: `docs/estimator.md`
+/// §4.)
+#[test]
+fn the_f32_filter_stays_positive_definite_on_the_robots_model() {
+    let p = PendulumParams::<f64>::model_1_0().to_array();
+    let p32 = PendulumParams::<f32>::model_1_0().to_array();
+    let o64 = ControllerOptions::<f64, 1, N>::hardware_pendubot();
+    let o32 = ControllerOptions::<f32, 1, N>::hardware_pendubot();
+    let (s64, s32) = (o64.ekf_settings(), o32.ekf_settings());
+    let m64 = generated::pendubot_robot::Model { p };
+    let m32 = generated::pendubot_robot::Model { p: p32 };
+    let mut c = build(o64, m64);
+    let plant = |x: &[f64; NX], tau: &[f64; 2]| generated::two_input::rk4(x, tau, &p, DT);
+    let positive_definite = |k: usize, e32: &Ekf<f32>| {
+        let p32 = e32.covariance();
+        let mut block = [[0.0f32; NX]; NX];
+        for i in 0..NX {
+            for j in 0..NX {
+                assert_eq!(p32[i][j], p32[j][i], "step {k}: asymmetric");
+                block[i][j] = p32[i][j];
+            }
+        }
+        assert!(cholesky(&block).is_some(), "step {k}: {block:?}");
+    };
+    let (worst, _) = f32_beside_f64(
+        &mut c,
+        (&m64, &s64),
+        (&m32, &s32),
+        2500,
+        5,
+        plant,
+        positive_definite,
+    );
+    assert!(worst <= F32_TOLERANCE, "{worst}");
 }
