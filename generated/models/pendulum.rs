@@ -21,7 +21,7 @@
 //! (4 adjoint sweeps) beats forward mode (4 + NU tangent sweeps); `DiffMode::Auto` builds both
 //! and keeps the smaller (the test `diff_mode_op_counts` checks that reverse mode wins).
 
-use mpc_codegen::{Ex, Ocp, OcpModule, StateCost};
+use mpc_codegen::{Ex, Ocp, OcpModule};
 
 /// Slope `k` of the smooth Coulomb friction `cf atan(k dq)` (`docs/model.md` §3).
 pub const FRICTION_SLOPE: f64 = 100.0;
@@ -246,7 +246,7 @@ impl Pendulum {
         embedding.push((x[2] - x_ref[2], w[2]));
         embedding.push((x[3] - x_ref[3], w[3]));
         ocp.state_cost(
-            StateCost::Embedding,
+            "embedding",
             "Gauss-Newton model of `1/2 r^T W r` on the angle embedding\n\
              `r = (sin q1 - sin q1r, cos q1 - cos q1r, sin q2 - sin q2r, cos q2 - cos q2r,\n\
              dq1 - dq1r, dq2 - dq2r)`, `W = diag(w0, w0, w1, w1, w2, w3)`.",
@@ -254,7 +254,7 @@ impl Pendulum {
         );
         let energy_error = self.energy(&x, &p) - self.energy(&x_ref, &p);
         ocp.state_cost(
-            StateCost::Energy,
+            "energy",
             "Gauss-Newton model of `1/2 w0 (E(x) - E(x_ref))^2` (total energy `E`).",
             &[(energy_error, w[0])],
         );

@@ -8,8 +8,9 @@
 //! driven, `B = I`). Each has free functions generic over
 //! `T: mpc_runtime::Real` (`dynamics`, `dynamics_jacobian`, `mass_matrix`, `rk4`,
 //! `rk4_sensitivity`, `energy`, `end_effector`, `state_cost_linear`, `state_cost_embedding`,
-//! `state_cost_energy`), their operation counts (`*_OPS`, `OP_COUNTS`) and a `Model<T>`
-//! implementing `mpc_runtime::OcpModel`.
+//! `state_cost_energy`), the selectors of those cost terms (`cost_term`, the same in every module:
+//! [`cost_term`]), their operation counts (`*_OPS`, `OP_COUNTS`) and a `Model<T>` implementing
+//! `mpc_runtime::OcpModel`.
 #![no_std]
 #![deny(missing_docs)]
 
@@ -60,6 +61,36 @@ pub mod two_input {
 pub mod two_input_robot {
     mpc_runtime::include_model!("two_input_robot");
 }
+
+/// The selectors of the pendulum's state cost terms `linear`, `embedding` and `energy`
+/// (`models/pendulum.rs`), for `OcpDefinition::stage_cost` and `terminal_cost` of any of the
+/// modules above: they all define the same terms in the same order (checked at compile time).
+pub mod cost_term {
+    pub use super::acrobot::cost_term::{EMBEDDING, ENERGY, LINEAR};
+}
+
+/// Every module's selectors are those of [`cost_term`].
+const _: () = {
+    macro_rules! same_terms {
+        ($($m:ident),*) => {
+            $(
+                assert!($m::cost_term::LINEAR.index() == cost_term::LINEAR.index());
+                assert!($m::cost_term::EMBEDDING.index() == cost_term::EMBEDDING.index());
+                assert!($m::cost_term::ENERGY.index() == cost_term::ENERGY.index());
+                assert!($m::COST_TERM_NAMES.len() == acrobot::COST_TERM_NAMES.len());
+            )*
+        };
+    }
+    same_terms!(
+        pendubot,
+        acrobot_robot,
+        pendubot_robot,
+        acrobot_sim,
+        pendubot_sim,
+        two_input,
+        two_input_robot
+    );
+};
 
 /// The emitted source text of each module (what the snapshot tests compare).
 pub mod source {

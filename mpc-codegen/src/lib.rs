@@ -20,7 +20,9 @@
 //!     let acc = (force + m_pole * s * (l * omega * omega - g * c)) / den;
 //!     let alpha = (g * s - c * acc) / l;
 //!     ocp.dynamics([v, omega, acc, alpha]);
-//!     // The stage and terminal costs default to `1/2 sum w_i (x_i - x_ref_i)^2`.
+//!     // The stage and terminal costs default to the term `linear`,
+//!     // `1/2 sum w_i (x_i - x_ref_i)^2`; others are named, `ocp.state_cost("energy", ..)`,
+//!     // and selected at run time by `cartpole::cost_term::ENERGY`.
 //!     // A definition error (e.g. a non-finite constant) fails the build with its message.
 //!     Builder::new()
 //!         .module(ocp.build().rk4_substeps(2))
@@ -72,7 +74,7 @@ use std::path::{Path, PathBuf};
 pub use diff::DiffMode;
 pub use emit::EmittedModule;
 pub use emit::{CodegenError, FunctionModule, OpCount};
-pub use ocp::{Ex, Ocp, OcpModule, StateCost};
+pub use ocp::{Ex, Ocp, OcpModule};
 
 /// One module for [`Builder::module`]: an optimal control problem's model or a set of
 /// user-defined functions.

@@ -24,9 +24,11 @@
 //!   `rk4(x, u, p, dt)` and `rk4_sensitivity(x, u, p, dt)` (the Jacobians `A`, `B` of the
 //!   interval, differentiated symbolically through the RK4 stages);
 //! - every named output ([`Ocp::output`]) as a function of `(x, p)` or `(x, u, p)`;
-//! - one Gauss-Newton cost term per [`StateCost`] kind the model defines ([`Ocp::state_cost`]),
-//!   `state_cost_<kind>(x, x_ref, w, p)`; the linear one, `r = x - x_ref`, is defined unless the
-//!   model defines its own;
+//! - one Gauss-Newton state cost term per name the model defines ([`Ocp::state_cost`]),
+//!   `state_cost_<name>(x, x_ref, w, p)`, the linear one, `r = x - x_ref`, first (defined unless
+//!   the model defines its own `linear`), and their selectors for `OcpDefinition::stage_cost`
+//!   and `terminal_cost`: `cost_term::<NAME>` (an `mpc_runtime::CostTerm`), with
+//!   `COST_TERM_NAMES` in the same order;
 //! - every stage cost term in `(x, u)` ([`Ocp::stage_cost`]) as `<name>(x, u, x_ref, w, p)`
 //!   returning an `mpc_runtime::StageQuadratic`;
 //! - every path constraint `h(x, u)` ([`Ocp::constraint`]) as `<name>(x, u, p)` and
@@ -55,7 +57,6 @@ use crate::emit::{
 };
 use crate::expr::{Graph, Id, Node, Symbol, SymbolKind};
 use crate::integrator::rk4;
-pub use mpc_runtime::StateCost;
 
 /// Default number of RK4 substeps per shooting interval.
 pub const DEFAULT_RK4_SUBSTEPS: usize = 1;
@@ -69,16 +70,13 @@ const BUILT_IN: [&str; 5] = [
     "Model",
 ];
 
-/// Every cost kind of the runtime, in the order their functions are emitted.
-const COST_KINDS: [StateCost; 3] = [StateCost::Linear, StateCost::Embedding, StateCost::Energy];
+/// The name of the linear least-squares state cost term, `r = x - x_ref`: always the first
+/// (`mpc_runtime::CostTerm::LINEAR`), the model's own if it defines one of this name.
+const LINEAR_COST: &str = "linear";
 
-/// The function name and the variant identifier of a cost kind.
-fn cost_kind_names(kind: StateCost) -> (&'static str, &'static str) {
-    match kind {
-        StateCost::Linear => ("state_cost_linear", "Linear"),
-        StateCost::Embedding => ("state_cost_embedding", "Embedding"),
-        StateCost::Energy => ("state_cost_energy", "Energy"),
-    }
+/// The emitted function of the state cost term `name`.
+fn state_cost_function(name: &str) -> String {
+    format!("state_cost_{name}")
 }
 
 /// A symbolic scalar of an [`Ocp`]: a state, input or parameter, a constant, or an expression
@@ -260,8 +258,8 @@ impl Named {
 }
 
 #[derive(Clone, Debug)]
-struct CostTerm {
-    kind: StateCost,
+struct StateTerm {
+    name: String,
     doc: String,
     residuals: Vec<Id>,
     weights: Vec<Id>,
@@ -274,7 +272,7 @@ struct Spec {
     params: Vec<String>,
     dynamics: Option<Vec<Id>>,
     outputs: Vec<(Named, Value)>,
-    costs: Vec<CostTerm>,
+    costs: Vec<StateTerm>,
     stage_costs: Vec<(Named, Vec<Id>, Vec<Id>)>,
     constraints: Vec<(Named, Vec<Id>)>,
     errors: Vec<String>,
@@ -374,18 +372,21 @@ impl Ocp {
         self.spec.borrow_mut().outputs.push((named, value.into()));
     }
 
-    /// The Gauss-Newton cost term of kind `kind`: `1/2 sum_i w_i r_i^2` over the pairs
-    /// `(r_i, w_i)` of residual and weight, expressions of the state, [`Ocp::reference`],
-    /// [`Ocp::weights`] and the parameters. Emitted as `state_cost_<kind>` with doc `doc`; the
-    /// model's `OcpModel::state_cost(kind, ..)` calls it.
-    pub fn state_cost<'a>(&'a self, kind: StateCost, doc: &str, terms: &[(Ex<'a>, Ex<'a>)]) {
+    /// The Gauss-Newton state cost term named `name` (a Rust identifier, `embedding` say):
+    /// `1/2 sum_i w_i r_i^2` over the pairs `(r_i, w_i)` of residual and weight, expressions of
+    /// the state, [`Ocp::reference`], [`Ocp::weights`] and the parameters. Emitted as
+    /// `state_cost_<name>` with doc `doc` and selected by the constant `cost_term::<NAME>` (an
+    /// `mpc_runtime::CostTerm`, for `OcpDefinition::stage_cost` and `terminal_cost`); the
+    /// model's `OcpModel::state_cost(term, ..)` calls it. The linear term `r = x - x_ref`
+    /// (`linear`) is defined unless the model defines its own of that name.
+    pub fn state_cost<'a>(&'a self, name: &str, doc: &str, terms: &[(Ex<'a>, Ex<'a>)]) {
         let mut spec = self.spec.borrow_mut();
-        if spec.costs.iter().any(|c| c.kind == kind) {
+        if spec.costs.iter().any(|c| c.name == name) {
             spec.errors
-                .push(format!("cost term {kind:?} is defined twice"));
+                .push(format!("cost term `{name}` is defined twice"));
         }
-        spec.costs.push(CostTerm {
-            kind,
+        spec.costs.push(StateTerm {
+            name: name.to_string(),
             doc: doc.to_string(),
             residuals: terms.iter().map(|t| t.0.id).collect(),
             weights: terms.iter().map(|t| t.1.id).collect(),
@@ -396,7 +397,7 @@ impl Ocp {
     /// `(r_i, w_i)`, expressions of `x`, `u`, [`Ocp::reference`], [`Ocp::weights`] and the
     /// parameters. Emitted as `name(x, u, x_ref, w, p) -> mpc_runtime::StageQuadratic` (value,
     /// gradients and Hessian blocks in `(x, u)`). The runtime's solvers do not call it yet: their
-    /// stage cost is `state_cost` plus `1/2 u' diag(r) u`.
+    /// stage cost is the selected state cost term plus `1/2 (u - u_ref)' diag(r) (u - u_ref)`.
     pub fn stage_cost<'a>(&'a self, name: &str, doc: &str, terms: &[(Ex<'a>, Ex<'a>)]) {
         let named = Named {
             name: name.to_string(),
@@ -632,8 +633,17 @@ impl OcpModule {
                 f.len()
             ));
         }
+        for c in &s.costs {
+            check_ident(&c.name)?;
+        }
+        let cost_functions: Vec<String> = self
+            .cost_term_names()
+            .iter()
+            .map(|n| state_cost_function(n))
+            .collect();
         let mut names: Vec<&str> = BUILT_IN.to_vec();
-        names.extend(COST_KINDS.map(|k| cost_kind_names(k).0));
+        names.extend(cost_functions.iter().map(String::as_str));
+        let first_user = names.len();
         for (n, _) in &s.outputs {
             names.push(&n.name);
         }
@@ -643,7 +653,7 @@ impl OcpModule {
         for (n, ..) in &s.stage_costs {
             names.push(&n.name);
         }
-        for n in &names[BUILT_IN.len() + COST_KINDS.len()..] {
+        for n in &names[first_user..] {
             check_ident(n)?;
         }
         let mut sorted = names.clone();
@@ -658,7 +668,24 @@ impl OcpModule {
                 return cfg(format!("two symbols are named `{}`", w[0]));
             }
         }
+        if self.cost_term_names().len() > usize::from(u8::MAX) + 1 {
+            return cfg("more than 256 state cost terms".into());
+        }
         Ok(f)
+    }
+
+    /// The names of the state cost terms in the order of their `CostTerm` indices: `linear`
+    /// first, then the others in definition order.
+    fn cost_term_names(&self) -> Vec<&str> {
+        let mut names = vec![LINEAR_COST];
+        let costs = &self.spec.costs;
+        names.extend(
+            costs
+                .iter()
+                .map(|c| c.name.as_str())
+                .filter(|&n| n != LINEAR_COST),
+        );
+        names
     }
 
     /// Builds and emits every function; returns the source and the operation counts.
@@ -767,9 +794,8 @@ impl OcpModule {
                 ap(),
             ]
         };
-        let mut defined = Vec::new();
-        for kind in COST_KINDS {
-            let (mut g, s, r, w, doc) = match self.spec.costs.iter().find(|c| c.kind == kind) {
+        for name in self.cost_term_names() {
+            let (mut g, s, r, w, doc) = match self.spec.costs.iter().find(|c| c.name == name) {
                 Some(c) => {
                     let mut all = c.residuals.clone();
                     all.extend_from_slice(&c.weights);
@@ -777,7 +803,7 @@ impl OcpModule {
                     let (r, w) = o.split_at(c.residuals.len());
                     (g, s, r.to_vec(), w.to_vec(), c.doc.clone())
                 }
-                None if kind == StateCost::Linear => {
+                None => {
                     let mut g = Graph::new();
                     let s = self.symbols(&mut g);
                     let r = s.x.iter().zip(&s.xr).map(|(&a, &b)| g.sub(a, b)).collect();
@@ -786,11 +812,10 @@ impl OcpModule {
                         "Gauss-Newton model of `1/2 r^T W r`, `r = x - x_ref`, `W = diag(w)`.";
                     (g, s, r, w, doc.to_string())
                 }
-                None => continue,
             };
             if uses_input(&g, &r, &s) || uses_input(&g, &w, &s) {
                 return Err(CodegenError::Config(format!(
-                    "model `{}`: cost term {kind:?} reads an input; state cost terms are \
+                    "model `{}`: cost term `{name}` reads an input; state cost terms are \
                      functions of x, x_ref, w and p",
                     self.name
                 )));
@@ -799,7 +824,7 @@ impl OcpModule {
             push(
                 &g,
                 Function {
-                    name: cost_kind_names(kind).0.into(),
+                    name: state_cost_function(name),
                     doc,
                     args: cost_args(),
                     output: Output::StateQuadratic {
@@ -809,7 +834,6 @@ impl OcpModule {
                     },
                 },
             )?;
-            defined.push(kind);
         }
 
         for (n, r, w) in &self.spec.stage_costs {
@@ -852,7 +876,7 @@ impl OcpModule {
 
         let mut all = self.module_items(&reports);
         all.extend(items);
-        all.extend(self.model_impl(&defined));
+        all.extend(self.model_impl());
         Ok(EmittedModule {
             name: self.name.clone(),
             source: render(all)?,
@@ -892,8 +916,30 @@ impl OcpModule {
                 quote! { (#i, #a) }
             }
         });
+        let terms = self.cost_term_names();
+        let k = Literal::usize_unsuffixed(terms.len());
+        let selectors = terms.iter().enumerate().map(|(i, n)| {
+            let c = format_ident!("{}", n.to_uppercase());
+            let doc = format!(
+                " Selects [`{}`](super::{}).",
+                state_cost_function(n),
+                state_cost_function(n)
+            );
+            let i = Literal::u8_unsuffixed(i as u8);
+            quote!(#[doc = #doc] pub const #c: CostTerm = CostTerm::new(#i);)
+        });
+        let cost_terms = quote! {
+            /// The state cost terms' names, in the order of their `CostTerm` indices.
+            pub const COST_TERM_NAMES: [&str; #k] = [#(#terms),*];
+            /// The selectors of the state cost terms (`OcpDefinition::stage_cost`,
+            /// `terminal_cost`), one per name in [`COST_TERM_NAMES`].
+            pub mod cost_term {
+                use mpc_runtime::CostTerm;
+                #(#selectors)*
+            }
+        };
         quote! {
-            use mpc_runtime::{OcpModel, Real, Sensitivity, StateCost, StateQuadratic};
+            use mpc_runtime::{CostTerm, OcpModel, Real, Sensitivity, StateQuadratic};
             #[doc = #nx_doc]
             pub const NX: usize = #nx;
             #[doc = #nu_doc]
@@ -913,30 +959,29 @@ impl OcpModule {
             pub const FOLDED_PARAMS: &[(usize, f64)] = &[#(#folded),*];
             #(#dims)*
             #nh
+            #cost_terms
             #counts
         }
     }
 
-    fn model_impl(&self, defined: &[StateCost]) -> TokenStream {
-        let arms = COST_KINDS.map(|kind| {
-            let (f, v) = cost_kind_names(kind);
-            let (f, v) = (format_ident!("{f}"), format_ident!("{v}"));
-            if defined.contains(&kind) {
-                quote!(StateCost::#v => #f(x, x_ref, w, &self.p),)
-            } else {
-                quote!(StateCost::#v => undefined_cost(),)
+    fn model_impl(&self) -> TokenStream {
+        let arms = self
+            .cost_term_names()
+            .into_iter()
+            .enumerate()
+            .map(|(i, n)| {
+                let f = format_ident!("{}", state_cost_function(n));
+                let i = Literal::usize_unsuffixed(i);
+                quote!(#i => #f(x, x_ref, w, &self.p),)
+            });
+        let undefined = quote! {
+            /// The value of a cost term the model does not define: NaN, which every solver
+            /// reports as `NlpStatus::NanDetected` (the solvers refuse such a term up front).
+            fn undefined_cost<T: Real>() -> StateQuadratic<T, NX> {
+                let nan = T::lit(f64::NAN);
+                StateQuadratic { value: nan, grad: [nan; NX], hess: [[nan; NX]; NX] }
             }
-        });
-        let undefined = (defined.len() < COST_KINDS.len()).then(|| {
-            quote! {
-                /// The value of a cost kind the model does not define: NaN, which every solver
-                /// reports as `NlpStatus::NanDetected`.
-                fn undefined_cost<T: Real>() -> StateQuadratic<T, NX> {
-                    let nan = T::lit(f64::NAN);
-                    StateQuadratic { value: nan, grad: [nan; NX], hess: [[nan; NX]; NX] }
-                }
-            }
-        });
+        };
         let stacked = self.spec.constraints.iter().map(|(n, _)| {
             let f = format_ident!("{}", n.name);
             let fj = format_ident!("{}_jacobian", n.name);
@@ -1000,15 +1045,19 @@ impl OcpModule {
                 fn discrete_sensitivity(&self, x: &[T; NX], u: &[T; NU], dt: T) -> Sensitivity<T, NX, NU> {
                     rk4_sensitivity(x, u, &self.p, dt)
                 }
+                fn cost_terms(&self) -> usize {
+                    COST_TERM_NAMES.len()
+                }
                 fn state_cost(
                     &self,
-                    kind: StateCost,
+                    term: CostTerm,
                     x: &[T; NX],
                     x_ref: &[T; NX],
                     w: &[T; NX],
                 ) -> StateQuadratic<T, NX> {
-                    match kind {
+                    match term.index() {
                         #(#arms)*
+                        _ => undefined_cost(),
                     }
                 }
                 #path_constraint

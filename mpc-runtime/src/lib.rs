@@ -38,6 +38,12 @@
 //! [`controller::Hooks`]. The double pendulum's controller (the `pendulum-controller` crate) is
 //! one user of it, the cart-pole's closed loop (`examples/src/own_model.rs`) another.
 //!
+//! Cost terms are the model's: it names its Gauss-Newton state cost terms (`Ocp::state_cost`
+//! in `mpc-codegen`), its module holds a [`CostTerm`] selector per name (`cost_term::LINEAR`,
+//! always there, and the model's own), and the OCP picks one for the stages and one for the
+//! terminal node (`OcpDefinition::stage_cost`, `terminal_cost`); a term the model does not have
+//! ([`OcpModel::cost_terms`]) is refused as `NlpStatus::InvalidInput`.
+//!
 //! Path constraints `lh_k <= h(x_k, u_k) <= uh_k` (`Ocp::constraint` in the model, hard or soft)
 //! are enforced by SQP and SQP-RTI with an `OcpDefinition<T, NX, NU, N, NC>` (`NC` rows, 0 by
 //! default) and both QP solvers' general rows; the unicycle example keeps out of an obstacle
@@ -59,7 +65,7 @@ pub mod real;
 
 pub use codegen::OpCount;
 pub use problem::{
-    OcpModel, PathConstraint, Sensitivity, StageQuadratic, StateCost, StateQuadratic,
+    CostTerm, OcpModel, PathConstraint, Sensitivity, StageQuadratic, StateQuadratic,
 };
 pub use qp::{
     CondensingActiveSet, IpmMode, OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus,

@@ -71,19 +71,28 @@ impl<T: Real, const NX: usize, const NU: usize, const NC: usize> PathConstraint<
     }
 }
 
-/// Which residual a state cost term is built on (the seed's cost options).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum StateCost {
-    /// Linear least squares on `x - x_ref`; weights are per state.
-    #[default]
-    Linear,
-    /// Nonlinear least squares on the angle embedding `(sin q, cos q)` plus velocities, invariant
-    /// to `2 pi` shifts (the seed's `wrap_angle`). Weight `w[i]` of angle `i` applies to both its
-    /// sine and cosine residual.
-    Embedding,
-    /// The distance of the total energy to the energy of `x_ref` (the seed's
-    /// `use_energy_for_terminal_cost`); only `w[0]` is used.
-    Energy,
+/// A state cost term of a model: the index of a Gauss-Newton state cost term in the order the
+/// model defines them. `mpc-codegen` emits one constant per term the model names, in the
+/// model's module `cost_term` (`cost_term::EMBEDDING` for a term named `embedding`); index 0,
+/// [`CostTerm::LINEAR`], is the linear least squares on `x - x_ref`, which every emitted model
+/// has unless it defines its own `linear` term. A term the model does not have
+/// ([`OcpModel::cost_terms`]) makes every solve return `NlpStatus::InvalidInput`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Hash)]
+pub struct CostTerm(u8);
+
+impl CostTerm {
+    /// The linear least-squares term on `x - x_ref` (weights per state), index 0.
+    pub const LINEAR: CostTerm = CostTerm(0);
+
+    /// The term of index `index` in the model's definition order (what emitted code uses).
+    pub const fn new(index: u8) -> Self {
+        CostTerm(index)
+    }
+
+    /// The index of this term in the model's definition order.
+    pub const fn index(self) -> usize {
+        self.0 as usize
+    }
 }
 
 /// A discretised model with Gauss-Newton cost terms, as emitted by the code generator.
@@ -94,11 +103,15 @@ pub trait OcpModel<T: Real, const NX: usize, const NU: usize> {
     fn discrete(&self, x: &[T; NX], u: &[T; NU], dt: T) -> [T; NX];
     /// One shooting interval with the sensitivities with respect to state and input.
     fn discrete_sensitivity(&self, x: &[T; NX], u: &[T; NU], dt: T) -> Sensitivity<T, NX, NU>;
-    /// The Gauss-Newton model of the state cost of kind `kind` around `x`, with reference `x_ref`
-    /// and weights `w`.
+    /// The number of state cost terms the model defines: the terms of index
+    /// `0..cost_terms()` are valid arguments of [`state_cost`](Self::state_cost).
+    fn cost_terms(&self) -> usize;
+
+    /// The Gauss-Newton model of the state cost term `term` around `x`, with reference `x_ref`
+    /// and weights `w` (`term` is one of the model's: [`cost_terms`](Self::cost_terms)).
     fn state_cost(
         &self,
-        kind: StateCost,
+        term: CostTerm,
         x: &[T; NX],
         x_ref: &[T; NX],
         w: &[T; NX],

@@ -9,7 +9,7 @@
 
 use crate::controller::wrap_pi;
 use crate::options::{Actuation, NX};
-use mpc_runtime::problem::{OcpModel, Sensitivity, StateCost, StateQuadratic};
+use mpc_runtime::problem::{CostTerm, OcpModel, Sensitivity, StateQuadratic};
 use mpc_runtime::Real;
 
 /// Entries of the input ring buffer: the delay window covers `INPUT_BUFFER_LEN` calls, 128 ms
@@ -560,14 +560,18 @@ impl<T: Real, E: OcpModel<T, NX, JOINTS>, const NU: usize> OcpModel<T, NX, NU> f
         self.joint_sensitivity(x, u, &self.disturbance, dt).0
     }
 
+    fn cost_terms(&self) -> usize {
+        self.joints.cost_terms()
+    }
+
     fn state_cost(
         &self,
-        kind: StateCost,
+        term: CostTerm,
         x: &[T; NX],
         x_ref: &[T; NX],
         w: &[T; NX],
     ) -> StateQuadratic<T, NX> {
-        self.joints.state_cost(kind, x, x_ref, w)
+        self.joints.state_cost(term, x, x_ref, w)
     }
 
     /// A torque per joint: `ND = JOINTS` (`None` for any other dimension).
@@ -638,9 +642,12 @@ mod tests {
                 b: [[h, 0.0], [0.0, h], [dt, 0.0], [0.0, dt]],
             }
         }
+        fn cost_terms(&self) -> usize {
+            1
+        }
         fn state_cost(
             &self,
-            _: StateCost,
+            _: CostTerm,
             _: &[f64; NX],
             _: &[f64; NX],
             _: &[f64; NX],

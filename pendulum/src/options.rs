@@ -5,9 +5,10 @@
 
 use crate::estimator::JOINTS;
 use crate::estimator::{covariance_defect, EkfSettings};
+use generated::cost_term;
 use mpc_runtime::nlp::OcpDefinition;
 use mpc_runtime::qp::IpmMode;
-use mpc_runtime::{Real, StateCost};
+use mpc_runtime::Real;
 
 /// Number of states of the double pendulum.
 pub const NX: usize = 4;
@@ -750,12 +751,12 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         def.interval = self.grid();
         def.set_x_ref(&self.x_target);
         def.stage_cost = if self.wrap_angle {
-            StateCost::Embedding
+            cost_term::EMBEDDING
         } else {
-            StateCost::Linear
+            cost_term::LINEAR
         };
         def.terminal_cost = if self.use_energy_for_terminal_cost {
-            StateCost::Energy
+            cost_term::ENERGY
         } else {
             def.stage_cost
         };

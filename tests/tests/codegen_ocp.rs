@@ -5,7 +5,7 @@
 #[path = "../../generated/models/pendulum.rs"]
 mod pendulum;
 
-use mpc_codegen::{CodegenError, DiffMode, Ocp, OcpModule, StateCost};
+use mpc_codegen::{CodegenError, DiffMode, Ex, Ocp, OcpModule};
 use pendulum::{Actuation, AngleSum, Pendulum, FRICTION_SLOPE};
 
 fn sens_total(m: OcpModule, mode: DiffMode) -> usize {
@@ -91,6 +91,17 @@ fn config_error(m: OcpModule) -> String {
     }
 }
 
+/// The definition error of a model with one state `a` and one input `u` (`a' = u`) whose cost
+/// terms `add` defines.
+fn cost_error(add: impl for<'a> Fn(&'a Ocp, Ex<'a>, Ex<'a>)) -> String {
+    let ocp = Ocp::new("m");
+    let [a] = ocp.states(["a"]);
+    let [u] = ocp.inputs(["u"]);
+    ocp.dynamics([u]);
+    add(&ocp, a, u);
+    config_error(ocp.build())
+}
+
 /// A bad definition is an error naming what is wrong, never bad code.
 #[test]
 fn bad_definitions_are_rejected_with_a_clear_error() {
@@ -118,13 +129,20 @@ fn bad_definitions_are_rejected_with_a_clear_error() {
     ocp.output("rk4", "Clashes.", a);
     assert!(config_error(ocp.build()).contains("two functions are named `rk4`"));
 
-    let ocp = Ocp::new("m");
-    let [a] = ocp.states(["a"]);
-    let [u] = ocp.inputs(["u"]);
-    ocp.dynamics([u]);
-    let w = ocp.weights();
-    ocp.state_cost(StateCost::Energy, "Reads u.", &[(a * u, w[0])]);
-    assert!(config_error(ocp.build()).contains("cost term Energy reads an input"));
+    let reads_input = cost_error(|ocp, a, u| {
+        ocp.state_cost("energy", "Reads u.", &[(a * u, ocp.weights()[0])]);
+    });
+    assert!(reads_input.contains("cost term `energy` reads an input"));
+    let twice = cost_error(|ocp, a, _| {
+        let w = ocp.weights();
+        ocp.state_cost("barrier", "Once.", &[(a, w[0])]);
+        ocp.state_cost("barrier", "Twice.", &[(a * a, w[0])]);
+    });
+    assert!(twice.contains("cost term `barrier` is defined twice"));
+    let bad_name = cost_error(|ocp, a, _| {
+        ocp.state_cost("not a name", "Bad.", &[(a, ocp.weights()[0])]);
+    });
+    assert!(bad_name.contains("`not a name` is not a Rust identifier"));
 
     let ocp = Ocp::new("m");
     let [a] = ocp.states(["a"]);
@@ -145,22 +163,53 @@ fn expressions_of_two_problems_do_not_mix() {
     let _ = a + b;
 }
 
-/// Every kind the model does not define evaluates to NaN (reported by every solver as
-/// `NanDetected`), the defined ones to their functions.
+/// The state cost terms are numbered `linear` first (the model's own if it defines one), then
+/// in definition order; each has a selector, and an index the model does not have evaluates to
+/// NaN (the solvers refuse it up front: `tests/own_models.rs`).
 #[test]
-fn undefined_cost_kinds_are_nan_in_the_model() {
+fn cost_terms_are_numbered_linear_first() {
     let ocp = Ocp::new("m");
     let [a] = ocp.states(["a"]);
     let [u] = ocp.inputs(["u"]);
     ocp.dynamics([a.sin() * u]);
     let src = ocp.build().emit().unwrap().source;
-    assert!(src.contains("StateCost::Linear => state_cost_linear(x, x_ref, w, &self.p)"));
     assert!(
-        src.contains("StateCost::Embedding => undefined_cost()"),
+        src.contains("0 => state_cost_linear(x, x_ref, w, &self.p)"),
+        "{src}"
+    );
+    assert!(src.contains("_ => undefined_cost()"), "{src}");
+    assert!(
+        src.contains("pub const COST_TERM_NAMES: [&str; 1] = [\"linear\"];"),
         "{src}"
     );
     assert!(
-        src.contains("StateCost::Energy => undefined_cost()"),
+        src.contains("pub const LINEAR: CostTerm = CostTerm::new(0);"),
         "{src}"
     );
+
+    let ocp = Ocp::new("m");
+    let [a] = ocp.states(["a"]);
+    let [u] = ocp.inputs(["u"]);
+    ocp.dynamics([a.sin() * u]);
+    let w = ocp.weights();
+    ocp.state_cost("barrier", "A barrier.", &[(a * a, w[0])]);
+    ocp.state_cost(
+        "linear",
+        "Its own linear term.",
+        &[(a - ocp.reference()[0], w[0])],
+    );
+    let src = ocp.build().emit().unwrap().source;
+    assert!(
+        src.contains("pub const COST_TERM_NAMES: [&str; 2] = [\"linear\", \"barrier\"];"),
+        "{src}"
+    );
+    assert!(
+        src.contains("pub const BARRIER: CostTerm = CostTerm::new(1);"),
+        "{src}"
+    );
+    assert!(
+        src.contains("1 => state_cost_barrier(x, x_ref, w, &self.p)"),
+        "{src}"
+    );
+    assert!(src.contains("/// Its own linear term."), "{src}");
 }

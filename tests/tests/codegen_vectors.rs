@@ -241,7 +241,7 @@ fn params_round_trip_and_named_values() {
 
 #[test]
 fn model_dispatches_to_the_free_functions() {
-    use mpc_runtime::{OcpModel, StateCost};
+    use mpc_runtime::{CostTerm, OcpModel};
     let p = PendulumParams::<f64>::model_1_0().to_array();
     let m = acrobot::Model::new(p);
     let (x, u, dt) = (X, [U[1]], 0.025);
@@ -253,11 +253,14 @@ fn model_dispatches_to_the_free_functions() {
     let (xr, w) = ([core::f64::consts::PI, 0.0, 0.0, 0.0], [1.0, 2.0, 3.0, 4.0]);
     type Cost =
         fn(&[f64; 4], &[f64; 4], &[f64; 4], &[f64; 15]) -> mpc_runtime::StateQuadratic<f64, 4>;
-    let kinds: [(StateCost, Cost); 3] = [
-        (StateCost::Linear, acrobot::state_cost_linear),
-        (StateCost::Embedding, acrobot::state_cost_embedding),
-        (StateCost::Energy, acrobot::state_cost_energy),
+    let kinds: [(CostTerm, Cost); 3] = [
+        (acrobot::cost_term::LINEAR, acrobot::state_cost_linear),
+        (acrobot::cost_term::EMBEDDING, acrobot::state_cost_embedding),
+        (acrobot::cost_term::ENERGY, acrobot::state_cost_energy),
     ];
+    assert_eq!(acrobot::COST_TERM_NAMES, ["linear", "embedding", "energy"]);
+    assert_eq!(m.cost_terms(), 3);
+    assert_eq!(acrobot::cost_term::LINEAR, CostTerm::LINEAR);
     let mut values = Vec::new();
     for (kind, f) in kinds {
         let a = m.state_cost(kind, &x, &xr, &w);

@@ -231,31 +231,79 @@ fn unicycle_without_the_obstacle_constraint_goes_through_it() {
     );
 }
 
+/// Asserts that `solver` refuses `def` for `model` with `InvalidInput`, in a full solve and in
+/// a real-time iteration's preparation alike.
+fn assert_refused<S, M, const NX: usize, const NU: usize, const N: usize, const NC: usize>(
+    solver: &mut S,
+    model: &M,
+    def: &mpc_runtime::nlp::OcpDefinition<f64, NX, NU, N, NC>,
+    x0: &[f64; NX],
+) where
+    S: mpc_runtime::nlp::NlpSolver<f64, NX, NU, N, NC>,
+    M: OcpModel<f64, NX, NU>,
+{
+    use mpc_runtime::nlp::{NlpStatus, NoClock};
+    assert_eq!(
+        solver.solve(model, def, x0, 0.0, &NoClock),
+        NlpStatus::InvalidInput
+    );
+    assert_eq!(
+        solver.prepare(model, def, 0.1, &NoClock),
+        NlpStatus::InvalidInput
+    );
+}
+
 /// An `OcpDefinition` asking for more path constraints than the model has is refused with a
 /// status of its own, not solved with missing rows.
 #[test]
 fn path_constraint_count_mismatch_is_invalid_input() {
     use mpc_runtime::nlp::sqp::{SqpSettings, SqpSolver};
-    use mpc_runtime::nlp::{NlpSolver, NlpStatus, NoClock, OcpDefinition};
+    use mpc_runtime::nlp::{NlpSolver, NoClock, OcpDefinition};
     use mpc_runtime::qp::CondensingActiveSet;
     let model = unicycle::Model::new(own_model::unicycle::PARAMS);
     let def = OcpDefinition::<f64, 3, 2, 10, 2>::new(1.0);
     let qp = CondensingActiveSet::<f64, 3, 2, 10, 20, 2>::default();
     let mut solver = SqpSolver::new(SqpSettings::default(), qp);
     let x0 = own_model::unicycle::START;
-    assert_eq!(
-        solver.solve(&model, &def, &x0, 0.0, &NoClock),
-        NlpStatus::InvalidInput
-    );
-    assert_eq!(
-        solver.prepare(&model, &def, 0.1, &NoClock),
-        NlpStatus::InvalidInput
-    );
+    assert_refused(&mut solver, &model, &def, &x0);
     // The model's own count is accepted.
     let def = OcpDefinition::<f64, 3, 2, 10, { unicycle::NH }>::new(1.0);
     let qp = CondensingActiveSet::<f64, 3, 2, 10, 20, { unicycle::NH }>::default();
     let mut solver = SqpSolver::new(SqpSettings::default(), qp);
     assert!(solver.solve(&model, &def, &x0, 0.0, &NoClock).is_usable());
+}
+
+/// A cost term the model does not define (the cart-pole has only `linear`) is refused by every
+/// solver with `InvalidInput`, not evaluated; the model's own terms are accepted.
+#[test]
+fn cost_term_the_model_lacks_is_invalid_input() {
+    use mpc_runtime::nlp::ddp::{DdpSettings, DdpSolver};
+    use mpc_runtime::nlp::sqp::{SqpSettings, SqpSolver};
+    use mpc_runtime::nlp::{NlpSolver, NoClock, OcpDefinition};
+    use mpc_runtime::qp::CondensingActiveSet;
+    use mpc_runtime::CostTerm;
+    const N: usize = 10;
+    const NX: usize = cartpole::NX;
+    const NU: usize = cartpole::NU;
+    let model = cartpole::Model::new(own_model::cartpole::PARAMS);
+    assert_eq!(cartpole::COST_TERM_NAMES, ["linear"]);
+    assert_eq!(model.cost_terms(), 1);
+    let x0 = [0.0; NX];
+    let missing = CostTerm::new(1);
+    for (stage, terminal) in [(missing, CostTerm::LINEAR), (CostTerm::LINEAR, missing)] {
+        let mut def = OcpDefinition::<f64, NX, NU, N>::new(1.0);
+        def.stage_cost = stage;
+        def.terminal_cost = terminal;
+        let qp = CondensingActiveSet::<f64, NX, NU, N, { N * NU }>::default();
+        let mut sqp = SqpSolver::new(SqpSettings::default(), qp);
+        assert_refused(&mut sqp, &model, &def, &x0);
+        let mut ddp = DdpSolver::new(DdpSettings::default());
+        assert_refused(&mut ddp, &model, &def, &x0);
+        def.stage_cost = cartpole::cost_term::LINEAR;
+        def.terminal_cost = cartpole::cost_term::LINEAR;
+        assert!(sqp.solve(&model, &def, &x0, 0.0, &NoClock).is_usable());
+        assert!(ddp.solve(&model, &def, &x0, 0.0, &NoClock).is_usable());
+    }
 }
 
 /// The unicycle's stage cost in `(x, u)`: its value is the state cost plus the input term, its

@@ -3,7 +3,7 @@
 //! model call.
 
 use generated::{acrobot_robot, acrobot_sim, pendubot_robot, pendubot_sim};
-use mpc_runtime::{OcpModel, Sensitivity, StateCost, StateQuadratic};
+use mpc_runtime::{CostTerm, OcpModel, Sensitivity, StateQuadratic};
 
 /// A prediction model: the pendubot or the acrobot, ideal (model 1.1) or the robot's (model
 /// 1.0 with its smoothed friction), with its parameters.
@@ -44,13 +44,17 @@ impl OcpModel<f32, 4, 1> for Robot {
         with_model!(self, m => m.discrete_sensitivity(x, u, dt))
     }
 
+    fn cost_terms(&self) -> usize {
+        with_model!(self, m => m.cost_terms())
+    }
+
     fn state_cost(
         &self,
-        kind: StateCost,
+        term: CostTerm,
         x: &[f32; 4],
         x_ref: &[f32; 4],
         w: &[f32; 4],
     ) -> StateQuadratic<f32, 4> {
-        with_model!(self, m => m.state_cost(kind, x, x_ref, w))
+        with_model!(self, m => m.state_cost(term, x, x_ref, w))
     }
 }

@@ -6,7 +6,9 @@
 //! Lagrangian outer loop (hard bounds) or as their L1 + L2 penalty (soft bounds). acados' DDP
 //! accepts no inequality constraints; this one does.
 
-use super::{cost, Clock, Deadline, NlpStatus, OcpDefinition, SolveStats, Trajectory};
+use super::{
+    cost, has_cost_terms, Clock, Deadline, NlpStatus, OcpDefinition, SolveStats, Trajectory,
+};
 use crate::problem::OcpModel;
 use crate::real::Real;
 
@@ -127,7 +129,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
         C: Clock,
     {
         self.stats = SolveStats::default();
-        if !def.accepts(x0) {
+        if !def.accepts(x0) || !has_cost_terms(model, def) {
             return NlpStatus::InvalidInput;
         }
         for k in 0..N {

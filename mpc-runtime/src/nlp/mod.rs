@@ -12,7 +12,7 @@
 //!
 //! References and bounds are per node ([`OcpDefinition`]; `set_*` helpers set every node).
 //!
-//! where `l` is a Gauss-Newton state cost ([`StateCost`]), `s_k` the per-node scaling and `h`
+//! where `l` is a Gauss-Newton state cost term of the model's ([`CostTerm`]), `s_k` the per-node scaling and `h`
 //! the model's `NC` path constraints ([`OcpModel::path_constraint`]; `NC = 0` by default), hard
 //! or soft ([`OcpDefinition::soft_h`], with the soft bounds' penalties).
 //!
@@ -27,7 +27,7 @@ pub mod sqp;
 
 pub use solver::NlpSolver;
 
-use crate::problem::{OcpModel, StateCost};
+use crate::problem::{CostTerm, OcpModel};
 use crate::qp::{OcpQp, OcpQpSolution, QpStatus};
 use crate::real::Real;
 
@@ -217,10 +217,10 @@ pub struct OcpDefinition<T, const NX: usize, const NU: usize, const N: usize, co
     pub x_ref_n: [T; NX],
     /// Input references `u_ref_k` of the input cost, per stage.
     pub u_ref: [[T; NU]; N],
-    /// Residual of the stage state cost.
-    pub stage_cost: StateCost,
-    /// Residual of the terminal cost.
-    pub terminal_cost: StateCost,
+    /// The model's state cost term of the stages (one of its [`CostTerm`]s).
+    pub stage_cost: CostTerm,
+    /// The model's state cost term of the terminal node.
+    pub terminal_cost: CostTerm,
     /// Stage state weights (diagonal of `Q`).
     pub q: [T; NX],
     /// Input weights (diagonal of `R`).
@@ -266,8 +266,8 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
             x_ref: [[T::ZERO; NX]; N],
             x_ref_n: [T::ZERO; NX],
             u_ref: [[T::ZERO; NU]; N],
-            stage_cost: StateCost::Linear,
-            terminal_cost: StateCost::Linear,
+            stage_cost: CostTerm::LINEAR,
+            terminal_cost: CostTerm::LINEAR,
             q: [T::ONE; NX],
             r: [T::ONE; NU],
             q_terminal: [T::ONE; NX],
@@ -638,6 +638,20 @@ where
     T: Real,
 {
     NC == 0 || model.path_constraint::<NC>(x, &[T::ZERO; NU]).is_some()
+}
+
+/// Whether `model` has the stage and terminal cost terms `def` selects
+/// ([`OcpModel::cost_terms`]); the solvers return `NlpStatus::InvalidInput` otherwise.
+pub fn has_cost_terms<M, T, const NX: usize, const NU: usize, const N: usize, const NC: usize>(
+    model: &M,
+    def: &OcpDefinition<T, NX, NU, N, NC>,
+) -> bool
+where
+    M: OcpModel<T, NX, NU>,
+    T: Real,
+{
+    let terms = model.cost_terms();
+    def.stage_cost.index() < terms && def.terminal_cost.index() < terms
 }
 
 /// Cost and constraint violation of an iterate: what the merit function needs.

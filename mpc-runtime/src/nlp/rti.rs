@@ -2,7 +2,7 @@
 //! that needs no measurement and a short feedback phase.
 
 use super::sqp::SqpSolver;
-use super::{has_path_constraints, linearize, NlpStatus, OcpDefinition};
+use super::{has_cost_terms, has_path_constraints, linearize, NlpStatus, OcpDefinition};
 use crate::problem::OcpModel;
 use crate::qp::{OcpQpSolver, QpStatus};
 use crate::real::Real;
@@ -26,6 +26,7 @@ where
         if !def.is_valid()
             || !elapsed.is_finite()
             || !has_path_constraints::<M, T, NX, NU, NC>(model, x)
+            || !has_cost_terms(model, def)
         {
             return NlpStatus::InvalidInput;
         }

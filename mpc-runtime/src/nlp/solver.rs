@@ -8,7 +8,9 @@
 
 use super::ddp::DdpSolver;
 use super::sqp::SqpSolver;
-use super::{cost, Clock, Deadline, NlpStatus, OcpDefinition, SolveStats, Trajectory};
+use super::{
+    cost, has_cost_terms, Clock, Deadline, NlpStatus, OcpDefinition, SolveStats, Trajectory,
+};
 use crate::problem::OcpModel;
 use crate::qp::OcpQpSolver;
 use crate::real::Real;
@@ -177,12 +179,12 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> NlpSolver<T, NX,
     /// roll-out from `x0`): the preparation only shifts the iterate.
     fn prepare<M: OcpModel<T, NX, NU>, C: Clock>(
         &mut self,
-        _model: &M,
+        model: &M,
         def: &OcpDefinition<T, NX, NU, N>,
         elapsed: T,
         _clock: &C,
     ) -> NlpStatus {
-        if !def.is_valid() || !elapsed.is_finite() {
+        if !def.is_valid() || !elapsed.is_finite() || !has_cost_terms(model, def) {
             return NlpStatus::InvalidInput;
         }
         self.w.shift_time(elapsed, &def.interval);

@@ -2,9 +2,9 @@
 //! real-time iteration).
 
 use super::{
-    apply_step, blend_multipliers, cost, cost_slope, evaluate, has_path_constraints, kkt_residual,
-    linearize, max_multiplier, Clock, Deadline, Evaluation, NlpStatus, OcpDefinition, SolveStats,
-    Trajectory,
+    apply_step, blend_multipliers, cost, cost_slope, evaluate, has_cost_terms,
+    has_path_constraints, kkt_residual, linearize, max_multiplier, Clock, Deadline, Evaluation,
+    NlpStatus, OcpDefinition, SolveStats, Trajectory,
 };
 use crate::problem::OcpModel;
 use crate::qp::{OcpQp, OcpQpSolution, OcpQpSolver, QpStatus};
@@ -113,7 +113,10 @@ where
         C: Clock,
     {
         self.stats = SolveStats::default();
-        if !def.accepts(x0) || !has_path_constraints::<M, T, NX, NU, NC>(model, x0) {
+        if !def.accepts(x0)
+            || !has_path_constraints::<M, T, NX, NU, NC>(model, x0)
+            || !has_cost_terms(model, def)
+        {
             return NlpStatus::InvalidInput;
         }
         if !self.w.is_finite() {

@@ -1,7 +1,7 @@
 //! Small models for the solvers' own tests.
 
 use crate::nlp::OcpDefinition;
-use crate::problem::{OcpModel, Sensitivity, StateCost, StateQuadratic};
+use crate::problem::{CostTerm, OcpModel, Sensitivity, StateQuadratic};
 
 /// A single pendulum `theta'' = -g sin(theta) + u`, explicit Euler; state `(theta, omega)`.
 pub struct Pendulum {
@@ -23,9 +23,12 @@ impl OcpModel<f64, 2, 1> for Pendulum {
             b: [[0.0], [dt]],
         }
     }
+    fn cost_terms(&self) -> usize {
+        1
+    }
     fn state_cost(
         &self,
-        _kind: StateCost,
+        _term: CostTerm,
         x: &[f64; 2],
         x_ref: &[f64; 2],
         w: &[f64; 2],
@@ -51,9 +54,12 @@ impl OcpModel<f64, 2, 1> for DoubleIntegrator {
             b: [[0.5 * dt * dt], [dt]],
         }
     }
+    fn cost_terms(&self) -> usize {
+        1
+    }
     fn state_cost(
         &self,
-        _kind: StateCost,
+        _term: CostTerm,
         x: &[f64; 2],
         x_ref: &[f64; 2],
         w: &[f64; 2],
