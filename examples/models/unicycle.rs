@@ -18,8 +18,8 @@ pub fn unicycle() -> OcpModule {
         "The squared distance `(px - ox)^2 + (py - oy)^2` from the obstacle's centre.",
         [dx * dx + dy * dy],
     );
-    // The runtime's stage cost (state residuals plus `1/2 r u^2`) as one term in `(x, u)`, with
-    // the input weights the model's parameters.
+    // The linear state term plus the solvers' input term `1/2 r u^2` as one stage term in
+    // `(x, u)`, with the input weights the model's parameters (`cost_term::TRACKING_COST`).
     let (x_ref, w) = (ocp.reference(), ocp.weights());
     let [r_speed, r_turn] = ocp.params(["r_speed", "r_turn"]);
     ocp.stage_cost(

@@ -30,7 +30,8 @@
 //!   and `terminal_cost`: `cost_term::<NAME>` (an `mpc_runtime::CostTerm`), with
 //!   `COST_TERM_NAMES` in the same order;
 //! - every stage cost term in `(x, u)` ([`Ocp::stage_cost`]) as `<name>(x, u, x_ref, w, p)`
-//!   returning an `mpc_runtime::StageQuadratic`;
+//!   returning an `mpc_runtime::StageQuadratic`, with its selector `cost_term::<NAME>` (after the
+//!   state terms') for `OcpDefinition::stage_cost`;
 //! - every path constraint `h(x, u)` ([`Ocp::constraint`]) as `<name>(x, u, p)` and
 //!   `<name>_jacobian(x, u, p)`, with its dimension `<NAME>_DIM`, and, when there are any, their
 //!   total `NH` and `OcpModel::path_constraint` stacking them all (in definition order) for the
@@ -396,8 +397,10 @@ impl Ocp {
     /// A Gauss-Newton stage cost term in state and input, `1/2 sum_i w_i r_i^2` over the pairs
     /// `(r_i, w_i)`, expressions of `x`, `u`, [`Ocp::reference`], [`Ocp::weights`] and the
     /// parameters. Emitted as `name(x, u, x_ref, w, p) -> mpc_runtime::StageQuadratic` (value,
-    /// gradients and Hessian blocks in `(x, u)`). The runtime's solvers do not call it yet: their
-    /// stage cost is the selected state cost term plus `1/2 (u - u_ref)' diag(r) (u - u_ref)`.
+    /// gradients and Hessian blocks in `(x, u)`) and selected as the OCP's stage cost by the
+    /// constant `cost_term::<NAME>` (its index follows the state terms'); the model's
+    /// `OcpModel::stage_term(term, ..)` calls it. Its input residuals are its own: the solvers
+    /// add no `1/2 (u - u_ref)' diag(r) (u - u_ref)` to it, as they do to a state term.
     pub fn stage_cost<'a>(&'a self, name: &str, doc: &str, terms: &[(Ex<'a>, Ex<'a>)]) {
         let named = Named {
             name: name.to_string(),
@@ -668,8 +671,17 @@ impl OcpModule {
                 return cfg(format!("two symbols are named `{}`", w[0]));
             }
         }
-        if self.cost_term_names().len() > usize::from(u8::MAX) + 1 {
-            return cfg("more than 256 state cost terms".into());
+        let selectors = self.selectors();
+        if selectors.len() > usize::from(u8::MAX) + 1 {
+            return cfg("more than 256 cost terms".into());
+        }
+        let mut upper: Vec<String> = selectors.iter().map(|(n, _)| n.to_uppercase()).collect();
+        upper.sort_unstable();
+        if let Some(w) = upper.windows(2).find(|w| w[0] == w[1]) {
+            return cfg(format!(
+                "two cost terms are selected by `cost_term::{}`",
+                w[0]
+            ));
         }
         Ok(f)
     }
@@ -686,6 +698,23 @@ impl OcpModule {
                 .filter(|&n| n != LINEAR_COST),
         );
         names
+    }
+
+    /// Every cost term's name and function, in the order of their `CostTerm` indices: the state
+    /// terms ([`Self::cost_term_names`]), then the stage terms in `(x, u)` in definition order.
+    fn selectors(&self) -> Vec<(&str, String)> {
+        let mut all: Vec<(&str, String)> = self
+            .cost_term_names()
+            .into_iter()
+            .map(|n| (n, state_cost_function(n)))
+            .collect();
+        all.extend(
+            self.spec
+                .stage_costs
+                .iter()
+                .map(|(n, ..)| (n.name.as_str(), n.name.clone())),
+        );
+        all
     }
 
     /// Builds and emits every function; returns the source and the operation counts.
@@ -916,23 +945,21 @@ impl OcpModule {
                 quote! { (#i, #a) }
             }
         });
-        let terms = self.cost_term_names();
-        let k = Literal::usize_unsuffixed(terms.len());
-        let selectors = terms.iter().enumerate().map(|(i, n)| {
+        let all = self.selectors();
+        let terms = all.iter().map(|(n, _)| n);
+        let k = Literal::usize_unsuffixed(all.len());
+        let selectors = all.iter().enumerate().map(|(i, (n, f))| {
             let c = format_ident!("{}", n.to_uppercase());
-            let doc = format!(
-                " Selects [`{}`](super::{}).",
-                state_cost_function(n),
-                state_cost_function(n)
-            );
+            let doc = format!(" Selects [`{f}`](super::{f}).");
             let i = Literal::u8_unsuffixed(i as u8);
             quote!(#[doc = #doc] pub const #c: CostTerm = CostTerm::new(#i);)
         });
         let cost_terms = quote! {
-            /// The state cost terms' names, in the order of their `CostTerm` indices.
+            /// The cost terms' names (the state terms, then the stage terms in `(x, u)`), in the
+            /// order of their `CostTerm` indices.
             pub const COST_TERM_NAMES: [&str; #k] = [#(#terms),*];
-            /// The selectors of the state cost terms (`OcpDefinition::stage_cost`,
-            /// `terminal_cost`), one per name in [`COST_TERM_NAMES`].
+            /// The selectors of the cost terms (`OcpDefinition::stage_cost`, `terminal_cost`),
+            /// one per name in [`COST_TERM_NAMES`].
             pub mod cost_term {
                 use mpc_runtime::CostTerm;
                 #(#selectors)*
@@ -974,6 +1001,35 @@ impl OcpModule {
                 let i = Literal::usize_unsuffixed(i);
                 quote!(#i => #f(x, x_ref, w, &self.p),)
             });
+        let first = self.cost_term_names().len();
+        let stage = &self.spec.stage_costs;
+        let stage_arms = stage.iter().enumerate().map(|(i, (n, ..))| {
+            let f = format_ident!("{}", n.name);
+            let i = Literal::usize_unsuffixed(first + i);
+            quote!(#i => Some(#f(x, u, x_ref, w, &self.p)),)
+        });
+        let stage_count = Literal::usize_unsuffixed(stage.len());
+        let state_count = Literal::usize_unsuffixed(first);
+        let stage_term = (!stage.is_empty()).then(|| {
+            quote! {
+                fn stage_terms(&self) -> usize {
+                    #stage_count
+                }
+                fn stage_term(
+                    &self,
+                    term: CostTerm,
+                    x: &[T; NX],
+                    u: &[T; NU],
+                    x_ref: &[T; NX],
+                    w: &[T; NX],
+                ) -> Option<mpc_runtime::StageQuadratic<T, NX, NU>> {
+                    match term.index() {
+                        #(#stage_arms)*
+                        _ => None,
+                    }
+                }
+            }
+        });
         let undefined = quote! {
             /// The value of a cost term the model does not define: NaN, which every solver
             /// reports as `NlpStatus::NanDetected` (the solvers refuse such a term up front).
@@ -1046,7 +1102,7 @@ impl OcpModule {
                     rk4_sensitivity(x, u, &self.p, dt)
                 }
                 fn cost_terms(&self) -> usize {
-                    COST_TERM_NAMES.len()
+                    #state_count
                 }
                 fn state_cost(
                     &self,
@@ -1060,6 +1116,7 @@ impl OcpModule {
                         _ => undefined_cost(),
                     }
                 }
+                #stage_term
                 #path_constraint
             }
         }

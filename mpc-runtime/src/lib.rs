@@ -38,11 +38,14 @@
 //! [`controller::Hooks`]. The double pendulum's controller (the `pendulum-controller` crate) is
 //! one user of it, the cart-pole's closed loop (`examples/src/own_model.rs`) another.
 //!
-//! Cost terms are the model's: it names its Gauss-Newton state cost terms (`Ocp::state_cost`
-//! in `mpc-codegen`), its module holds a [`CostTerm`] selector per name (`cost_term::LINEAR`,
-//! always there, and the model's own), and the OCP picks one for the stages and one for the
-//! terminal node (`OcpDefinition::stage_cost`, `terminal_cost`); a term the model does not have
-//! ([`OcpModel::cost_terms`]) is refused as `NlpStatus::InvalidInput`.
+//! Cost terms are the model's: it names its Gauss-Newton cost terms, in `x`
+//! (`Ocp::state_cost` in `mpc-codegen`) or in `(x, u)` (`Ocp::stage_cost`), its module holds a
+//! [`CostTerm`] selector per name (`cost_term::LINEAR`, always there, and the model's own), and
+//! the OCP picks one for the stages and a state term for the terminal node
+//! (`OcpDefinition::stage_cost`, `terminal_cost`); a state term's stage cost gets the input term
+//! `1/2 (u - u_ref)' diag(r) (u - u_ref)` added, a stage term has its own. A term the model does
+//! not have ([`OcpModel::cost_terms`], [`OcpModel::stage_terms`]) is refused as
+//! `NlpStatus::InvalidInput`.
 //!
 //! Path constraints `lh_k <= h(x_k, u_k) <= uh_k` (`Ocp::constraint` in the model, hard or soft)
 //! are enforced by SQP and SQP-RTI with an `OcpDefinition<T, NX, NU, N, NC>` (`NC` rows, 0 by

@@ -71,12 +71,14 @@ impl<T: Real, const NX: usize, const NU: usize, const NC: usize> PathConstraint<
     }
 }
 
-/// A state cost term of a model: the index of a Gauss-Newton state cost term in the order the
-/// model defines them. `mpc-codegen` emits one constant per term the model names, in the
-/// model's module `cost_term` (`cost_term::EMBEDDING` for a term named `embedding`); index 0,
-/// [`CostTerm::LINEAR`], is the linear least squares on `x - x_ref`, which every emitted model
-/// has unless it defines its own `linear` term. A term the model does not have
-/// ([`OcpModel::cost_terms`]) makes every solve return `NlpStatus::InvalidInput`.
+/// A cost term of a model: the index of one of its Gauss-Newton cost terms, the state terms
+/// first (`0..cost_terms()`, [`OcpModel::state_cost`]), then the stage terms in `(x, u)`
+/// (`cost_terms()..cost_terms() + stage_terms()`, [`OcpModel::stage_term`]). `mpc-codegen`
+/// emits one constant per term the model names, in the model's module `cost_term`
+/// (`cost_term::EMBEDDING` for a term named `embedding`); index 0, [`CostTerm::LINEAR`], is the
+/// linear least squares on `x - x_ref`, which every emitted model has unless it defines its own
+/// `linear` term. The terminal cost takes a state term, the stage cost either kind; a term the
+/// model does not have makes every solve return `NlpStatus::InvalidInput`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Hash)]
 pub struct CostTerm(u8);
 
@@ -116,6 +118,28 @@ pub trait OcpModel<T: Real, const NX: usize, const NU: usize> {
         x_ref: &[T; NX],
         w: &[T; NX],
     ) -> StateQuadratic<T, NX>;
+
+    /// The number of stage cost terms in `(x, u)` the model defines (`Ocp::stage_cost`), whose
+    /// indices follow the state terms': `cost_terms()..cost_terms() + stage_terms()`. Default:
+    /// none.
+    fn stage_terms(&self) -> usize {
+        0
+    }
+
+    /// The Gauss-Newton model of the stage cost term `term` in `(x, u)` (its own input
+    /// residuals included), with reference `x_ref` and weights `w`, when `term` is one of the
+    /// model's stage terms; `None` otherwise (the default), in which case the solvers' stage
+    /// cost is the state term `term` plus `1/2 (u - u_ref)' diag(r) (u - u_ref)`.
+    fn stage_term(
+        &self,
+        _term: CostTerm,
+        _x: &[T; NX],
+        _u: &[T; NU],
+        _x_ref: &[T; NX],
+        _w: &[T; NX],
+    ) -> Option<StageQuadratic<T, NX, NU>> {
+        None
+    }
 
     /// The model's path constraints `h(x, u)` with their Jacobians when it has exactly `NC`
     /// rows of them (`mpc-codegen` emits this for `Ocp::constraint`), `None` otherwise (the

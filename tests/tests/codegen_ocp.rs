@@ -143,6 +143,12 @@ fn bad_definitions_are_rejected_with_a_clear_error() {
         ocp.state_cost("not a name", "Bad.", &[(a, ocp.weights()[0])]);
     });
     assert!(bad_name.contains("`not a name` is not a Rust identifier"));
+    let same_selector = cost_error(|ocp, a, u| {
+        let w = ocp.weights();
+        ocp.state_cost("effort", "A state term.", &[(a, w[0])]);
+        ocp.stage_cost("effort", "A stage term.", &[(u, w[0])]);
+    });
+    assert!(same_selector.contains("two cost terms are selected by `cost_term::EFFORT`"));
 
     let ocp = Ocp::new("m");
     let [a] = ocp.states(["a"]);
@@ -198,9 +204,29 @@ fn cost_terms_are_numbered_linear_first() {
         "Its own linear term.",
         &[(a - ocp.reference()[0], w[0])],
     );
+    ocp.stage_cost("effort", "A stage term.", &[(a * u, w[0])]);
     let src = ocp.build().emit().unwrap().source;
     assert!(
-        src.contains("pub const COST_TERM_NAMES: [&str; 2] = [\"linear\", \"barrier\"];"),
+        src.contains(
+            "pub const COST_TERM_NAMES: [&str; 3] = [\"linear\", \"barrier\", \"effort\"];"
+        ),
+        "{src}"
+    );
+    // The stage term in (x, u) follows the state terms.
+    assert!(
+        src.contains("pub const EFFORT: CostTerm = CostTerm::new(2);"),
+        "{src}"
+    );
+    assert!(
+        src.contains("2 => Some(effort(x, u, x_ref, w, &self.p))"),
+        "{src}"
+    );
+    assert!(
+        src.contains("fn stage_terms(&self) -> usize {\n        1\n"),
+        "{src}"
+    );
+    assert!(
+        src.contains("fn cost_terms(&self) -> usize {\n        2\n"),
         "{src}"
     );
     assert!(

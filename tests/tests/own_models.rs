@@ -306,6 +306,56 @@ fn cost_term_the_model_lacks_is_invalid_input() {
     }
 }
 
+/// The unicycle's stage term in `(x, u)` (`tracking_cost`: the state residuals plus the input
+/// residuals with the model's input weights) selected as the stage cost gives SQP and DDP the
+/// same solution as the linear state term plus the solvers' input term with those weights, and
+/// not the one without the input term.
+#[test]
+fn unicycle_stage_term_is_the_stage_cost() {
+    use mpc_runtime::nlp::ddp::{DdpSettings, DdpSolver};
+    use mpc_runtime::nlp::sqp::{SqpSettings, SqpSolver};
+    use mpc_runtime::nlp::{NlpSolver, NoClock, OcpDefinition, Trajectory};
+    use mpc_runtime::qp::CondensingActiveSet;
+    use own_model::unicycle::{parking_ignoring_obstacle, INPUT_WEIGHTS, PARAMS, START};
+    const N: usize = 20;
+    let model = unicycle::Model::new(PARAMS);
+    assert_eq!(model.stage_terms(), 1);
+    assert_eq!(
+        unicycle::cost_term::TRACKING_COST.index(),
+        model.cost_terms()
+    );
+    let reference = parking_ignoring_obstacle::<N>();
+    assert_eq!(reference.r, INPUT_WEIGHTS);
+    let mut with_term = reference.clone();
+    with_term.stage_cost = unicycle::cost_term::TRACKING_COST;
+    with_term.r = [0.0; unicycle::NU];
+    let mut without_inputs = reference.clone();
+    without_inputs.r = [0.0; unicycle::NU];
+    let sqp = |def: &OcpDefinition<f64, 3, 2, N>| {
+        let qp = CondensingActiveSet::<f64, 3, 2, N, { 2 * N }>::default();
+        let mut solver = SqpSolver::new(SqpSettings::default(), qp);
+        assert!(solver.solve(&model, def, &START, 0.0, &NoClock).is_usable());
+        *solver.iterate()
+    };
+    let ddp = |def: &OcpDefinition<f64, 3, 2, N>| {
+        let mut solver = DdpSolver::new(DdpSettings::default());
+        assert!(solver.solve(&model, def, &START, 0.0, &NoClock).is_usable());
+        *solver.iterate()
+    };
+    let distance = |a: &Trajectory<f64, 3, 2, N>, b: &Trajectory<f64, 3, 2, N>| {
+        a.u.iter()
+            .flatten()
+            .zip(b.u.iter().flatten())
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max)
+    };
+    for solve in [&sqp as &dyn Fn(&_) -> _, &ddp] {
+        let (a, b, c) = (solve(&reference), solve(&with_term), solve(&without_inputs));
+        assert!(distance(&a, &b) < 1e-6, "{}", distance(&a, &b));
+        assert!(distance(&a, &c) > 1e-2, "{}", distance(&a, &c));
+    }
+}
+
 /// The unicycle's stage cost in `(x, u)`: its value is the state cost plus the input term, its
 /// gradients match central differences of the value, its Hessian is `J^T W J`.
 #[test]

@@ -7,7 +7,8 @@
 //! accepts no inequality constraints; this one does.
 
 use super::{
-    cost, has_cost_terms, Clock, Deadline, NlpStatus, OcpDefinition, SolveStats, Trajectory,
+    cost, has_cost_terms, stage_value, Clock, Deadline, NlpStatus, OcpDefinition, SolveStats,
+    Trajectory,
 };
 use crate::problem::OcpModel;
 use crate::real::Real;
@@ -272,14 +273,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
     ) -> T {
         let mut cost = T::ZERO;
         for k in 0..N {
-            let mut v = model
-                .state_cost(def.stage_cost, &w.x[k], &def.x_ref[k], &def.q)
-                .value;
-            for i in 0..NU {
-                let du = w.u[k][i] - def.u_ref[k][i];
-                v += T::lit(0.5) * def.r[i] * du * du;
-            }
-            cost += def.scaling[k] * v;
+            cost += stage_value(model, def, k, &w.x[k], &w.u[k]);
             if k > 0 {
                 cost += self.bound_terms(
                     def,
@@ -383,10 +377,19 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
             let sens = model.discrete_sensitivity(&x, &u, def.interval[k]);
             let (a, b) = (&sens.a, &sens.b);
             let scale = def.scaling[k];
-            let sq = model.state_cost(def.stage_cost, &x, &def.x_ref[k], &def.q);
-            let mut l = Quadratic {
-                grad: sq.grad,
-                hess: sq.hess,
+            let stage = model.stage_term(def.stage_cost, &x, &u, &def.x_ref[k], &def.q);
+            let mut l = match &stage {
+                Some(st) => Quadratic {
+                    grad: st.grad_x,
+                    hess: st.hess_xx,
+                },
+                None => {
+                    let sq = model.state_cost(def.stage_cost, &x, &def.x_ref[k], &def.q);
+                    Quadratic {
+                        grad: sq.grad,
+                        hess: sq.hess,
+                    }
+                }
             };
             for i in 0..NX {
                 l.grad[i] *= scale;
@@ -441,8 +444,19 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
             let mut quu = [[T::ZERO; NU]; NU];
             let mut qux = [[T::ZERO; NX]; NU];
             for i in 0..NU {
-                qu[i] = scale * def.r[i] * (u[i] - def.u_ref[k][i]);
-                quu[i][i] = scale * def.r[i] + self.regularization;
+                match &stage {
+                    Some(st) => {
+                        qu[i] = scale * st.grad_u[i];
+                        for j in 0..NU {
+                            quu[i][j] = scale * st.hess_uu[i][j];
+                        }
+                        quu[i][i] += self.regularization;
+                    }
+                    None => {
+                        qu[i] = scale * def.r[i] * (u[i] - def.u_ref[k][i]);
+                        quu[i][i] = scale * def.r[i] + self.regularization;
+                    }
+                }
                 for m in 0..NX {
                     qu[i] += b[m][i] * v.grad[m];
                 }
@@ -458,7 +472,10 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
                     for m in 0..NX {
                         s += b[m][i] * vxx_a[m][j];
                     }
-                    qux[i][j] = s;
+                    qux[i][j] = match &stage {
+                        Some(st) => scale * st.hess_xu[j][i] + s,
+                        None => s,
+                    };
                 }
             }
             let mut lo = [T::ZERO; NU];

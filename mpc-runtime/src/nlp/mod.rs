@@ -503,6 +503,24 @@ where
     T: Real,
 {
     let scale = def.scaling[k];
+    if let Some(st) = model.stage_term(def.stage_cost, x, u, &def.x_ref[k], &def.q) {
+        for i in 0..NX {
+            qp.q_vec[k][i] = scale * st.grad_x[i];
+            for j in 0..NX {
+                qp.q_mat[k][i][j] = scale * st.hess_xx[i][j];
+            }
+        }
+        for i in 0..NU {
+            qp.r_vec[k][i] = scale * st.grad_u[i];
+            for j in 0..NU {
+                qp.r_mat[k][i][j] = scale * st.hess_uu[i][j];
+            }
+            for j in 0..NX {
+                qp.s_mat[k][i][j] = scale * st.hess_xu[j][i];
+            }
+        }
+        return scale * st.value;
+    }
     let sq = model.state_cost(def.stage_cost, x, &def.x_ref[k], &def.q);
     let mut value = sq.value;
     for i in 0..NX {
@@ -523,8 +541,9 @@ where
     scale * value
 }
 
-/// The value of the stage cost of node `k`.
-fn stage_value<M, T, const NX: usize, const NU: usize, const N: usize, const NC: usize>(
+/// The value of the (scaled) stage cost of node `k`: the model's stage term in `(x, u)` if
+/// `def.stage_cost` is one, else the state term plus `1/2 (u - u_ref)' diag(r) (u - u_ref)`.
+pub(crate) fn stage_value<M, T, const NX: usize, const NU: usize, const N: usize, const NC: usize>(
     model: &M,
     def: &OcpDefinition<T, NX, NU, N, NC>,
     k: usize,
@@ -535,6 +554,9 @@ where
     M: OcpModel<T, NX, NU>,
     T: Real,
 {
+    if let Some(st) = model.stage_term(def.stage_cost, x, u, &def.x_ref[k], &def.q) {
+        return def.scaling[k] * st.value;
+    }
     let mut value = model
         .state_cost(def.stage_cost, x, &def.x_ref[k], &def.q)
         .value;
@@ -640,8 +662,9 @@ where
     NC == 0 || model.path_constraint::<NC>(x, &[T::ZERO; NU]).is_some()
 }
 
-/// Whether `model` has the stage and terminal cost terms `def` selects
-/// ([`OcpModel::cost_terms`]); the solvers return `NlpStatus::InvalidInput` otherwise.
+/// Whether `model` has the stage and terminal cost terms `def` selects: a state or stage term
+/// for the stages, a state term for the terminal node ([`OcpModel::cost_terms`],
+/// [`OcpModel::stage_terms`]); the solvers return `NlpStatus::InvalidInput` otherwise.
 pub fn has_cost_terms<M, T, const NX: usize, const NU: usize, const N: usize, const NC: usize>(
     model: &M,
     def: &OcpDefinition<T, NX, NU, N, NC>,
@@ -651,7 +674,7 @@ where
     T: Real,
 {
     let terms = model.cost_terms();
-    def.stage_cost.index() < terms && def.terminal_cost.index() < terms
+    def.stage_cost.index() < terms + model.stage_terms() && def.terminal_cost.index() < terms
 }
 
 /// Cost and constraint violation of an iterate: what the merit function needs.
