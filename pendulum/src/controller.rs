@@ -156,7 +156,7 @@ where
         qp_solver: S,
     ) -> Result<Self, OptionError> {
         let (model, ocp) = Self::checked(&options, model)?;
-        Ok(Self::assemble(options, model, ocp, qp_solver))
+        Ok(Self::assemble(options, model, ocp, || qp_solver))
     }
 
     /// [`new`](Self::new) into `slot` (a static, say): the controller is written in place
@@ -167,6 +167,18 @@ where
         options: ControllerOptions<T, NU, N>,
         model: M,
         qp_solver: S,
+    ) -> Result<&mut Self, OptionError> {
+        Self::new_in_with(slot, options, model, || qp_solver)
+    }
+
+    /// [`new_in`](Self::new_in) with the QP solver made by `qp_solver` where the NLP solver
+    /// holds it (not at all for DDP), so that it is not also a temporary on the caller's stack
+    /// (the firmware's build stack 46 KB -> see its README).
+    pub fn new_in_with(
+        slot: &mut core::mem::MaybeUninit<Self>,
+        options: ControllerOptions<T, NU, N>,
+        model: M,
+        qp_solver: impl FnOnce() -> S,
     ) -> Result<&mut Self, OptionError> {
         let (model, ocp) = Self::checked(&options, model)?;
         Ok(slot.write(Self::assemble(options, model, ocp, qp_solver)))
@@ -196,25 +208,9 @@ where
         options: ControllerOptions<T, NU, N>,
         model: M,
         ocp: OcpDefinition<T, NX, NU, N>,
-        qp_solver: S,
+        qp_solver: impl FnOnce() -> S,
     ) -> Self {
         let budget_us = seconds_to_us(options.max_solve_time);
-        let solver = match options.solver_type {
-            SolverType::Ddp => NlpBackend::Ddp(DdpSolver::new(DdpSettings {
-                nlp_max_iter: options.nlp_max_iter,
-                max_solve_time_us: budget_us,
-                ..DdpSettings::default()
-            })),
-            SolverType::Sqp | SolverType::SqpRti => NlpBackend::Sqp(SqpSolver::new(
-                SqpSettings {
-                    nlp_max_iter: options.nlp_max_iter,
-                    levenberg_marquardt: options.levenberg_marquardt,
-                    max_solve_time_us: budget_us,
-                    ..SqpSettings::default()
-                },
-                qp_solver,
-            )),
-        };
         // Several missed cycles mean the plant was driven by someone else meanwhile (at least
         // as many 2 ms simulator steps, `docs/protocols.md`).
         const MISSED_CYCLES: f64 = 5.0;
@@ -229,7 +225,28 @@ where
             fallback_on_solver_fail: options.fallback_on_solver_fail,
         };
         Self {
-            mpc: Mpc::new(settings, model, ocp, solver),
+            // The solver built where it goes (no temporary of it on the stack).
+            mpc: Mpc::new(
+                settings,
+                model,
+                ocp,
+                match options.solver_type {
+                    SolverType::Ddp => NlpBackend::Ddp(DdpSolver::new(DdpSettings {
+                        nlp_max_iter: options.nlp_max_iter,
+                        max_solve_time_us: budget_us,
+                        ..DdpSettings::default()
+                    })),
+                    SolverType::Sqp | SolverType::SqpRti => NlpBackend::Sqp(SqpSolver::new(
+                        SqpSettings {
+                            nlp_max_iter: options.nlp_max_iter,
+                            levenberg_marquardt: options.levenberg_marquardt,
+                            max_solve_time_us: budget_us,
+                            ..SqpSettings::default()
+                        },
+                        qp_solver(),
+                    )),
+                },
+            ),
             last_measured: [T::ZERO; NX],
             solver_state: [T::ZERO; NX],
             stall_since: None,

@@ -212,8 +212,8 @@ fn build(
     model: Robot,
     slot: &mut MaybeUninit<Mpc<Robot>>,
 ) -> &mut Mpc<Robot> {
-    let qp = QpSolver::new(qp_settings(&options));
-    match Mpc::new_in(slot, options, model, qp) {
+    let settings = qp_settings(&options);
+    match Mpc::new_in_with(slot, options, model, || QpSolver::new(settings)) {
         Ok(mpc) => mpc,
         // The options were validated by the caller.
         Err(_) => unreachable!(),
@@ -341,6 +341,40 @@ fn verdict(met: bool) -> &'static str {
     }
 }
 
+/// The closed-loop runs: the seed's presets on model 1.1, then the hardware presets on model 1.0.
+const CASES: usize = 4;
+
+/// Run `k` of [`CASES`] (`p`: model 1.1's parameters, `p_real`: model 1.0's).
+#[inline(never)]
+fn case(k: usize, p: [f32; generated::NP], p_real: [f32; generated::NP]) -> Case {
+    match k {
+        0 => Case::new(
+            "pendubot",
+            ControllerOptions::pendubot(),
+            Robot::Pendubot(generated::pendubot_sim::Model::new(p)),
+            false,
+        ),
+        1 => Case::new(
+            "acrobot",
+            swing_up::acrobot_options(),
+            Robot::Acrobot(generated::acrobot_sim::Model::new(p)),
+            false,
+        ),
+        2 => Case::new(
+            "pendubot, hardware preset, model 1.0 plant",
+            ControllerOptions::hardware_pendubot(),
+            Robot::PendubotHardware(generated::pendubot_robot::Model::new(p_real)),
+            true,
+        ),
+        _ => Case::new(
+            "acrobot, hardware preset, model 1.0 plant",
+            ControllerOptions::hardware_acrobot(),
+            Robot::AcrobotHardware(generated::acrobot_robot::Model::new(p_real)),
+            true,
+        ),
+    }
+}
+
 #[cortex_m_rt::entry]
 fn main() -> ! {
     board::init();
@@ -355,36 +389,12 @@ fn main() -> ! {
     );
     let p = PendulumParams::<f32>::model_1_1().to_array();
     let p_real = PendulumParams::<f32>::model_1_0().to_array();
-    let cases = [
-        Case::new(
-            "pendubot",
-            ControllerOptions::pendubot(),
-            Robot::Pendubot(generated::pendubot_sim::Model::new(p)),
-            false,
-        ),
-        Case::new(
-            "acrobot",
-            swing_up::acrobot_options(),
-            Robot::Acrobot(generated::acrobot_sim::Model::new(p)),
-            false,
-        ),
-        Case::new(
-            "pendubot, hardware preset, model 1.0 plant",
-            ControllerOptions::hardware_pendubot(),
-            Robot::PendubotHardware(generated::pendubot_robot::Model::new(p_real)),
-            true,
-        ),
-        Case::new(
-            "acrobot, hardware preset, model 1.0 plant",
-            ControllerOptions::hardware_acrobot(),
-            Robot::AcrobotHardware(generated::acrobot_robot::Model::new(p_real)),
-            true,
-        ),
-    ];
     let mut storage = Storage::take();
     let mut ok = true;
-    for case in cases {
-        ok &= robot(case, &mut storage);
+    // One case at a time: an array of all four in this frame (their options, 4.5 KB) would
+    // stay on the stack under every controller's construction.
+    for k in 0..CASES {
+        ok &= robot(case(k, p, p_real), &mut storage);
     }
     let options = swing_up::options(ControllerOptions::pendubot());
     let model = Robot::Pendubot(generated::pendubot_sim::Model::new(p));
