@@ -269,6 +269,18 @@ impl Ctx {
     }
 }
 
+/// Prints a line of the human-readable report: to standard output, or to standard error under
+/// `--json`, so that standard output then holds the JSON document alone.
+macro_rules! report {
+    ($ctx:expr, $($arg:tt)*) => {
+        if $ctx.common.json {
+            eprintln!($($arg)*)
+        } else {
+            println!($($arg)*)
+        }
+    };
+}
+
 fn controller_note(kind: ControllerKind) -> &'static str {
     match kind {
         ControllerKind::Pd => " [pd: fully actuated test controller, breaks the competition rules]",
@@ -294,7 +306,8 @@ fn cmd_swingup(ctx: &Ctx, x0: Option<State>, t_final: f64, stage: Stage) -> Resu
         let run = competition::swingup_stage(c.as_mut(), robot, stage, x0, t_final);
         let held = run.held_up_from();
         let last = run.trajectory.x.last().copied().unwrap_or(x0);
-        println!(
+        report!(
+            ctx,
             "{robot}: swing-up from {x0:?} for {t_final} s on the {} stage's plant with {}{}: uptime {:.3} s, {}{}",
             stage.name(),
             c.settings(),
@@ -361,7 +374,8 @@ fn cmd_compete(ctx: &Ctx, seeds: &[u64], stage: Stage) -> Result<Value, String> 
         let runs = &comp.runs;
         let (score, uptime) = (comp.mean_score(), comp.mean_uptime());
         for (seed, r) in seeds.iter().zip(runs) {
-            println!(
+            report!(
+                ctx,
                 "{robot} seed {seed}: score {:.4} (uptime {:.3} s, {} swing-ups{}){}",
                 r.score,
                 r.uptime_s,
@@ -374,7 +388,8 @@ fn cmd_compete(ctx: &Ctx, seeds: &[u64], stage: Stage) -> Result<Value, String> 
                 }
             );
         }
-        println!(
+        report!(
+            ctx,
             "{robot}: mean score {score:.4} over {} seed(s) on the {} stage, mean uptime {uptime:.3} s - {settings}{}",
             seeds.len(),
             stage.name(),
@@ -395,7 +410,7 @@ fn cmd_compete(ctx: &Ctx, seeds: &[u64], stage: Stage) -> Result<Value, String> 
         out.push(comp.to_json());
     }
     if let Some(d) = dir {
-        println!("wrote CSV and PNG files to {}", d.display());
+        report!(ctx, "wrote CSV and PNG files to {}", d.display());
     }
     Ok(single_or_both(out))
 }
@@ -429,7 +444,8 @@ fn cmd_bench(ctx: &Ctx, seed: u64, stage: Stage, fuzz: usize) -> Result<Value, S
         let mut timed = TimedController::new(inner.as_mut());
         let run = competition::compete_stage(&mut timed, robot, stage, seed);
         let rep = TimingReport::from_samples(&timed.samples, budget_us);
-        println!(
+        report!(
+            ctx,
             "{robot} bench ({} stage, seed {seed}, {settings}): score {:.4}, {} steps, {} solves, timing from the {}",
             stage.name(),
             run.score,
@@ -440,18 +456,20 @@ fn cmd_bench(ctx: &Ctx, seed: u64, stage: Stage, fuzz: usize) -> Result<Value, S
                 examples::bench::TimingSource::Controller => "controller",
             }
         );
-        println!("  preparation [us]  {}", fmt_stats(rep.prep_us));
-        println!("  feedback    [us]  {}", fmt_stats(rep.feedback_us));
-        println!("  whole solve [us]  {}", fmt_stats(rep.solve_us));
-        println!("  control call [us] {}", fmt_stats(rep.call_us));
-        println!(
+        report!(ctx, "  preparation [us]  {}", fmt_stats(rep.prep_us));
+        report!(ctx, "  feedback    [us]  {}", fmt_stats(rep.feedback_us));
+        report!(ctx, "  whole solve [us]  {}", fmt_stats(rep.solve_us));
+        report!(ctx, "  control call [us] {}", fmt_stats(rep.call_us));
+        report!(
+            ctx,
             "  budget {} us ({} clock): {} call(s) over it on the wall clock, {} by the controller's own clock",
             budget_us.map_or("-".into(), |b| format!("{b:.0}")),
             ctx.clock.name(),
             rep.over_budget_wall,
             rep.over_budget_own
         );
-        println!(
+        report!(
+            ctx,
             "  QP iterations (median) {}   failures {}",
             rep.qp_iter_median.map_or("-".into(), |v| v.to_string()),
             rep.failures
@@ -464,7 +482,8 @@ fn cmd_bench(ctx: &Ctx, seed: u64, stage: Stage, fuzz: usize) -> Result<Value, S
             .filter(|t| budget_us.is_some_and(|b| **t > b))
             .count();
         if fuzz > 0 {
-            println!(
+            report!(
+                ctx,
                 "  fuzzed calls [us] {} ({fuzz} calls, {fuzz_over} over the budget on the wall clock, {fuzz_non_finite} non-finite torques)",
                 fmt_stats(fuzz_stats)
             );
@@ -581,7 +600,8 @@ fn cmd_robustness(
     }
     bar.finish_and_clear();
     for r in &results {
-        println!(
+        report!(
+            ctx,
             "{} robustness ({}{}){}:",
             r.robot,
             r.controller,
@@ -590,14 +610,15 @@ fn cmd_robustness(
         );
         for c in &r.criteria {
             let passed = c.levels.iter().filter(|l| l.passed).count();
-            println!(
+            report!(
+                ctx,
                 "  {:16} {:6.1} %   ({passed}/{} levels passed)",
                 c.criterion.name(),
                 100.0 * c.score,
                 c.levels.len()
             );
         }
-        println!("  {:16} {:6.1} %", "overall", 100.0 * r.overall);
+        report!(ctx, "  {:16} {:6.1} %", "overall", 100.0 * r.overall);
     }
     if let Some(d) = dir {
         output::write_text(&d.join("robustness_levels.csv"), |w| {
@@ -625,7 +646,7 @@ fn cmd_robustness(
                 plots::plot_criterion_levels(p, *c, &results, &title)
             })?;
         }
-        println!("wrote CSV and PNG files to {}", d.display());
+        report!(ctx, "wrote CSV and PNG files to {}", d.display());
     }
     let objs: Vec<Value> = results
         .iter()

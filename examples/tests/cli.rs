@@ -21,10 +21,11 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
-fn last_json(o: &Output) -> serde_json::Value {
+/// Standard output under `--json` is the JSON document alone (the report goes to standard error).
+fn stdout_json(o: &Output) -> serde_json::Value {
     let out = stdout(o);
-    let line = out.lines().last().expect("some output");
-    serde_json::from_str(line).unwrap_or_else(|e| panic!("last line is not JSON ({e}): {line}"))
+    serde_json::from_str(&out)
+        .unwrap_or_else(|e| panic!("standard output is not one JSON document ({e}): {out}"))
 }
 
 #[test]
@@ -205,8 +206,8 @@ fn a_diverged_swingup_is_reported_and_plotted_without_hanging() {
     ]);
     let o = output_within(cmd, Duration::from_secs(120));
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stdout(&o).contains("DIVERGED"), "{}", stdout(&o));
-    let j = last_json(&o);
+    assert!(stderr(&o).contains("DIVERGED"), "{}", stderr(&o));
+    let j = stdout_json(&o);
     assert_eq!(j["diverged"], true);
     assert!(j["held_from_s"].is_null(), "{j}");
     assert!(dir.join("pendubot_swingup.png").exists());
@@ -287,7 +288,7 @@ fn print_config_round_trips() {
         "--json",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(last_json(&o)["robot"], "pendubot");
+    assert_eq!(stdout_json(&o)["robot"], "pendubot");
 }
 
 #[test]
@@ -306,7 +307,7 @@ fn compete_json_over_seeds() {
         dir.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let j = last_json(&o);
+    let j = stdout_json(&o);
     assert_eq!(j["robot"], "pendubot");
     assert_eq!(j["seeds"], serde_json::json!([0, 1]));
     let scores: Vec<f64> = j["scores"]
@@ -345,7 +346,7 @@ fn bench_json_has_the_timing_fields() {
         "--json",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let j = last_json(&o);
+    let j = stdout_json(&o);
     assert_eq!(j["robot"], "acrobot");
     assert_eq!(j["solver"], "sqp-rti");
     for k in ["prep_us", "feedback_us", "solve_us"] {
@@ -472,7 +473,7 @@ fn robustness_json_and_files() {
         dir.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let j = last_json(&o);
+    let j = stdout_json(&o);
     assert_eq!(j["robot"], "acrobot");
     assert_eq!(j["overall"], 0.0);
     let c = &j["criteria"];
@@ -530,7 +531,7 @@ fn competition_scores_do_not_depend_on_the_machines_load() {
         h.join().unwrap();
     }
     assert!(loaded.status.success(), "{}", stderr(&loaded));
-    let (a, b) = (last_json(&quiet), last_json(&loaded));
+    let (a, b) = (stdout_json(&quiet), stdout_json(&loaded));
     assert_eq!(a["results"][0]["budget_clock"], "modelled");
     assert_eq!(
         a, b,
@@ -545,7 +546,7 @@ fn hardware_stage_json_reports_limits_and_safety() {
         "0..2", "--json",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let j = last_json(&o);
+    let j = stdout_json(&o);
     assert_eq!(j["stage"], "hardware");
     assert_eq!(j["limit_violations"].as_array().unwrap().len(), 2);
     assert_eq!(j["safety_stops"], serde_json::json!([null, null]));
