@@ -590,7 +590,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// reset: competition score 0.62 against 0.73) with a solve every simulator step (500 Hz), a
     /// longer horizon, which the elbow needs to swing the arm up from rest (with 0.5 s it stalls
     /// hanging down), lighter velocity weights, measured angles taken near the target, and the
-    /// EKF (see [`tuned::ESTIMATOR`]).
+    /// EKF (`tuned::ESTIMATOR`, `docs/estimator.md`).
     pub fn tuned_acrobot() -> Self {
         let mut o = Self::acrobot();
         o.tuned_estimator();
@@ -604,7 +604,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
 
     /// Our pendubot tuning: the submission with a solve every simulator step (500 Hz), lighter
     /// velocity weights, a heavier terminal cost, measured angles taken near the target, the EKF
-    /// (see [`tuned::ESTIMATOR`]) and 25 ms of delay compensation
+    /// (`tuned::ESTIMATOR`, `docs/estimator.md`) and 25 ms of delay compensation
     /// (`tuned::PENDUBOT_DELAY_COMPENSATION`).
     pub fn tuned_pendubot() -> Self {
         let mut o = Self::pendubot();
