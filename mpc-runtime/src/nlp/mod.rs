@@ -806,10 +806,28 @@ where
         inequality: T::ZERO,
         complementarity: T::ZERO,
     };
-    // Complementarity of a signed multiplier with its bound distance, and the violation.
+    // Complementarity of a signed multiplier (positive on the upper side) with its bound
+    // distance, and the violation. A soft bound's slack `s >= 0` adds the conditions
+    // `|l| <= soft_linear` where `s = 0` and `|l| = soft_linear + soft_quadratic s` where `s > 0`
+    // (the penalty's slope), so a bound violated at the optimum leaves no residual.
+    let (soft_linear, soft_quadratic) = (def.soft_linear, def.soft_quadratic);
     let bound = |res: &mut KktResidual<T>, v: T, lb: T, ub: T, l: T, soft: bool| {
         if !soft {
             res.inequality = res.inequality.max(lb - v).max(v - ub);
+        }
+        let (over, under) = (v - ub, lb - v);
+        if soft && (over > T::ZERO || under > T::ZERO) {
+            let (s, sign) = if over > T::ZERO {
+                (over, T::ONE)
+            } else {
+                (under, -T::ONE)
+            };
+            let slope = soft_linear + soft_quadratic * s;
+            res.complementarity = res.complementarity.max((l - sign * slope).abs());
+            return;
+        }
+        if soft {
+            res.complementarity = res.complementarity.max(l.abs() - soft_linear);
         }
         let gap = if l > T::ZERO { ub - v } else { v - lb };
         if l != T::ZERO && gap.is_finite() {
@@ -970,7 +988,9 @@ pub(crate) fn blend_multipliers<
     }
 }
 
-/// Directional derivative of the cost along the QP step (from the QP's gradients).
+/// Directional derivative of the cost plus the soft penalty along the QP step (from the QP's
+/// gradients and its bounds in delta form, so at the linearisation point): the slope that the
+/// line search's Armijo test compares with.
 pub(crate) fn cost_slope<
     T: Real,
     const NX: usize,
@@ -993,7 +1013,57 @@ pub(crate) fn cost_slope<
     for i in 0..NX {
         d += qp.q_vec_n[i] * step.x_n[i];
     }
+    let soft = |lower: T, upper: T, dv: T| soft_penalty_slope(qp, lower, upper, dv);
+    for k in 1..N {
+        for i in (0..NX).filter(|&i| qp.soft[i]) {
+            d += soft(qp.lbx[k][i], qp.ubx[k][i], step.x[k][i]);
+        }
+    }
+    for i in (0..NX).filter(|&i| qp.soft[i]) {
+        d += soft(qp.lbx_n[i], qp.ubx_n[i], step.x_n[i]);
+    }
+    for k in 0..N {
+        for r in (0..NC).filter(|&r| qp.soft_g[r]) {
+            let mut dv = T::ZERO;
+            for i in 0..NX {
+                dv += qp.c_mat[k][r][i] * step.x[k][i];
+            }
+            for j in 0..NU {
+                dv += qp.d_mat[k][r][j] * step.u[k][j];
+            }
+            d += soft(qp.lg[k][r], qp.ug[k][r], dv);
+        }
+    }
     d
+}
+
+/// One-sided directional derivative of a soft row's penalty `soft_linear v + soft_quadratic v^2 / 2`,
+/// `v` its violation, for a change `dv` of the row; `lower` and `upper` are the bounds minus the
+/// row's value (delta form).
+fn soft_penalty_slope<
+    T: Real,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NC: usize,
+>(
+    qp: &OcpQp<T, NX, NU, N, NC>,
+    lower: T,
+    upper: T,
+    dv: T,
+) -> T {
+    let slope = |v: T| qp.soft_linear + qp.soft_quadratic * v;
+    if upper < T::ZERO {
+        slope(-upper) * dv
+    } else if lower > T::ZERO {
+        -slope(lower) * dv
+    } else if upper == T::ZERO {
+        qp.soft_linear * dv.max(T::ZERO)
+    } else if lower == T::ZERO {
+        qp.soft_linear * (-dv).max(T::ZERO)
+    } else {
+        T::ZERO
+    }
 }
 
 #[cfg(test)]

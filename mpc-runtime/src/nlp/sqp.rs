@@ -346,6 +346,48 @@ mod tests {
         assert!(!bad.is_valid());
     }
 
+    /// A soft bound that the optimum violates neither keeps the KKT residual up (the violated
+    /// row's multiplier equals the penalty's slope there, which is what complementarity asks of
+    /// it) nor stalls the line search (its slope includes the penalty's): SQP converges, with
+    /// either QP solver, to the same optimum. Before, it ran to 500 iterations.
+    #[test]
+    fn sqp_converges_with_a_soft_bound_violated_at_the_optimum() {
+        let model = Pendulum { g: 9.81 };
+        let x0 = [0.3, 0.0];
+        let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
+        let free = pendulum_swing_up();
+        assert_eq!(
+            sqp.solve(&model, &free, &x0, 0.0, &NoClock),
+            NlpStatus::Success
+        );
+        let fastest = sqp.w.x.iter().map(|x| x[1].abs()).fold(0.0, f64::max);
+        let mut def = pendulum_swing_up();
+        let cap = 0.5 * fastest;
+        def.set_state_bounds([f64::NEG_INFINITY, -cap], [f64::INFINITY, cap], true);
+        def.soft = [false, true];
+        def.soft_linear = 0.5;
+        def.soft_quadratic = 5.0;
+        type Soft = CondensingActiveSet<f64, 2, 1, N, { crate::qp::dense_variables(N, 1, 1, 0) }>;
+        let mut sqp = SqpSolver::new(SqpSettings::default(), Soft::default());
+        let status = sqp.solve(&model, &def, &x0, 0.0, &NoClock);
+        assert_eq!(status, NlpStatus::Success, "{:?}", sqp.stats);
+        assert!(sqp.stats.kkt.max() <= 1e-8, "{:?}", sqp.stats.kkt);
+        let over = sqp.w.x.iter().map(|x| x[1].abs()).fold(0.0, f64::max) - 0.5 * fastest;
+        assert!(
+            over > 1e-3,
+            "the soft bound is not violated at the optimum: {over}"
+        );
+        let mut ipm = SqpSolver::new(
+            SqpSettings::default(),
+            crate::qp::RiccatiIpm::<f64, 2, 1, N>::default(),
+        );
+        let status = ipm.solve(&model, &def, &x0, 0.0, &NoClock);
+        assert_eq!(status, NlpStatus::Success, "{:?}", ipm.stats);
+        for k in 0..N {
+            assert!((ipm.w.u[k][0] - sqp.w.u[k][0]).abs() < 1e-6, "k = {k}");
+        }
+    }
+
     #[test]
     fn sqp_converges_and_meets_ddp_at_the_same_optimum() {
         let model = Pendulum { g: 9.81 };
