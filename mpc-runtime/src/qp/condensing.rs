@@ -64,8 +64,11 @@
 // Index loops mirror the matrix formulas of the condensing.
 #![allow(clippy::needless_range_loop)]
 
+use super::blocked::{
+    cholesky_blocked, inverse_blocked, solve_rows_blocked, substitute, Order, RowDots,
+};
 use super::common::{check_data, expand_states_and_pi, node_bounds};
-use super::dense::{axpy, backward_solve_transposed, cholesky, dot, forward_solve};
+use super::dense::{axpy, backward_solve_transposed, dot, forward_solve};
 use super::{OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
 use crate::real::Real;
 
@@ -115,6 +118,8 @@ fn propagate_rows<T: Real, const NX: usize, const NU: usize, const N: usize, con
     k: usize,
 ) {
     let (nv, lo) = (N * NU, row_start::<NU, N>(k));
+    // A local copy: `A_k` stays in registers across the columns.
+    let a = *a;
     let (done, rest) = srow.split_at_mut(k);
     let next = &mut rest[0];
     // One pass over the columns: NX loads, NX x NX products and NX stores each (vectorisable).
@@ -153,16 +158,6 @@ fn next_slack<const NZ: usize>(nv: usize, ns: &mut usize) -> Result<usize, QpSta
     Ok(nv + *ns - 1)
 }
 
-/// `row = L^{-1} row` on positions `lo..nv` (`lf` the factor, `NZ` per row): leading zeros stay
-/// zero under `L^{-1}`, so only the trailing block is solved.
-#[inline(always)]
-fn solve_trailing<T: Real, const NZ: usize>(lf: &[T], row: &mut [T; NZ], lo: usize, nv: usize) {
-    for r in lo..nv {
-        let s = row[r] - dot(&lf[r * NZ + lo..r * NZ + r], &row[lo..r]);
-        row[r] = s * lf[r * NZ + r];
-    }
-}
-
 /// The data `prepare` computes: everything that does not depend on `x0`.
 #[derive(Clone)]
 struct Condensed<
@@ -183,7 +178,7 @@ struct Condensed<
     /// `phi_{k+1}`.
     phi_c: [[T; NX]; N],
     /// Lower Cholesky factor of the condensed Hessian (the `nv x nv` block; slacks are diagonal),
-    /// with the reciprocal diagonal (see [`cholesky`]).
+    /// with the reciprocal diagonal (see [`cholesky`](super::dense::cholesky)).
     l: [[T; NZ]; NZ],
     /// `linv[i]` is column `i` of `L^{-1}` (nonzero in rows `i..nv`).
     linv: [[T; NZ]; NZ],
@@ -669,13 +664,25 @@ impl<
             let lo = row_start::<NU, N>(k);
             for r in 0..NU {
                 let row = pos::<NU, N>(k, r);
-                // Earlier stages j < k: positions lo + NU..nv.
-                for col in lo + NU..nv {
-                    let mut s = z;
-                    for m in 0..NX {
-                        s += bw[r][m] * d.srow[k][m][col] + sm[r][m] * d.srow[k - 1][m][col];
+                // Earlier stages j < k: positions lo + NU..nv. Without a cross term (`S_k` row
+                // `r` zero, as in the tracking costs here) its products are skipped: they only
+                // add zeros.
+                if sm[r].iter().any(|v| *v != z) {
+                    for col in lo + NU..nv {
+                        let mut s = z;
+                        for m in 0..NX {
+                            s += bw[r][m] * d.srow[k][m][col] + sm[r][m] * d.srow[k - 1][m][col];
+                        }
+                        d.l[col][row] = s;
                     }
-                    d.l[col][row] = s;
+                } else {
+                    for col in lo + NU..nv {
+                        let mut s = z;
+                        for m in 0..NX {
+                            s += bw[r][m] * d.srow[k][m][col];
+                        }
+                        d.l[col][row] = s;
+                    }
                 }
                 for c in 0..NU {
                     let mut s = qp.r_mat[k][r][c];
@@ -726,49 +733,15 @@ impl<
             }
         }
 
-        // Factorise.
-        if !cholesky(d.l.as_flattened_mut(), nv, NZ) {
+        // Factorise, then the columns of L^{-1} and L^{-1} g0, L^{-1} G (the NX right-hand sides
+        // of G at once: a row of `fx` holds one entry of each), all by blocked substitutions.
+        if !cholesky_blocked(&mut d.l, nv) {
             return Err(QpStatus::NumericalFailure);
         }
+        inverse_blocked(&d.l, &mut d.linv, nv);
         let lf = d.l.as_flattened();
-        // Rows of L^{-1} by forward substitution on whole rows (contiguous axpys, no dependent
-        // dot products): T_r = (e_r - sum_{m<r} L[r, m] T_m) / L[r, r], nonzero in 0..=r.
-        for r in 0..nv {
-            let (done, rest) = d.linv.split_at_mut(r);
-            let row = &mut rest[0];
-            for v in row[..nv].iter_mut() {
-                *v = z;
-            }
-            row[r] = T::ONE;
-            for m in 0..r {
-                axpy(-lf[r * NZ + m], &done[m][..=m], &mut row[..=m]);
-            }
-            let dr = lf[r * NZ + r];
-            for v in row[..=r].iter_mut() {
-                *v *= dr;
-            }
-        }
-        // `linv[i]` is column `i`: transpose.
-        for i in 0..nv {
-            for r in 0..i {
-                let t = d.linv[i][r];
-                d.linv[i][r] = d.linv[r][i];
-                d.linv[r][i] = t;
-            }
-        }
         forward_solve(lf, nv, NZ, &mut d.f0[..nv]);
-        // The NX right-hand sides of G at once (a row of `fx` holds one entry of each).
-        for r in 0..nv {
-            let (done, rest) = d.fx.split_at_mut(r);
-            let row = &mut rest[0];
-            for m in 0..r {
-                axpy(-lf[r * NZ + m], &done[m], row);
-            }
-            let dr = lf[r * NZ + r];
-            for v in row.iter_mut() {
-                *v *= dr;
-            }
-        }
+        substitute(&d.l, &mut d.fx, 0, nv, Order::Subtract);
         // General rows (from the raw Gamma_k = srow[k - 1], before its L^{-1} below).
         let mut ns = 0;
         for k in 0..N {
@@ -807,9 +780,9 @@ impl<
                 for c in 0..NU {
                     row[pos::<NU, N>(k, c)] += qp.d_mat[k][r][c];
                 }
-                solve_trailing::<T, NZ>(lf, row, lo, nv);
             }
         }
+        solve_rows_blocked(&d.l, &mut d.grow, &d.has_g, row_start::<NU, N>, nv);
         // State rows: which exist, slacks, and L^{-1} Gamma.
         for k in 0..N {
             let (lb, ub) = node_bounds(qp, k + 1);
@@ -823,9 +796,9 @@ impl<
                 if qp.soft[i] {
                     d.slack[k][i] = next_slack::<NZ>(nv, &mut ns)?;
                 }
-                solve_trailing::<T, NZ>(lf, &mut d.srow[k][i], row_start::<NU, N>(k), nv);
             }
         }
+        solve_rows_blocked(&d.l, &mut d.srow, &d.has_row, row_start::<NU, N>, nv);
         d.ns = ns;
         if ns > 0 && qp.soft_linear < T::ZERO {
             // A negative L1 penalty has no hard mode (see the module documentation).
@@ -848,47 +821,69 @@ impl<
         for r in 0..nv {
             w.f[r] = d.f0[r] + dot(&d.fx[r], x0);
         }
-        for id in 0..nv {
-            let mf = dot(&d.linv[id][id..nv], &w.f[id..nv]);
+        // The rows' products with `L^{-1} g(x0)`, blocked (see [`RowDots`]).
+        let mut inputs = RowDots::new(&w.f, nv, |id, mf| {
             let (k, c) = stage_of::<NU, N>(id);
             let (lb, ub) = (qp.lbu[k][c], qp.ubu[k][c]);
             d.bu[id] = if ub.is_finite() { ub + mf } else { inf };
             d.bl[id] = if lb.is_finite() { -lb - mf } else { inf };
+        });
+        for (id, row) in d.linv.iter().enumerate().take(nv) {
+            inputs.push(id, row, id);
         }
-        for k in 0..N {
+        inputs.finish();
+        let mut states = RowDots::new(&w.f, nv, |tag, mf| {
+            let (k, i) = (tag / NX, tag % NX);
             let (lb, ub) = node_bounds(qp, k + 1);
+            let off = dot(&d.phi[k][i], x0) + d.phi_c[k][i];
+            d.sbu[k][i] = if ub[i].is_finite() {
+                ub[i] - off + mf
+            } else {
+                inf
+            };
+            d.sbl[k][i] = if lb[i].is_finite() {
+                off - lb[i] - mf
+            } else {
+                inf
+            };
+        });
+        for k in 0..N {
+            for i in 0..NX {
+                if d.has_row[k][i] {
+                    states.push(k * NX + i, &d.srow[k][i], row_start::<NU, N>(k));
+                }
+            }
+        }
+        states.finish();
+        let mut general = RowDots::new(&w.f, nv, |tag, mf| {
+            // (`NC >= 1` whenever a general row exists.)
+            let nc = NC.max(1);
+            let (k, r) = (tag / nc, tag % nc);
+            let off = dot(&d.gphi[k][r], x0) + d.gphic[k][r];
+            let (lb, ub) = (qp.lg[k][r], qp.ug[k][r]);
+            d.gbu[k][r] = if ub.is_finite() { ub - off + mf } else { inf };
+            d.gbl[k][r] = if lb.is_finite() { off - lb - mf } else { inf };
+        });
+        for k in 0..N {
+            for r in 0..NC {
+                if d.has_g[k][r] {
+                    general.push(k * NC + r, &d.grow[k][r], row_start::<NU, N>(k));
+                }
+            }
+        }
+        general.finish();
+        for k in 0..N {
             for i in 0..NX {
                 if !d.has_row[k][i] {
                     d.sbu[k][i] = inf;
                     d.sbl[k][i] = inf;
-                    continue;
                 }
-                let off = dot(&d.phi[k][i], x0) + d.phi_c[k][i];
-                let lo = row_start::<NU, N>(k);
-                let mf = dot(&d.srow[k][i][lo..nv], &w.f[lo..nv]);
-                d.sbu[k][i] = if ub[i].is_finite() {
-                    ub[i] - off + mf
-                } else {
-                    inf
-                };
-                d.sbl[k][i] = if lb[i].is_finite() {
-                    off - lb[i] - mf
-                } else {
-                    inf
-                };
             }
             for r in 0..NC {
                 if !d.has_g[k][r] {
                     d.gbu[k][r] = inf;
                     d.gbl[k][r] = inf;
-                    continue;
                 }
-                let off = dot(&d.gphi[k][r], x0) + d.gphic[k][r];
-                let lo = row_start::<NU, N>(k);
-                let mf = dot(&d.grow[k][r][lo..nv], &w.f[lo..nv]);
-                let (lb, ub) = (qp.lg[k][r], qp.ug[k][r]);
-                d.gbu[k][r] = if ub.is_finite() { ub - off + mf } else { inf };
-                d.gbl[k][r] = if lb.is_finite() { off - lb - mf } else { inf };
             }
         }
     }
@@ -901,32 +896,20 @@ impl<
         let nv = d.nv;
         let mut best = Entry::hard(0, true);
         let mut worst = -T::INFINITY;
-        for id in 0..nv {
-            if w.in_v[id] {
-                continue;
-            }
-            let val = dot(&d.linv[id][id..nv], &y[id..nv]);
-            let vu = val - d.bu[id];
-            let vl = -val - d.bl[id];
-            if vu > worst {
-                worst = vu;
-                best = Entry::hard(id, true);
-            }
-            if vl > worst {
-                worst = vl;
-                best = Entry::hard(id, false);
-            }
-        }
-        for k in 0..N {
-            let lo = row_start::<NU, N>(k);
-            for i in 0..NX {
-                if !d.has_row[k][i] || w.in_s[k][i] {
-                    continue;
-                }
-                let val = dot(&d.srow[k][i][lo..nv], &y[lo..nv]);
-                let vu = val - d.sbu[k][i];
-                let vl = -val - d.sbl[k][i];
-                let id = NZ + k * NX + i;
+        {
+            // The rows' values `m' y`, blocked (see [`RowDots`]), compared in the order of the
+            // rows: inputs, then per node its state rows and its general rows.
+            let mut rows = RowDots::new(y, nv, |id, val| {
+                let (upper, lower) = if id < NZ {
+                    (d.bu[id], d.bl[id])
+                } else {
+                    match locate::<NX, N, NZ, NC>(id) {
+                        Located::State(k, i) => (d.sbu[k][i], d.sbl[k][i]),
+                        Located::General(k, r) => (d.gbu[k][r], d.gbl[k][r]),
+                    }
+                };
+                let vu = val - upper;
+                let vl = -val - lower;
                 if vu > worst {
                     worst = vu;
                     best = Entry::hard(id, true);
@@ -935,24 +918,26 @@ impl<
                     worst = vl;
                     best = Entry::hard(id, false);
                 }
-            }
-            for r in 0..NC {
-                if !d.has_g[k][r] || w.in_g[k][r] {
-                    continue;
-                }
-                let val = dot(&d.grow[k][r][lo..nv], &y[lo..nv]);
-                let vu = val - d.gbu[k][r];
-                let vl = -val - d.gbl[k][r];
-                let id = NZ + N * NX + k * NC + r;
-                if vu > worst {
-                    worst = vu;
-                    best = Entry::hard(id, true);
-                }
-                if vl > worst {
-                    worst = vl;
-                    best = Entry::hard(id, false);
+            });
+            for (id, row) in d.linv.iter().enumerate().take(nv) {
+                if !w.in_v[id] {
+                    rows.push(id, row, id);
                 }
             }
+            for k in 0..N {
+                let lo = row_start::<NU, N>(k);
+                for i in 0..NX {
+                    if d.has_row[k][i] && !w.in_s[k][i] {
+                        rows.push(NZ + k * NX + i, &d.srow[k][i], lo);
+                    }
+                }
+                for r in 0..NC {
+                    if d.has_g[k][r] && !w.in_g[k][r] {
+                        rows.push(NZ + N * NX + k * NC + r, &d.grow[k][r], lo);
+                    }
+                }
+            }
+            rows.finish();
         }
         // Negative slacks of elastic rows (multiplier below `cap`).
         for e in &w.ids[..w.nw] {

@@ -304,6 +304,7 @@ pub trait OcpQpSolver<
     }
 }
 
+mod blocked;
 #[cfg(feature = "clarabel")]
 pub mod clarabel_backend;
 mod common;
