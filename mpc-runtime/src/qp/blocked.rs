@@ -39,49 +39,58 @@ pub(crate) fn substitute<T: Real, const NZ: usize, const M: usize>(
     hi: usize,
     order: Order,
 ) {
+    match order {
+        Order::SumFirst => substitute_in::<T, NZ, M, true>(l, x, lo, hi),
+        Order::Subtract => substitute_in::<T, NZ, M, false>(l, x, lo, hi),
+    }
+}
+
+/// [`substitute`] in one order: one copy per block width and order, shared by its callers
+/// (the unrolled loops are large for a microcontroller's flash).
+#[inline(never)]
+fn substitute_in<T: Real, const NZ: usize, const M: usize, const SUM_FIRST: bool>(
+    l: &[[T; NZ]; NZ],
+    x: &mut [[T; M]; NZ],
+    lo: usize,
+    hi: usize,
+) {
     for r in lo..hi {
         let (done, rest) = x.split_at_mut(r);
         let xr = &mut rest[0];
         let lr = &l[r];
         let terms = lr[lo..r].iter().zip(&done[lo..]);
-        match order {
-            Order::SumFirst => {
-                let mut s = [T::ZERO; M];
-                for (lq, xq) in terms {
-                    for j in 0..M {
-                        s[j] += *lq * xq[j];
-                    }
-                }
+        if SUM_FIRST {
+            let mut s = [T::ZERO; M];
+            for (lq, xq) in terms {
                 for j in 0..M {
-                    xr[j] = (xr[j] - s[j]) * lr[r];
+                    s[j] += *lq * xq[j];
                 }
             }
-            Order::Subtract => {
-                let mut s = *xr;
-                for (lq, xq) in terms {
-                    for j in 0..M {
-                        s[j] -= *lq * xq[j];
-                    }
-                }
+            for j in 0..M {
+                xr[j] = (xr[j] - s[j]) * lr[r];
+            }
+        } else {
+            let mut s = *xr;
+            for (lq, xq) in terms {
                 for j in 0..M {
-                    xr[j] = s[j] * lr[r];
+                    s[j] -= *lq * xq[j];
                 }
+            }
+            for j in 0..M {
+                xr[j] = s[j] * lr[r];
             }
         }
     }
 }
 
 /// Calls `f` with the block widths that cover `0..count`: `(start, width)` for widths of
-/// [`BLOCK`], then 2, then 1, so that each width is a compile-time constant of its caller.
+/// [`BLOCK`], then 1, so that each width is a compile-time constant of its caller (two widths
+/// only: each is a copy of the kernels in flash).
 #[inline(always)]
-pub(crate) fn for_blocks(count: usize, mut f: impl FnMut(usize, usize)) {
+fn for_blocks(count: usize, mut f: impl FnMut(usize, usize)) {
     let mut start = 0;
     while start < count {
-        let width = match count - start {
-            w if w >= BLOCK => BLOCK,
-            w if w >= 2 => 2,
-            _ => 1,
-        };
+        let width = if count - start >= BLOCK { BLOCK } else { 1 };
         f(start, width);
         start += width;
     }
@@ -137,13 +146,9 @@ pub(crate) fn solve_rows_blocked<T: Real, const NZ: usize, const R: usize, const
             }
         }
     }
-    for_blocks(m, |start, width| {
-        let part = &rows[start..start + width];
-        match width {
-            2 => solve_rows::<T, NZ, R, K, 2>(l, v, part, hi),
-            _ => solve_rows::<T, NZ, R, K, 1>(l, v, part, hi),
-        }
-    });
+    for part in rows[..m].chunks(1) {
+        solve_rows::<T, NZ, R, K, 1>(l, v, part, hi);
+    }
 }
 
 /// Columns `c0..c0 + M` of `L^{-1}` (rows `c0..n`) into `linv[c]` (entries below the diagonal
@@ -178,7 +183,6 @@ pub(crate) fn inverse_blocked<T: Real, const NZ: usize>(
 ) {
     for_blocks(n, |c0, width| match width {
         BLOCK => inverse_columns::<T, NZ, BLOCK>(l, linv, c0, n),
-        2 => inverse_columns::<T, NZ, 2>(l, linv, c0, n),
         _ => inverse_columns::<T, NZ, 1>(l, linv, c0, n),
     });
 }
@@ -239,81 +243,10 @@ pub(crate) fn cholesky_blocked<T: Real, const NZ: usize>(a: &mut [[T; NZ]; NZ], 
         ok = ok
             && match width {
                 BLOCK => cholesky_rows::<T, NZ, BLOCK>(a, i0),
-                2 => cholesky_rows::<T, NZ, 2>(a, i0),
                 _ => cholesky_rows::<T, NZ, 1>(a, i0),
             };
     });
     ok
-}
-
-/// Dot products `v' y` of a stream of rows with one vector, [`BLOCK`] rows at a time (each
-/// `y[c]` loaded once for all of them), handed to a callback in the order the rows were
-/// pushed. A row `(tag, v, lo)` is summed over `lo..hi` in ascending order, as
-/// [`dot`](super::dense::dot) sums `v[lo..hi]' y[lo..hi]`; `v` must be zero below `lo` (a
-/// block is summed from its smallest `lo`: the zeros add nothing), which the condensed rows
-/// are.
-pub(crate) struct RowDots<'a, T, const NZ: usize, F> {
-    y: &'a [T; NZ],
-    hi: usize,
-    rows: [&'a [T; NZ]; BLOCK],
-    tags: [usize; BLOCK],
-    lo: usize,
-    m: usize,
-    f: F,
-}
-
-impl<'a, T: Real, const NZ: usize, F: FnMut(usize, T)> RowDots<'a, T, NZ, F> {
-    /// Products with `y` over positions below `hi`, handed to `f(tag, value)`.
-    pub(crate) fn new(y: &'a [T; NZ], hi: usize, f: F) -> Self {
-        Self {
-            y,
-            hi: hi.min(NZ),
-            rows: [y; BLOCK],
-            tags: [0; BLOCK],
-            lo: NZ,
-            m: 0,
-            f,
-        }
-    }
-
-    /// Adds row `v` (zero below `lo`) with the callback's `tag`.
-    #[inline(always)]
-    pub(crate) fn push(&mut self, tag: usize, v: &'a [T; NZ], lo: usize) {
-        self.rows[self.m] = v;
-        self.tags[self.m] = tag;
-        self.lo = self.lo.min(lo);
-        self.m += 1;
-        if self.m == BLOCK {
-            self.flush::<BLOCK>(0);
-            self.m = 0;
-            self.lo = NZ;
-        }
-    }
-
-    /// The products of `rows[start..start + M]`, handed on.
-    #[inline(always)]
-    fn flush<const M: usize>(&mut self, start: usize) {
-        let mut s = [T::ZERO; M];
-        let rows: [&[T; NZ]; M] = core::array::from_fn(|j| self.rows[(start + j) % BLOCK]);
-        for c in self.lo..self.hi {
-            let yc = self.y[c];
-            for j in 0..M {
-                s[j] += rows[j][c] * yc;
-            }
-        }
-        for (j, v) in s.into_iter().enumerate() {
-            (self.f)(self.tags[(start + j) % BLOCK], v);
-        }
-    }
-
-    /// Hands on the products of the rows still held.
-    pub(crate) fn finish(mut self) {
-        let m = self.m;
-        for_blocks(m, |start, width| match width {
-            2 => self.flush::<2>(start),
-            _ => self.flush::<1>(start),
-        });
-    }
 }
 
 #[cfg(test)]
@@ -385,7 +318,7 @@ mod tests {
             // one-row forward substitution.
             let mut v = [[[0.0; NZ]; 3]; 4];
             let mut mask = [[true; 3]; 4];
-            // 4 + 4 + 1 rows, or 4 + 4 + 2 (widths 4, 2 and 1 all used).
+            // 4 + 4 + 1 rows or 4 + 4 + 2 (blocks of 4 and single rows).
             mask[1][n % 3] = false;
             if n % 2 == 0 {
                 mask[3][0] = false;

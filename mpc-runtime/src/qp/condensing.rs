@@ -64,9 +64,7 @@
 // Index loops mirror the matrix formulas of the condensing.
 #![allow(clippy::needless_range_loop)]
 
-use super::blocked::{
-    cholesky_blocked, inverse_blocked, solve_rows_blocked, substitute, Order, RowDots,
-};
+use super::blocked::{cholesky_blocked, inverse_blocked, solve_rows_blocked, substitute, Order};
 use super::common::{check_data, expand_states_and_pi, node_bounds};
 use super::dense::{axpy, backward_solve_transposed, dot, forward_solve};
 use super::{OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
@@ -118,8 +116,6 @@ fn propagate_rows<T: Real, const NX: usize, const NU: usize, const N: usize, con
     k: usize,
 ) {
     let (nv, lo) = (N * NU, row_start::<NU, N>(k));
-    // A local copy: `A_k` stays in registers across the columns.
-    let a = *a;
     let (done, rest) = srow.split_at_mut(k);
     let next = &mut rest[0];
     // One pass over the columns: NX loads, NX x NX products and NX stores each (vectorisable).
@@ -821,69 +817,47 @@ impl<
         for r in 0..nv {
             w.f[r] = d.f0[r] + dot(&d.fx[r], x0);
         }
-        // The rows' products with `L^{-1} g(x0)`, blocked (see [`RowDots`]).
-        let mut inputs = RowDots::new(&w.f, nv, |id, mf| {
+        for id in 0..nv {
+            let mf = dot(&d.linv[id][id..nv], &w.f[id..nv]);
             let (k, c) = stage_of::<NU, N>(id);
             let (lb, ub) = (qp.lbu[k][c], qp.ubu[k][c]);
             d.bu[id] = if ub.is_finite() { ub + mf } else { inf };
             d.bl[id] = if lb.is_finite() { -lb - mf } else { inf };
-        });
-        for (id, row) in d.linv.iter().enumerate().take(nv) {
-            inputs.push(id, row, id);
         }
-        inputs.finish();
-        let mut states = RowDots::new(&w.f, nv, |tag, mf| {
-            let (k, i) = (tag / NX, tag % NX);
+        for k in 0..N {
             let (lb, ub) = node_bounds(qp, k + 1);
-            let off = dot(&d.phi[k][i], x0) + d.phi_c[k][i];
-            d.sbu[k][i] = if ub[i].is_finite() {
-                ub[i] - off + mf
-            } else {
-                inf
-            };
-            d.sbl[k][i] = if lb[i].is_finite() {
-                off - lb[i] - mf
-            } else {
-                inf
-            };
-        });
-        for k in 0..N {
-            for i in 0..NX {
-                if d.has_row[k][i] {
-                    states.push(k * NX + i, &d.srow[k][i], row_start::<NU, N>(k));
-                }
-            }
-        }
-        states.finish();
-        let mut general = RowDots::new(&w.f, nv, |tag, mf| {
-            // (`NC >= 1` whenever a general row exists.)
-            let nc = NC.max(1);
-            let (k, r) = (tag / nc, tag % nc);
-            let off = dot(&d.gphi[k][r], x0) + d.gphic[k][r];
-            let (lb, ub) = (qp.lg[k][r], qp.ug[k][r]);
-            d.gbu[k][r] = if ub.is_finite() { ub - off + mf } else { inf };
-            d.gbl[k][r] = if lb.is_finite() { off - lb - mf } else { inf };
-        });
-        for k in 0..N {
-            for r in 0..NC {
-                if d.has_g[k][r] {
-                    general.push(k * NC + r, &d.grow[k][r], row_start::<NU, N>(k));
-                }
-            }
-        }
-        general.finish();
-        for k in 0..N {
             for i in 0..NX {
                 if !d.has_row[k][i] {
                     d.sbu[k][i] = inf;
                     d.sbl[k][i] = inf;
+                    continue;
                 }
+                let off = dot(&d.phi[k][i], x0) + d.phi_c[k][i];
+                let lo = row_start::<NU, N>(k);
+                let mf = dot(&d.srow[k][i][lo..nv], &w.f[lo..nv]);
+                d.sbu[k][i] = if ub[i].is_finite() {
+                    ub[i] - off + mf
+                } else {
+                    inf
+                };
+                d.sbl[k][i] = if lb[i].is_finite() {
+                    off - lb[i] - mf
+                } else {
+                    inf
+                };
             }
             for r in 0..NC {
                 if !d.has_g[k][r] {
                     d.gbu[k][r] = inf;
                     d.gbl[k][r] = inf;
+                    continue;
                 }
+                let off = dot(&d.gphi[k][r], x0) + d.gphic[k][r];
+                let lo = row_start::<NU, N>(k);
+                let mf = dot(&d.grow[k][r][lo..nv], &w.f[lo..nv]);
+                let (lb, ub) = (qp.lg[k][r], qp.ug[k][r]);
+                d.gbu[k][r] = if ub.is_finite() { ub - off + mf } else { inf };
+                d.gbl[k][r] = if lb.is_finite() { off - lb - mf } else { inf };
             }
         }
     }
@@ -896,20 +870,32 @@ impl<
         let nv = d.nv;
         let mut best = Entry::hard(0, true);
         let mut worst = -T::INFINITY;
-        {
-            // The rows' values `m' y`, blocked (see [`RowDots`]), compared in the order of the
-            // rows: inputs, then per node its state rows and its general rows.
-            let mut rows = RowDots::new(y, nv, |id, val| {
-                let (upper, lower) = if id < NZ {
-                    (d.bu[id], d.bl[id])
-                } else {
-                    match locate::<NX, N, NZ, NC>(id) {
-                        Located::State(k, i) => (d.sbu[k][i], d.sbl[k][i]),
-                        Located::General(k, r) => (d.gbu[k][r], d.gbl[k][r]),
-                    }
-                };
-                let vu = val - upper;
-                let vl = -val - lower;
+        for id in 0..nv {
+            if w.in_v[id] {
+                continue;
+            }
+            let val = dot(&d.linv[id][id..nv], &y[id..nv]);
+            let vu = val - d.bu[id];
+            let vl = -val - d.bl[id];
+            if vu > worst {
+                worst = vu;
+                best = Entry::hard(id, true);
+            }
+            if vl > worst {
+                worst = vl;
+                best = Entry::hard(id, false);
+            }
+        }
+        for k in 0..N {
+            let lo = row_start::<NU, N>(k);
+            for i in 0..NX {
+                if !d.has_row[k][i] || w.in_s[k][i] {
+                    continue;
+                }
+                let val = dot(&d.srow[k][i][lo..nv], &y[lo..nv]);
+                let vu = val - d.sbu[k][i];
+                let vl = -val - d.sbl[k][i];
+                let id = NZ + k * NX + i;
                 if vu > worst {
                     worst = vu;
                     best = Entry::hard(id, true);
@@ -918,26 +904,24 @@ impl<
                     worst = vl;
                     best = Entry::hard(id, false);
                 }
-            });
-            for (id, row) in d.linv.iter().enumerate().take(nv) {
-                if !w.in_v[id] {
-                    rows.push(id, row, id);
+            }
+            for r in 0..NC {
+                if !d.has_g[k][r] || w.in_g[k][r] {
+                    continue;
+                }
+                let val = dot(&d.grow[k][r][lo..nv], &y[lo..nv]);
+                let vu = val - d.gbu[k][r];
+                let vl = -val - d.gbl[k][r];
+                let id = NZ + N * NX + k * NC + r;
+                if vu > worst {
+                    worst = vu;
+                    best = Entry::hard(id, true);
+                }
+                if vl > worst {
+                    worst = vl;
+                    best = Entry::hard(id, false);
                 }
             }
-            for k in 0..N {
-                let lo = row_start::<NU, N>(k);
-                for i in 0..NX {
-                    if d.has_row[k][i] && !w.in_s[k][i] {
-                        rows.push(NZ + k * NX + i, &d.srow[k][i], lo);
-                    }
-                }
-                for r in 0..NC {
-                    if d.has_g[k][r] && !w.in_g[k][r] {
-                        rows.push(NZ + N * NX + k * NC + r, &d.grow[k][r], lo);
-                    }
-                }
-            }
-            rows.finish();
         }
         // Negative slacks of elastic rows (multiplier below `cap`).
         for e in &w.ids[..w.nw] {
