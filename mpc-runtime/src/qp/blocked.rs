@@ -5,11 +5,11 @@
 //! rows, the columns of `L^{-1}`, the x0-sensitivity of the gradient and the bounded rows of the
 //! prediction matrices. Done one vector at a time they are short dot products (about 7 entries
 //! on average for `N * NU = 20`) whose set-up and bounds checks cost more than their arithmetic,
-//! and each multiply loads both operands. Here `M` right-hand sides are solved at once, held
-//! transposed (`x[r][j]` is entry `r` of right-hand side `j`): each entry of `L` is loaded once
-//! for all `M`, the `M` entries of `x[q]` are adjacent, and the inner loops run over iterators
-//! without bounds checks. Every result is rounded exactly as the one-vector loop it replaces
-//! rounds it (the same products summed in the same order), so the blocking changes no bit.
+//! and each multiply loads both operands. Here `M` right-hand sides are solved at once, in
+//! place where they are stored: each entry of `L` is loaded once for all `M`, and the inner
+//! loops have no bounds checks. Every result is rounded exactly as the one-vector loop it
+//! replaces rounds it (the same products summed in the same order), so the blocking changes no
+//! bit.
 
 use crate::real::Real;
 
@@ -17,68 +17,28 @@ use crate::real::Real;
 /// registers on a Cortex-M4F's 32 single-precision registers with room to spare.
 const BLOCK: usize = 4;
 
-/// How a substitution sums its products (see [`substitute`]).
-#[derive(Clone, Copy)]
-pub(crate) enum Order {
-    /// `x_r = (b_r - (L[r, lo] x_lo + ... + L[r, r-1] x_{r-1})) * L[r, r]`: the sum first (as a
-    /// dot product computes it).
-    SumFirst,
-    /// `x_r = (((b_r - L[r, lo] x_lo) - ...) - L[r, r-1] x_{r-1}) * L[r, r]`: each product
-    /// subtracted in turn (as a sequence of axpys computes it).
-    Subtract,
-}
-
-/// Solves `L x = b` in place for the `M` right-hand sides held transposed in `x`, on rows
-/// `lo..hi` (entries below `lo` are taken as zero). `L`'s diagonal holds reciprocals (see
-/// [`cholesky`](super::dense::cholesky)).
-#[inline(always)]
-pub(crate) fn substitute<T: Real, const NZ: usize, const M: usize>(
+/// Solves `L x = b` in place for the `M` right-hand sides held transposed in `x` (`x[r][j]`
+/// is entry `r` of right-hand side `j`: the layout of `L^{-1} G`, one row per input) on rows
+/// `0..hi`, in the order of a sequence of axpys:
+/// `x_r = (((b_r - L[r, 0] x_0) - ...) - L[r, r-1] x_{r-1}) * L[r, r]`. `L`'s diagonal holds
+/// reciprocals (see [`cholesky`](super::dense::cholesky)).
+pub(crate) fn substitute_transposed<T: Real, const NZ: usize, const M: usize>(
     l: &[[T; NZ]; NZ],
     x: &mut [[T; M]; NZ],
-    lo: usize,
-    hi: usize,
-    order: Order,
-) {
-    match order {
-        Order::SumFirst => substitute_in::<T, NZ, M, true>(l, x, lo, hi),
-        Order::Subtract => substitute_in::<T, NZ, M, false>(l, x, lo, hi),
-    }
-}
-
-/// [`substitute`] in one order: one copy per block width and order, shared by its callers
-/// (the unrolled loops are large for a microcontroller's flash).
-#[inline(never)]
-fn substitute_in<T: Real, const NZ: usize, const M: usize, const SUM_FIRST: bool>(
-    l: &[[T; NZ]; NZ],
-    x: &mut [[T; M]; NZ],
-    lo: usize,
     hi: usize,
 ) {
-    for r in lo..hi {
+    for r in 0..hi.min(NZ) {
         let (done, rest) = x.split_at_mut(r);
         let xr = &mut rest[0];
         let lr = &l[r];
-        let terms = lr[lo..r].iter().zip(&done[lo..]);
-        if SUM_FIRST {
-            let mut s = [T::ZERO; M];
-            for (lq, xq) in terms {
-                for j in 0..M {
-                    s[j] += *lq * xq[j];
-                }
-            }
+        let mut s = *xr;
+        for (lq, xq) in lr[..r].iter().zip(done.iter()) {
             for j in 0..M {
-                xr[j] = (xr[j] - s[j]) * lr[r];
+                s[j] -= *lq * xq[j];
             }
-        } else {
-            let mut s = *xr;
-            for (lq, xq) in terms {
-                for j in 0..M {
-                    s[j] -= *lq * xq[j];
-                }
-            }
-            for j in 0..M {
-                xr[j] = s[j] * lr[r];
-            }
+        }
+        for j in 0..M {
+            xr[j] = s[j] * lr[r];
         }
     }
 }
@@ -96,29 +56,41 @@ fn for_blocks(count: usize, mut f: impl FnMut(usize, usize)) {
     }
 }
 
-/// Forward substitution of the rows `v[k][i]`, `(k, i, lo) = rows[j]` for `j < M`, each on
-/// positions `lo..hi` with `L`: gathered, solved with [`substitute`] from the smallest `lo`
-/// (a row's zeros below its own `lo` stay zeros and add nothing to its sums, so each row is
-/// rounded as if solved alone), scattered back. Entries below a row's `lo` are untouched.
-#[inline(always)]
-fn solve_rows<T: Real, const NZ: usize, const R: usize, const K: usize, const M: usize>(
-    l: &[[T; NZ]; NZ],
-    v: &mut [[[T; NZ]; R]; K],
-    rows: &[(usize, usize, usize)],
+/// Forward substitution in place of `M` rows with the rows of `L` on positions
+/// `lo..hi` (`hi` at most `l.len()`), the rows held as they are stored (no gathering):
+/// `v_j[r] = (v_j[r] - sum_{lo <= q < r} L[r][q] v_j[q]) * L[r][r]` with the sum first
+/// (`SUM_FIRST`, as a dot product sums) or each product subtracted in turn (as a sequence of
+/// axpys does). A row that is zero below its own start (`>= lo`) stays zero there and gets
+/// nothing from those positions, so it is rounded as if solved from its start alone. One
+/// copy per width and order, shared by its callers (unrolled loops are large in flash).
+#[inline(never)]
+fn solve_rows_in<T: Real, const NZ: usize, const M: usize, const SUM_FIRST: bool>(
+    l: &[[T; NZ]],
+    v: &mut [&mut [T; NZ]; M],
+    lo: usize,
     hi: usize,
 ) {
-    let mut x = [[T::ZERO; M]; NZ];
-    let mut from = hi;
-    for (j, &(k, i, lo)) in rows.iter().enumerate().take(M) {
-        from = from.min(lo);
-        for (xc, vc) in x[lo..hi].iter_mut().zip(&v[k][i][lo..hi]) {
-            xc[j] = *vc;
+    // (`hi <= l.len()` and `hi <= NZ` restated: no bounds checks in the loops.)
+    let hi = hi.min(l.len()).min(NZ);
+    for (r, lr) in l.iter().enumerate().take(hi).skip(lo) {
+        let mut s = [T::ZERO; M];
+        if !SUM_FIRST {
+            for j in 0..M {
+                s[j] = v[j][r];
+            }
         }
-    }
-    substitute::<T, NZ, M>(l, &mut x, from, hi, Order::SumFirst);
-    for (j, &(k, i, lo)) in rows.iter().enumerate().take(M) {
-        for (xc, vc) in x[lo..hi].iter().zip(&mut v[k][i][lo..hi]) {
-            *vc = xc[j];
+        for q in lo..r {
+            let lq = lr[q];
+            for j in 0..M {
+                if SUM_FIRST {
+                    s[j] += lq * v[j][q];
+                } else {
+                    s[j] -= lq * v[j][q];
+                }
+            }
+        }
+        for j in 0..M {
+            v[j][r] = if SUM_FIRST { v[j][r] - s[j] } else { s[j] } * lr[r];
         }
     }
 }
@@ -126,7 +98,7 @@ fn solve_rows<T: Real, const NZ: usize, const R: usize, const K: usize, const M:
 /// `v[k][i] = L^{-1} v[k][i]` on positions `lo(k)..hi` for the rows with `mask[k][i]`
 /// (dot-product order, as a one-row forward substitution), [`BLOCK`] rows at a time in the
 /// order `k`, `i` (rows of neighbouring `k` share a block: with `lo(k)` close for close `k`,
-/// few zeros are carried).
+/// few zeros are carried). Each row must be zero below its `lo(k)` (the condensed rows are).
 pub(crate) fn solve_rows_blocked<T: Real, const NZ: usize, const R: usize, const K: usize>(
     l: &[[T; NZ]; NZ],
     v: &mut [[[T; NZ]; R]; K],
@@ -134,26 +106,35 @@ pub(crate) fn solve_rows_blocked<T: Real, const NZ: usize, const R: usize, const
     lo: impl Fn(usize) -> usize,
     hi: usize,
 ) {
-    let mut rows = [(0, 0, 0); BLOCK];
+    let flat = v.as_flattened_mut();
+    let mut idx = [0; BLOCK];
+    let mut from = hi;
     let mut m = 0;
     for (k, mk) in mask.iter().enumerate() {
         for (i, _) in mk.iter().enumerate().filter(|(_, on)| **on) {
-            rows[m] = (k, i, lo(k));
+            idx[m] = k * R + i;
+            from = from.min(lo(k));
             m += 1;
             if m == BLOCK {
-                solve_rows::<T, NZ, R, K, BLOCK>(l, v, &rows, hi);
+                // (Distinct rows in range: the error case does not occur.)
+                if let Ok(mut rows) = flat.get_disjoint_mut(idx) {
+                    solve_rows_in::<T, NZ, BLOCK, true>(l, &mut rows, from, hi);
+                }
                 m = 0;
+                from = hi;
             }
         }
     }
-    for part in rows[..m].chunks(1) {
-        solve_rows::<T, NZ, R, K, 1>(l, v, part, hi);
+    // The rest one by one, each from its own start.
+    for &id in &idx[..m] {
+        if let Some(row) = flat.get_mut(id) {
+            solve_rows_in::<T, NZ, 1, true>(l, &mut [row], lo(id / R.max(1)), hi);
+        }
     }
 }
 
-/// Columns `c0..c0 + M` of `L^{-1}` (rows `c0..n`) into `linv[c]` (entries below the diagonal
-/// of `L^{-1}` only; the others are left as they are). Each column is solved in the order of
-/// the row-by-row axpy recursion `T_r = (e_r - sum_m L[r, m] T_m) / L[r, r]`.
+/// Columns `c0..c0 + M` of `L^{-1}` (rows `c0..n`) into `linv[c]`, solved in place in the
+/// order of the row-by-row axpy recursion `T_r = (e_r - sum_m L[r, m] T_m) / L[r, r]`.
 #[inline(always)]
 fn inverse_columns<T: Real, const NZ: usize, const M: usize>(
     l: &[[T; NZ]; NZ],
@@ -161,21 +142,21 @@ fn inverse_columns<T: Real, const NZ: usize, const M: usize>(
     c0: usize,
     n: usize,
 ) {
-    let mut x = [[T::ZERO; M]; NZ];
-    for j in 0..M {
-        x[c0 + j][j] = T::ONE;
-    }
-    substitute::<T, NZ, M>(l, &mut x, c0, n, Order::Subtract);
-    for j in 0..M {
-        let c = c0 + j;
-        for (dst, src) in linv[c][c..n].iter_mut().zip(&x[c..n]) {
-            *dst = src[j];
+    // (Distinct rows in range: the error case does not occur.)
+    if let Ok(mut cols) = linv.get_disjoint_mut(core::array::from_fn(|j| c0 + j)) {
+        for (j, col) in cols.iter_mut().enumerate() {
+            for v in col[c0..n].iter_mut() {
+                *v = T::ZERO;
+            }
+            col[c0 + j] = T::ONE;
         }
+        solve_rows_in::<T, NZ, M, false>(l, &mut cols, c0, n);
     }
 }
 
-/// `linv[c]` = column `c` of `L^{-1}` for `c < n` (rows `c..n`; the entries above the diagonal
-/// are left as they are, zero from construction).
+/// `linv[c]` = column `c` of `L^{-1}` for `c < n` (rows `c..n`, zero in the rows of its block
+/// above `c`; the other entries above the diagonal are left as they are, zero from
+/// construction).
 pub(crate) fn inverse_blocked<T: Real, const NZ: usize>(
     l: &[[T; NZ]; NZ],
     linv: &mut [[T; NZ]; NZ],
@@ -187,47 +168,38 @@ pub(crate) fn inverse_blocked<T: Real, const NZ: usize>(
     });
 }
 
-/// Rows `i0..i0 + M` of the Cholesky factor (see [`cholesky_blocked`]); false when a pivot is
-/// not positive and finite.
+/// Rows `i0..i0 + M` of the Cholesky factor (see [`cholesky_blocked`]), in place; false when
+/// a pivot is not positive and finite.
 #[inline(always)]
 fn cholesky_rows<T: Real, const NZ: usize, const M: usize>(
     a: &mut [[T; NZ]; NZ],
     i0: usize,
 ) -> bool {
-    let end = i0 + M;
-    // x[c][j] = a[i0 + j][c] (entries right of the diagonal are gathered but never read).
-    let mut x = [[T::ZERO; M]; NZ];
-    for (c, xc) in x.iter_mut().enumerate().take(end) {
-        for j in 0..M {
-            xc[j] = a[i0 + j][c];
-        }
-    }
+    let (done, rest) = a.split_at_mut(i0);
+    // (Distinct rows in range for a block inside the matrix: the error case does not occur.)
+    let Ok(mut v) = rest.get_disjoint_mut(core::array::from_fn(|j| j)) else {
+        return false;
+    };
     // Columns left of the block: forward substitution with the finished rows of `L`.
-    substitute::<T, NZ, M>(a, &mut x, 0, i0, Order::SumFirst);
-    // The diagonal block, one row of `L` (block row t) after the other.
+    solve_rows_in::<T, NZ, M, true>(done, &mut v, 0, i0);
+    // The diagonal block, one column `r` of `L` after the other (block rows `t..M`).
     for t in 0..M {
         let r = i0 + t;
-        let (done, rest) = x.split_at_mut(r);
-        let xr = &mut rest[0];
         let mut s = [T::ZERO; M];
-        for xq in done.iter() {
+        for q in 0..r.min(NZ) {
+            let lt = v[t][q];
             for j in t..M {
-                s[j] += xq[j] * xq[t];
+                s[j] += v[j][q] * lt;
             }
         }
-        let p = xr[t] - s[t];
+        let p = v[t][r] - s[t];
         if p <= T::ZERO || !p.is_finite() {
             return false;
         }
         let d = T::ONE / p.sqrt();
-        xr[t] = d;
+        v[t][r] = d;
         for j in t + 1..M {
-            xr[j] = (xr[j] - s[j]) * d;
-        }
-    }
-    for j in 0..M {
-        for (dst, src) in a[i0 + j][..=i0 + j].iter_mut().zip(&x) {
-            *dst = src[j];
+            v[j][r] = (v[j][r] - s[j]) * d;
         }
     }
     true
@@ -348,6 +320,39 @@ mod tests {
             for (got, want) in v.as_flattened().iter().zip(expected.as_flattened()) {
                 for c in 0..NZ {
                     assert_eq!(got[c].to_bits(), want[c].to_bits(), "{n} {c}");
+                }
+            }
+        }
+    }
+
+    /// `L^{-1} G` with the right-hand sides held transposed, against the row-by-row axpys.
+    #[test]
+    fn transposed_substitution_matches_the_axpy_rows_bit_for_bit() {
+        for n in 1..=NZ {
+            let mut l = spd(n);
+            assert!(cholesky(l.as_flattened_mut(), n, NZ));
+            let mut x = [[0.0; 3]; NZ];
+            for (r, row) in x.iter_mut().enumerate() {
+                for (j, v) in row.iter_mut().enumerate() {
+                    *v = (r as f64 * 0.71 + j as f64).sin();
+                }
+            }
+            let mut expected = x;
+            for r in 0..n {
+                let (done, rest) = expected.split_at_mut(r);
+                for m in 0..r {
+                    for j in 0..3 {
+                        rest[0][j] += -l[r][m] * done[m][j];
+                    }
+                }
+                for v in rest[0].iter_mut() {
+                    *v *= l[r][r];
+                }
+            }
+            substitute_transposed(&l, &mut x, n);
+            for (got, want) in x.iter().zip(&expected) {
+                for j in 0..3 {
+                    assert_eq!(got[j].to_bits(), want[j].to_bits(), "{n} {j}");
                 }
             }
         }

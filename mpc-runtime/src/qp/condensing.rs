@@ -64,7 +64,9 @@
 // Index loops mirror the matrix formulas of the condensing.
 #![allow(clippy::needless_range_loop)]
 
-use super::blocked::{cholesky_blocked, inverse_blocked, solve_rows_blocked, substitute, Order};
+use super::blocked::{
+    cholesky_blocked, inverse_blocked, solve_rows_blocked, substitute_transposed,
+};
 use super::common::{check_data, expand_states_and_pi, node_bounds};
 use super::dense::{axpy, backward_solve_transposed, dot, forward_solve};
 use super::{OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
@@ -737,7 +739,7 @@ impl<
         inverse_blocked(&d.l, &mut d.linv, nv);
         let lf = d.l.as_flattened();
         forward_solve(lf, nv, NZ, &mut d.f0[..nv]);
-        substitute(&d.l, &mut d.fx, 0, nv, Order::Subtract);
+        substitute_transposed(&d.l, &mut d.fx, nv);
         // General rows (from the raw Gamma_k = srow[k - 1], before its L^{-1} below).
         let mut ns = 0;
         for k in 0..N {
