@@ -64,8 +64,11 @@
 // Index loops mirror the matrix formulas of the condensing.
 #![allow(clippy::needless_range_loop)]
 
+use super::blocked::{
+    cholesky_blocked, inverse_blocked, solve_rows_blocked, substitute_transposed,
+};
 use super::common::{check_data, expand_states_and_pi, node_bounds};
-use super::dense::{axpy, backward_solve_transposed, cholesky, dot, forward_solve};
+use super::dense::{axpy, backward_solve_transposed, dot, forward_solve};
 use super::{OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
 use crate::real::Real;
 
@@ -153,16 +156,6 @@ fn next_slack<const NZ: usize>(nv: usize, ns: &mut usize) -> Result<usize, QpSta
     Ok(nv + *ns - 1)
 }
 
-/// `row = L^{-1} row` on positions `lo..nv` (`lf` the factor, `NZ` per row): leading zeros stay
-/// zero under `L^{-1}`, so only the trailing block is solved.
-#[inline(always)]
-fn solve_trailing<T: Real, const NZ: usize>(lf: &[T], row: &mut [T; NZ], lo: usize, nv: usize) {
-    for r in lo..nv {
-        let s = row[r] - dot(&lf[r * NZ + lo..r * NZ + r], &row[lo..r]);
-        row[r] = s * lf[r * NZ + r];
-    }
-}
-
 /// The data `prepare` computes: everything that does not depend on `x0`.
 #[derive(Clone)]
 struct Condensed<
@@ -183,7 +176,7 @@ struct Condensed<
     /// `phi_{k+1}`.
     phi_c: [[T; NX]; N],
     /// Lower Cholesky factor of the condensed Hessian (the `nv x nv` block; slacks are diagonal),
-    /// with the reciprocal diagonal (see [`cholesky`]).
+    /// with the reciprocal diagonal (see [`cholesky`](super::dense::cholesky)).
     l: [[T; NZ]; NZ],
     /// `linv[i]` is column `i` of `L^{-1}` (nonzero in rows `i..nv`).
     linv: [[T; NZ]; NZ],
@@ -669,13 +662,25 @@ impl<
             let lo = row_start::<NU, N>(k);
             for r in 0..NU {
                 let row = pos::<NU, N>(k, r);
-                // Earlier stages j < k: positions lo + NU..nv.
-                for col in lo + NU..nv {
-                    let mut s = z;
-                    for m in 0..NX {
-                        s += bw[r][m] * d.srow[k][m][col] + sm[r][m] * d.srow[k - 1][m][col];
+                // Earlier stages j < k: positions lo + NU..nv. Without a cross term (`S_k` row
+                // `r` zero, as in the tracking costs here) its products are skipped: they only
+                // add zeros.
+                if sm[r].iter().any(|v| *v != z) {
+                    for col in lo + NU..nv {
+                        let mut s = z;
+                        for m in 0..NX {
+                            s += bw[r][m] * d.srow[k][m][col] + sm[r][m] * d.srow[k - 1][m][col];
+                        }
+                        d.l[col][row] = s;
                     }
-                    d.l[col][row] = s;
+                } else {
+                    for col in lo + NU..nv {
+                        let mut s = z;
+                        for m in 0..NX {
+                            s += bw[r][m] * d.srow[k][m][col];
+                        }
+                        d.l[col][row] = s;
+                    }
                 }
                 for c in 0..NU {
                     let mut s = qp.r_mat[k][r][c];
@@ -726,49 +731,15 @@ impl<
             }
         }
 
-        // Factorise.
-        if !cholesky(d.l.as_flattened_mut(), nv, NZ) {
+        // Factorise, then the columns of L^{-1} and L^{-1} g0, L^{-1} G (the NX right-hand sides
+        // of G at once: a row of `fx` holds one entry of each), all by blocked substitutions.
+        if !cholesky_blocked(&mut d.l, nv) {
             return Err(QpStatus::NumericalFailure);
         }
+        inverse_blocked(&d.l, &mut d.linv, nv);
         let lf = d.l.as_flattened();
-        // Rows of L^{-1} by forward substitution on whole rows (contiguous axpys, no dependent
-        // dot products): T_r = (e_r - sum_{m<r} L[r, m] T_m) / L[r, r], nonzero in 0..=r.
-        for r in 0..nv {
-            let (done, rest) = d.linv.split_at_mut(r);
-            let row = &mut rest[0];
-            for v in row[..nv].iter_mut() {
-                *v = z;
-            }
-            row[r] = T::ONE;
-            for m in 0..r {
-                axpy(-lf[r * NZ + m], &done[m][..=m], &mut row[..=m]);
-            }
-            let dr = lf[r * NZ + r];
-            for v in row[..=r].iter_mut() {
-                *v *= dr;
-            }
-        }
-        // `linv[i]` is column `i`: transpose.
-        for i in 0..nv {
-            for r in 0..i {
-                let t = d.linv[i][r];
-                d.linv[i][r] = d.linv[r][i];
-                d.linv[r][i] = t;
-            }
-        }
         forward_solve(lf, nv, NZ, &mut d.f0[..nv]);
-        // The NX right-hand sides of G at once (a row of `fx` holds one entry of each).
-        for r in 0..nv {
-            let (done, rest) = d.fx.split_at_mut(r);
-            let row = &mut rest[0];
-            for m in 0..r {
-                axpy(-lf[r * NZ + m], &done[m], row);
-            }
-            let dr = lf[r * NZ + r];
-            for v in row.iter_mut() {
-                *v *= dr;
-            }
-        }
+        substitute_transposed(&d.l, &mut d.fx, nv);
         // General rows (from the raw Gamma_k = srow[k - 1], before its L^{-1} below).
         let mut ns = 0;
         for k in 0..N {
@@ -807,9 +778,9 @@ impl<
                 for c in 0..NU {
                     row[pos::<NU, N>(k, c)] += qp.d_mat[k][r][c];
                 }
-                solve_trailing::<T, NZ>(lf, row, lo, nv);
             }
         }
+        solve_rows_blocked(&d.l, &mut d.grow, &d.has_g, row_start::<NU, N>, nv);
         // State rows: which exist, slacks, and L^{-1} Gamma.
         for k in 0..N {
             let (lb, ub) = node_bounds(qp, k + 1);
@@ -823,9 +794,9 @@ impl<
                 if qp.soft[i] {
                     d.slack[k][i] = next_slack::<NZ>(nv, &mut ns)?;
                 }
-                solve_trailing::<T, NZ>(lf, &mut d.srow[k][i], row_start::<NU, N>(k), nv);
             }
         }
+        solve_rows_blocked(&d.l, &mut d.srow, &d.has_row, row_start::<NU, N>, nv);
         d.ns = ns;
         if ns > 0 && qp.soft_linear < T::ZERO {
             // A negative L1 penalty has no hard mode (see the module documentation).
