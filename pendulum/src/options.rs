@@ -491,7 +491,9 @@ mod tuned {
     /// [`MEASUREMENT_NOISE`] against the defaults (robustness, seed 0, quick grid, model /
     /// velocity noise / delay): pendubot 0.68 / 1.0 / 0.4 -> 0.74 / 1.0 / 0.6, acrobot
     /// 0.68 / 0.8 / 0.6 -> 0.72 / 1.0 / 0.6; competition (seeds 0-9) pendubot 0.7445 -> 0.7448,
-    /// acrobot 0.7355 -> 0.7369, real-system stage acrobot 0.6780 -> 0.6815.
+    /// acrobot 0.7355 -> 0.7369, real-system stage acrobot 0.6780 -> 0.6815. More velocity
+    /// process noise lets the acrobot pass more delay and model levels but fewer velocity-noise
+    /// levels (`docs/estimator.md` §5).
     pub const PROCESS_NOISE: [f64; 4] = [1e-6, 1e-6, 10.0, 10.0];
     /// The EKF's measurement noise variances in the tuned presets: velocities with a sigma of
     /// 1 rad/s (twice the robustness sweep's largest), so that the velocity comes mostly from the
@@ -502,7 +504,9 @@ mod tuned {
     /// benchmark (seed 0, full grid) 0.884 -> 0.960 overall (time delay 57.1 % -> 100 %, model
     /// inaccuracy 78.1 % -> 80.5 %; with 20 ms 0.944), and its competition score (seeds 0-9)
     /// 0.7448 -> 0.7484 (20 ms: 0.7451). The acrobot's competition score fell to 0.6834 with
-    /// 20 ms (0.7369 without), so the acrobot has none.
+    /// 20 ms (0.7369 without), so the acrobot has none: 8 ms or more would take its time delay
+    /// criterion from 15 to 19 of 21 levels, but any of it costs the competition
+    /// (`docs/estimator.md` §5).
     pub const PENDUBOT_DELAY_COMPENSATION: f64 = 0.025;
 }
 
