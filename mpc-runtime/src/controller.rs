@@ -324,6 +324,20 @@ where
         clock: &C,
         hooks: &H,
     ) -> [T; NU] {
+        self.step_since(x, t, restart, clock, hooks, clock.micros())
+    }
+
+    /// [`step`](Self::step) for a call that began at `start_us` on `clock` (its caller worked
+    /// on it before: a state estimate, say): the budget counts from there.
+    pub fn step_since<C: Clock, H: Hooks<T, NX, NU, N, NC>>(
+        &mut self,
+        x: &[T; NX],
+        t: T,
+        restart: bool,
+        clock: &C,
+        hooks: &H,
+        start_us: u64,
+    ) -> [T; NU] {
         let restart = restart || self.jumped(t);
         self.last_call = Some(t);
         if restart {
@@ -345,7 +359,7 @@ where
             }
             self.last_solve = Some(t);
             // One budget for the whole call, warm start included.
-            let mut deadline = Deadline::after(clock, self.solver.max_solve_time_us());
+            let mut deadline = Deadline::since(clock, start_us, self.solver.max_solve_time_us());
             deadline.expect(self.iteration_us);
             self.solve_step(x, elapsed, restart, clock, &mut deadline, hooks);
             self.iteration_us = learn(self.iteration_us, deadline.longest());
@@ -449,7 +463,9 @@ where
                 NlpStatus::Timeout
             } else if self.prepared {
                 let start = clock.micros();
-                let status = self.solver.feedback(&self.model, &self.ocp, x, clock);
+                let status =
+                    self.solver
+                        .feedback_within(&self.model, &self.ocp, x, clock, deadline);
                 let spent = clock.micros().saturating_sub(start);
                 self.feedback_us = learn(self.feedback_us, spent);
                 status
@@ -459,6 +475,9 @@ where
             self.prepared = false;
             status
         };
+        // A QP stopped by the deadline took no step: the iterate is the one prepared, kept for
+        // the next preparation as after a deferred call (no roll-out: the budget is spent).
+        deferred |= status == NlpStatus::QpFailure(QpStatus::Timeout);
         let solution = *self.solver.iterate();
         let ok = status.is_usable() && solution.is_finite() && hooks.is_plausible(&solution);
         let fallback =
@@ -604,6 +623,17 @@ where
         each_backend!(self, s => s.feedback(model, def, x0, clock))
     }
 
+    fn feedback_within<M: OcpModel<T, NX, NU>, C: Clock>(
+        &mut self,
+        model: &M,
+        def: &OcpDefinition<T, NX, NU, N>,
+        x0: &[T; NX],
+        clock: &C,
+        deadline: &Deadline,
+    ) -> NlpStatus {
+        each_backend!(self, s => s.feedback_within(model, def, x0, clock, deadline))
+    }
+
     fn set_guess(&mut self, w: &Trajectory<T, NX, NU, N>) {
         each_backend!(self, s => NlpSolver::set_guess(s, w))
     }
@@ -654,6 +684,19 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         match self {
             QpBackend::Dense(s) => s.feedback(qp, x0, sol),
             QpBackend::Ipm(s) => s.feedback(qp, x0, sol),
+        }
+    }
+
+    fn feedback_until(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N>,
+        x0: &[T; NX],
+        sol: &mut OcpQpSolution<T, NX, NU, N>,
+        more: &mut dyn FnMut() -> bool,
+    ) -> QpStatus {
+        match self {
+            QpBackend::Dense(s) => s.feedback_until(qp, x0, sol, more),
+            QpBackend::Ipm(s) => s.feedback_until(qp, x0, sol, more),
         }
     }
 
@@ -857,6 +900,59 @@ mod tests {
             pushed.stats().cost,
             plain.stats().cost
         );
+    }
+
+    /// A clock that advances one microsecond at every reading: a QP iteration (one reading
+    /// each, by the deadline's check) costs 1 us.
+    #[derive(Default)]
+    struct TickingClock(core::cell::Cell<u64>);
+
+    impl Clock for TickingClock {
+        fn micros(&self) -> u64 {
+            let t = self.0.get() + 1;
+            self.0.set(t);
+            t
+        }
+    }
+
+    #[test]
+    fn a_qp_cut_by_the_deadline_falls_back_safely_and_later_calls_solve() {
+        /// The call's budget in readings of the ticking clock: a few QP iterations.
+        const BUDGET_US: u64 = 16;
+        /// Readings after the QP stops: the feedback's own timing.
+        const AFTER_QP: u64 = 1;
+        let mut solver = sqp();
+        if let NlpBackend::Sqp(s) = &mut solver {
+            s.settings.max_solve_time_us = BUDGET_US;
+        }
+        let mut no_warm_start = settings(0.0, true);
+        no_warm_start.warm_start = false;
+        let mut mpc = Mpc::new(no_warm_start, Pendulum { g: 9.81 }, swing_up(), solver);
+        let (clock, plant) = (TickingClock::default(), Pendulum { g: 9.81 });
+        let mut x = [0.0, 0.0];
+        let (mut cut, mut solved_after_cut, mut most_qp_iterations) = (0, 0, 0);
+        for k in 0..100 {
+            let start = clock.0.get();
+            let u = mpc.step(&x, k as f64 * STEP, false, &clock, &NoHooks);
+            let spent = clock.0.get() - start;
+            assert!(spent <= BUDGET_US + AFTER_QP, "call {k}: {spent} us");
+            assert!(u[0].is_finite() && u[0].abs() <= UMAX, "call {k}: {u:?}");
+            most_qp_iterations = most_qp_iterations.max(mpc.stats().qp_iterations);
+            match mpc.last_status() {
+                ControlStatus::Fallback(NlpStatus::QpFailure(QpStatus::Timeout))
+                | ControlStatus::Failed(NlpStatus::QpFailure(QpStatus::Timeout)) => cut += 1,
+                ControlStatus::Solved(_) if cut > 0 => solved_after_cut += 1,
+                _ => {}
+            }
+            mpc.prepare(&clock);
+            x = plant.discrete(&x, &u, STEP);
+        }
+        assert!(
+            cut > 0,
+            "no QP was cut (most QP iterations {most_qp_iterations})"
+        );
+        assert!(solved_after_cut > 0, "no solve after the cuts ({cut})");
+        assert!(most_qp_iterations < BUDGET_US as u32);
     }
 
     #[test]

@@ -244,3 +244,49 @@ fn f32_matches_f64() {
         );
     }
 }
+
+/// A caller's deadline stops the dual iterations: `feedback_until` returns `Timeout` after
+/// exactly the iterations it allowed, keeps the working set reached, and the next solves go on
+/// from it to the same solution as an unstopped solve.
+#[test]
+fn a_deadline_stops_the_iterations_and_the_next_solve_goes_on() {
+    let mut rng = Rng::new(23);
+    let mut tested = 0;
+    for case in 0..20 {
+        let qp: OcpQp<f64, 4, 1, 20> = random_qp(&mut rng, Kind::State, 10.0);
+        let mut free = CondensingActiveSet::<f64, 4, 1, 20, 20>::new(settings());
+        let mut reference = OcpQpSolution::new();
+        assert_eq!(free.solve(&qp, &mut reference), QpStatus::Solved);
+        let needed = reference.iterations;
+        if needed < 4 {
+            continue;
+        }
+        tested += 1;
+        let allowed = needed / 2;
+        let mut stopped = CondensingActiveSet::<f64, 4, 1, 20, 20>::new(settings());
+        let mut sol = OcpQpSolution::new();
+        let mut asked = 0;
+        let status = stopped.solve_until(&qp, &mut sol, &mut || {
+            asked += 1;
+            asked <= allowed
+        });
+        assert_eq!(status, QpStatus::Timeout, "case {case}");
+        assert_eq!(sol.iterations, allowed, "case {case}");
+        assert!(
+            stopped.working_set_size() > 0,
+            "case {case}: working set dropped"
+        );
+        // Goes on from the working set reached: fewer iterations than from cold.
+        assert_eq!(stopped.feedback(&qp, &qp.x0, &mut sol), QpStatus::Solved);
+        assert!(
+            sol.iterations < needed,
+            "case {case}: {} >= {needed}",
+            sol.iterations
+        );
+        assert!(primal_diff(&sol, &reference) < 1e-9, "case {case}");
+    }
+    assert!(
+        tested >= 5,
+        "only {tested} problems needed 4 or more iterations"
+    );
+}

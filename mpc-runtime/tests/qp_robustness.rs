@@ -71,6 +71,8 @@ fn check<S: OcpQpSolver<f64, 4, 1, 20>>(solver: &mut S, seed: u64) -> [usize; 5]
             QpStatus::NonFiniteData => 4,
             // NZ = 100 holds every soft row of these problems (4 states on 20 nodes).
             QpStatus::SlackCapacity => panic!("case {case}: more soft rows than slacks"),
+            // `solve` has no deadline.
+            QpStatus::Timeout => panic!("case {case}: timed out without a deadline"),
         }] += 1;
         // A NaN anywhere but in a bound is always reported as such.
         let nan_data =

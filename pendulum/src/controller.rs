@@ -338,6 +338,8 @@ where
     /// The torque for both joints at time `t` for the measured state `x`. Always finite and
     /// within the bounds; exactly zero on the passive joint unless friction compensation is on.
     pub fn control<C: Clock>(&mut self, x: &[T; NX], t: T, clock: &C) -> [T; 2] {
+        // The budget counts from here: the estimate below is part of the call.
+        let start_us = clock.micros();
         if !x.iter().all(|v| v.is_finite()) || !t.is_finite() {
             let u = self.mpc.reject_measurement();
             if t.is_finite() {
@@ -376,7 +378,7 @@ where
                     .velocity_max
                     .max(self.options.velocity_max_final),
         };
-        let held = self.mpc.step(&x, t, jumped, clock, &hooks);
+        let held = self.mpc.step_since(&x, t, jumped, clock, &hooks, start_us);
         if self.mpc.last_status() != ControlStatus::Held {
             self.pid_integral = T::ZERO;
         }

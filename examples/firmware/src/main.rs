@@ -341,10 +341,42 @@ fn verdict(met: bool) -> &'static str {
     }
 }
 
-/// The closed-loop runs: the seed's presets on model 1.1, then the hardware presets on model 1.0.
-const CASES: usize = 4;
+#[cfg(all(feature = "robot-pendubot", feature = "robot-acrobot"))]
+compile_error!(
+    "a board image holds one robot: enable at most one of `robot-pendubot` and `robot-acrobot`"
+);
+
+/// Whether this is a board image of one robot (its hardware case alone).
+const BOARD_IMAGE: bool = cfg!(any(feature = "robot-pendubot", feature = "robot-acrobot"));
+
+/// The closed-loop runs: the seed's presets on model 1.1, then the hardware presets on model
+/// 1.0; a board image runs its robot's hardware case only.
+const CASES: usize = if BOARD_IMAGE { 1 } else { 4 };
+
+/// The pendubot's hardware case (`p_real`: model 1.0's parameters).
+#[cfg(not(feature = "robot-acrobot"))]
+fn pendubot_hardware(p_real: [f32; generated::NP]) -> Case {
+    Case::new(
+        "pendubot, hardware preset, model 1.0 plant",
+        ControllerOptions::hardware_pendubot(),
+        Robot::PendubotHardware(generated::pendubot_robot::Model::new(p_real)),
+        true,
+    )
+}
+
+/// The acrobot's hardware case (`p_real`: model 1.0's parameters).
+#[cfg(not(feature = "robot-pendubot"))]
+fn acrobot_hardware(p_real: [f32; generated::NP]) -> Case {
+    Case::new(
+        "acrobot, hardware preset, model 1.0 plant",
+        ControllerOptions::hardware_acrobot(),
+        Robot::AcrobotHardware(generated::acrobot_robot::Model::new(p_real)),
+        true,
+    )
+}
 
 /// Run `k` of [`CASES`] (`p`: model 1.1's parameters, `p_real`: model 1.0's).
+#[cfg(not(any(feature = "robot-pendubot", feature = "robot-acrobot")))]
 #[inline(never)]
 fn case(k: usize, p: [f32; generated::NP], p_real: [f32; generated::NP]) -> Case {
     match k {
@@ -360,19 +392,37 @@ fn case(k: usize, p: [f32; generated::NP], p_real: [f32; generated::NP]) -> Case
             Robot::Acrobot(generated::acrobot_sim::Model::new(p)),
             false,
         ),
-        2 => Case::new(
-            "pendubot, hardware preset, model 1.0 plant",
-            ControllerOptions::hardware_pendubot(),
-            Robot::PendubotHardware(generated::pendubot_robot::Model::new(p_real)),
-            true,
-        ),
-        _ => Case::new(
-            "acrobot, hardware preset, model 1.0 plant",
-            ControllerOptions::hardware_acrobot(),
-            Robot::AcrobotHardware(generated::acrobot_robot::Model::new(p_real)),
-            true,
-        ),
+        2 => pendubot_hardware(p_real),
+        _ => acrobot_hardware(p_real),
     }
+}
+
+/// The one case of a board image (`k` is 0; `p`, model 1.1's parameters, is unused).
+#[cfg(any(feature = "robot-pendubot", feature = "robot-acrobot"))]
+#[inline(never)]
+fn case(_k: usize, _p: [f32; generated::NP], p_real: [f32; generated::NP]) -> Case {
+    #[cfg(feature = "robot-pendubot")]
+    return pendubot_hardware(p_real);
+    #[cfg(feature = "robot-acrobot")]
+    return acrobot_hardware(p_real);
+}
+
+/// What the breakdown of one RTI step runs: the seed's pendubot on model 1.1 (the figures of
+/// earlier reports), or in a board image its own case.
+#[cfg(not(any(feature = "robot-pendubot", feature = "robot-acrobot")))]
+fn profile_case(p: [f32; generated::NP], _p_real: [f32; generated::NP]) -> Case {
+    Case::new(
+        "profile",
+        ControllerOptions::pendubot(),
+        Robot::Pendubot(generated::pendubot_sim::Model::new(p)),
+        false,
+    )
+}
+
+/// What the breakdown of one RTI step runs: in a board image its own case.
+#[cfg(any(feature = "robot-pendubot", feature = "robot-acrobot"))]
+fn profile_case(p: [f32; generated::NP], p_real: [f32; generated::NP]) -> Case {
+    case(0, p, p_real)
 }
 
 #[cortex_m_rt::entry]
@@ -396,8 +446,7 @@ fn main() -> ! {
     for k in 0..CASES {
         ok &= robot(case(k, p, p_real), &mut storage);
     }
-    let options = swing_up::options(ControllerOptions::pendubot());
-    let model = Robot::Pendubot(generated::pendubot_sim::Model::new(p));
+    let Case { options, model, .. } = profile_case(p, p_real);
     // The breakdown borrows the QP solver of a controller built for it.
     let mpc = build(options.clone(), model, storage.controller);
     match mpc.mpc_mut().solver_mut() {

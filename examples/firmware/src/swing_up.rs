@@ -278,14 +278,17 @@ pub fn is_success(x: &[f32; NX]) -> bool {
 /// preset's weights the acrobot's RTI iterates settle at a local minimum near hanging down
 /// (`q2` about -0.11 rad, 0.1 N m), in f64 on the host as well as in f32 here; a stage cost ten
 /// times weaker against the same terminal cost swings it up within 5 s.
+#[cfg(not(any(feature = "robot-pendubot", feature = "robot-acrobot")))]
 pub const ACROBOT_STAGE_WEIGHTS: [f32; NX] = [10.0, 10.0, 1.0, 1.0];
 /// Input weight of the acrobot: with the preset's 1e-6 the condensed Hessian is badly
 /// conditioned for f32 (400-600 QP failures per run with an earlier QP solver; none now, but the
 /// f32 torques then leave the f64 ones by over 1 % of the limit on 3.3 % of the steps, against
 /// 1.8 % with 1e-4: `tests/tests/f32_vs_f64.rs`).
+#[cfg(not(any(feature = "robot-pendubot", feature = "robot-acrobot")))]
 pub const ACROBOT_INPUT_WEIGHT: f32 = 1e-4;
 
 /// The acrobot preset with [`ACROBOT_STAGE_WEIGHTS`] and [`ACROBOT_INPUT_WEIGHT`].
+#[cfg(not(any(feature = "robot-pendubot", feature = "robot-acrobot")))]
 pub fn acrobot_options() -> ControllerOptions<f32, NU, N> {
     let mut o = ControllerOptions::acrobot();
     o.q = ACROBOT_STAGE_WEIGHTS;

@@ -141,6 +141,7 @@ impl Clock for ModelledClock {
 /// far, so that the budget holds rather than being overrun by the iteration that crosses it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Deadline {
+    start: u64,
     at: u64,
     last: u64,
     longest: u64,
@@ -150,6 +151,7 @@ pub struct Deadline {
 impl Deadline {
     /// No budget.
     pub const NONE: Deadline = Deadline {
+        start: 0,
         at: u64::MAX,
         last: 0,
         longest: 0,
@@ -158,13 +160,19 @@ impl Deadline {
 
     /// `budget_us` microseconds from now on `clock` (`0`: no budget).
     pub fn after<C: Clock>(clock: &C, budget_us: u64) -> Self {
+        Self::since(clock, clock.micros(), budget_us)
+    }
+
+    /// `budget_us` microseconds from `start_us` on `clock` (a reading taken earlier: the
+    /// start of the call; `0`: no budget).
+    pub fn since<C: Clock>(clock: &C, start_us: u64, budget_us: u64) -> Self {
         if budget_us == 0 {
             return Self::NONE;
         }
-        let now = clock.micros();
         Deadline {
-            at: now.saturating_add(budget_us),
-            last: now,
+            start: start_us,
+            at: start_us.saturating_add(budget_us),
+            last: clock.micros(),
             longest: 0,
             expected: 0,
         }
@@ -197,6 +205,32 @@ impl Deadline {
     /// knows it.
     pub fn expect(&mut self, iteration_us: u64) {
         self.expected = iteration_us;
+    }
+
+    /// The same deadline for a loop nested inside one step of this one (a QP's iterations
+    /// inside an SQP iteration or an RTI feedback), starting now: it learns the length of its
+    /// own iterations and leaves this one's forecast alone.
+    pub fn nested<C: Clock>(&self, clock: &C) -> Deadline {
+        if self.at == u64::MAX {
+            return Self::NONE;
+        }
+        Deadline {
+            start: self.start,
+            at: self.at,
+            last: clock.micros(),
+            longest: 0,
+            expected: 0,
+        }
+    }
+
+    /// Records an iteration cut short by the deadline (its QP stopped): it is taken as long as
+    /// the whole budget, since it did not fit in what was left, so that the forecast built from
+    /// [`longest`](Self::longest) does not start another one in a later call of the same
+    /// budget.
+    pub fn cut(&mut self) {
+        if self.at != u64::MAX {
+            self.longest = self.longest.max(self.at - self.start);
+        }
     }
 
     /// The longest iteration measured so far (`0`: none), us.

@@ -51,8 +51,13 @@ where
     }
 
     /// Feedback phase: embeds the measured state, solves the prepared QP and takes the full step.
-    /// Returns the status; the input to apply is `self.w.u[0]`.
-    pub(super) fn rti_feedback(&mut self, x0: &[T; NX]) -> NlpStatus {
+    /// Returns the status; the input to apply is `self.w.u[0]`. The QP asks `more` before each
+    /// of its iterations ([`OcpQpSolver::feedback_until`]); one it stops is a failure.
+    pub(super) fn rti_feedback(
+        &mut self,
+        x0: &[T; NX],
+        more: &mut dyn FnMut() -> bool,
+    ) -> NlpStatus {
         if !x0.iter().all(|v| v.is_finite()) {
             return NlpStatus::InvalidInput;
         }
@@ -61,7 +66,7 @@ where
         }
         let status = self
             .qp_solver
-            .feedback(&self.qp, &self.qp.x0, &mut self.step);
+            .feedback_until(&self.qp, &self.qp.x0, &mut self.step, more);
         self.stats.iterations = 1;
         self.stats.qp_iterations = self.step.iterations;
         if !matches!(status, QpStatus::Solved | QpStatus::MaxIterations) {

@@ -71,6 +71,22 @@ pub trait NlpSolver<T: Real, const NX: usize, const NU: usize, const N: usize, c
         clock: &C,
     ) -> NlpStatus;
 
+    /// [`feedback`](Self::feedback) within `deadline` (the call's): a QP whose iterations
+    /// would run past it stops ([`QpStatus::Timeout`](crate::qp::QpStatus::Timeout)) and the
+    /// feedback fails with that status, its step not taken. The default ignores the deadline
+    /// (DDP's feedback is a solve within the solver's own budget).
+    fn feedback_within<M: OcpModel<T, NX, NU>, C: Clock>(
+        &mut self,
+        model: &M,
+        def: &OcpDefinition<T, NX, NU, N, NC>,
+        x0: &[T; NX],
+        clock: &C,
+        deadline: &Deadline,
+    ) -> NlpStatus {
+        let _ = deadline;
+        self.feedback(model, def, x0, clock)
+    }
+
     /// Sets the iterate (the warm start of the next solve) and clears the multipliers.
     fn set_guess(&mut self, w: &Trajectory<T, NX, NU, N>);
 
@@ -152,7 +168,20 @@ where
         x0: &[T; NX],
         clock: &C,
     ) -> NlpStatus {
-        let status = self.rti_feedback(x0);
+        self.feedback_within(_model, _def, x0, clock, &Deadline::NONE)
+    }
+
+    /// [`feedback`](NlpSolver::feedback) with the QP's iterations stopped at `deadline`.
+    fn feedback_within<M: OcpModel<T, NX, NU>, C: Clock>(
+        &mut self,
+        _model: &M,
+        _def: &OcpDefinition<T, NX, NU, N, NC>,
+        x0: &[T; NX],
+        clock: &C,
+        deadline: &Deadline,
+    ) -> NlpStatus {
+        let mut qp_deadline = deadline.nested(clock);
+        let status = self.rti_feedback(x0, &mut || qp_deadline.allows(clock));
         clock.charge(
             cost::QP_SOLVE_US + cost::QP_ITERATION_US * u64::from(self.stats.qp_iterations),
         );

@@ -149,11 +149,20 @@ where
             if !deadline.allows(clock) {
                 return NlpStatus::Timeout;
             }
-            let status = self.qp_solver.solve(&self.qp, &mut self.step);
+            let mut qp_deadline = deadline.nested(clock);
+            let status = self
+                .qp_solver
+                .solve_until(&self.qp, &mut self.step, &mut || qp_deadline.allows(clock));
             self.stats.qp_iterations += self.step.iterations;
             clock.charge(
                 cost::QP_SOLVE_US + cost::QP_ITERATION_US * u64::from(self.step.iterations),
             );
+            if status == QpStatus::Timeout {
+                // The budget ran out inside the QP: the iterate (the best so far) stays, and the
+                // caller's forecast of an iteration learns that this one did not fit.
+                deadline.cut();
+                return NlpStatus::Timeout;
+            }
             if !matches!(status, QpStatus::Solved | QpStatus::MaxIterations) {
                 return NlpStatus::QpFailure(status);
             }

@@ -1131,7 +1131,8 @@ impl<
         false
     }
 
-    fn iterate(&mut self) -> (QpStatus, u32) {
+    /// The dual iterations, each only if `more()` allows it.
+    fn iterate(&mut self, more: &mut dyn FnMut() -> bool) -> (QpStatus, u32) {
         /// What ends a dual step short of the full step.
         #[derive(Clone, Copy)]
         enum Block {
@@ -1158,6 +1159,9 @@ impl<
                 iters += 1;
                 if iters > self.settings.max_iterations {
                     return (QpStatus::MaxIterations, iters);
+                }
+                if !more() {
+                    return (QpStatus::Timeout, iters - 1);
                 }
                 let (dd, ee) = self.project(e);
                 let nw = self.w.nw;
@@ -1303,6 +1307,16 @@ impl<
         x0: &[T; NX],
         sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
     ) -> QpStatus {
+        self.feedback_until(qp, x0, sol, &mut || true)
+    }
+
+    fn feedback_until(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N, NC>,
+        x0: &[T; NX],
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
+        more: &mut dyn FnMut() -> bool,
+    ) -> QpStatus {
         sol.iterations = 0;
         if !x0.iter().all(|x| x.is_finite()) {
             return QpStatus::NonFiniteData;
@@ -1322,7 +1336,7 @@ impl<
             self.reset_working_set();
             self.recompute_y();
         }
-        let (mut status, iters) = self.iterate();
+        let (mut status, iters) = self.iterate(more);
         sol.iterations = iters;
         if status == QpStatus::Solved {
             self.resolve_multipliers();

@@ -43,6 +43,10 @@ pub enum QpStatus {
     /// `N * NU + qp.soft_rows()` dense variables ([`OcpQp::soft_rows`], [`dense_variables`]).
     /// (A unit variant: a payload would widen every status the solvers pass around.)
     SlackCapacity,
+    /// Stopped by the caller's deadline ([`OcpQpSolver::feedback_until`]) before converging.
+    /// The iterate is no solution (a dual method's iterate violates rows) and must not be
+    /// applied; the working set reached is kept, so that the next solve goes on from it.
+    Timeout,
 }
 
 /// The number of dense variables of [`CondensingActiveSet`] (its `NZ`) for a problem with `N`
@@ -284,6 +288,20 @@ pub trait OcpQpSolver<
         x0: &[T; NX],
         sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
     ) -> QpStatus;
+    /// [`feedback`](Self::feedback) that asks `more` before each iteration and stops with
+    /// [`QpStatus::Timeout`] when it answers false (a deadline: see
+    /// [`Deadline::nested`](crate::nlp::Deadline::nested)). The default ignores `more`: for
+    /// solvers whose iterations are few and bounded (the interior point's).
+    fn feedback_until(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N, NC>,
+        x0: &[T; NX],
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
+        more: &mut dyn FnMut() -> bool,
+    ) -> QpStatus {
+        let _ = more;
+        self.feedback(qp, x0, sol)
+    }
     /// Forgets warm-start information, so that the next solve behaves as a new solver's.
     fn reset(&mut self) {}
     /// `prepare` then `feedback` with `qp.x0`; a non-finite `qp.x0` is reported as
@@ -293,12 +311,21 @@ pub trait OcpQpSolver<
         qp: &OcpQp<T, NX, NU, N, NC>,
         sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
     ) -> QpStatus {
+        self.solve_until(qp, sol, &mut || true)
+    }
+    /// [`solve`](Self::solve) with the feedback of [`feedback_until`](Self::feedback_until).
+    fn solve_until(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N, NC>,
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
+        more: &mut dyn FnMut() -> bool,
+    ) -> QpStatus {
         if !qp.x0.iter().all(|x| x.is_finite()) {
             sol.iterations = 0;
             return QpStatus::NonFiniteData;
         }
         match self.prepare(qp) {
-            Ok(()) => self.feedback(qp, &qp.x0, sol),
+            Ok(()) => self.feedback_until(qp, &qp.x0, sol, more),
             Err(status) => status,
         }
     }
