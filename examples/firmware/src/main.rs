@@ -40,6 +40,11 @@ const AIM_FEEDBACK: u32 = 30_000;
 const AIM_CODE: usize = 96 * 1024;
 const AIM_STATIC_RAM: usize = 16 * 1024;
 const AIM_STACK: usize = 8 * 1024;
+/// How far past its budget an ordinary control call (every one after the first) of a hardware
+/// run may end, in thousandths of the budget: the work after the QP's last iteration (its
+/// expansion, the fallback or the step, the torques). Measured 2026-12-15: at most 8/1000
+/// (examples/firmware/README.md, "The time budget on the board's clock").
+const OVERRUN_PER_MILLE: u32 = 20;
 /// QP iteration limit of the active-set solver.
 const QP_MAX_ITERATIONS: u32 = 100;
 /// Hanging down at rest.
@@ -192,11 +197,17 @@ fn robot(case: Case, storage: &mut Storage) -> bool {
     let stack_loop = memory::stack_high_water();
     let limits =
         !within_limits || (result.max_angle <= ANGLE_LIMIT && result.max_speed <= SPEED_LIMIT);
+    // The hardware runs' budget is the robot's: every ordinary call must keep it.
+    let bounded = budget.saturating_add(budget / 1000 * OVERRUN_PER_MILLE);
+    let bound = within_limits.then_some(bounded);
     report(
         name,
         &result,
         samples,
-        budget,
+        Budgets {
+            call: budget,
+            bound,
+        },
         limits,
         stack_loop,
         stack_build,
@@ -229,17 +240,26 @@ fn qp_settings(options: &ControllerOptions<f32, 1, { swing_up::N }>) -> QpSettin
     }
 }
 
+/// The time budgets of one run, in counts.
+struct Budgets {
+    /// A control call's (`max_solve_time` on the board's clock).
+    call: u32,
+    /// The bound asserted on every control call after the first, if any (the hardware runs).
+    bound: Option<u32>,
+}
+
 /// Prints the figures of one run and checks its success test and budgets.
 fn report(
     name: &str,
     result: &swing_up::RunResult,
     samples: &Samples,
-    budget: u32,
+    budgets: Budgets,
     within_limits: bool,
     stack: usize,
     stack_build: usize,
 ) -> bool {
     let unit = board::COUNT_UNIT;
+    let budget = budgets.call;
     let fb = samples.feedback.summary();
     let prep = samples.prepare.summary();
     let total = samples.total.summary();
@@ -273,6 +293,14 @@ fn report(
         budget,
         fb.over
     );
+    if let Some(bound) = budgets.bound {
+        out!(
+            "control calls after the first: max {}, bound {} (the budget + {}/1000)",
+            fb.max_after_first,
+            bound,
+            OVERRUN_PER_MILLE
+        );
+    }
     out!(
         "prepare   median {} max {} {} (steps >= 1: max {})",
         prep.median,
@@ -312,6 +340,10 @@ fn report(
         ),
         ("step median <= 400 000", total.median <= BUDGET_STEP_MEDIAN),
         ("stack <= 32 KiB", stack.max(stack_build) <= BUDGET_STACK),
+        (
+            "control calls after the first within the budget and its margin",
+            budgets.bound.is_none_or(|b| fb.max_after_first <= b),
+        ),
     ];
     let mut ok = true;
     for (what, pass) in checks {

@@ -13,7 +13,7 @@ use pendulum_controller::{
 
 use crate::board;
 use crate::fixed::Fixed;
-use crate::stats::Series;
+use crate::stats::{Exact, Series};
 
 /// Shooting intervals of the horizon.
 pub const N: usize = 20;
@@ -52,8 +52,9 @@ pub struct Samples {
     pub prepare: Series,
     /// Both phases of the step.
     pub total: Series,
-    /// `Controller::control` on the first call after a jump in time and state (see [`jumps`]).
-    pub after_jump: Series,
+    /// `Controller::control` on the first call after a jump in time and state (see [`jumps`]),
+    /// one sample per jump.
+    pub after_jump: Exact<{ JUMPS.len() }>,
 }
 
 impl Samples {
@@ -63,20 +64,16 @@ impl Samples {
             feedback: Series::new(),
             prepare: Series::new(),
             total: Series::new(),
-            after_jump: Series::new(),
+            after_jump: Exact::new(),
         }
     }
 
     /// Empties every series, in place (a new value would be built on the stack).
     pub fn clear(&mut self) {
-        for series in [
-            &mut self.feedback,
-            &mut self.prepare,
-            &mut self.total,
-            &mut self.after_jump,
-        ] {
+        for series in [&mut self.feedback, &mut self.prepare, &mut self.total] {
             series.clear();
         }
+        self.after_jump.clear();
     }
 }
 
@@ -236,12 +233,12 @@ pub fn jumps<M: OcpModel<f32, NX, NU>>(
             let t1 = board::ticks();
             mpc.prepare(&clock);
             let t2 = board::ticks();
-            let series = if step == 0 {
-                &mut samples.after_jump
+            let count = board::to_count(t1.wrapping_sub(t0));
+            if step == 0 {
+                samples.after_jump.add(count, budget);
             } else {
-                &mut samples.feedback
-            };
-            series.add(board::to_count(t1.wrapping_sub(t0)), budget);
+                samples.feedback.add(count, budget);
+            }
             samples
                 .prepare
                 .add(board::to_count(t2.wrapping_sub(t1)), u32::MAX);
