@@ -60,6 +60,10 @@
 //! decrease. The working set of the last solve is kept and, with [`CondensingActiveSet::warm_start`],
 //! re-entered at the next solve (dropping rows with negative multipliers until the start is dual
 //! feasible), which in SQP-RTI typically leaves zero or one iteration.
+//!
+//! [`OcpQpSolver::feedback_until`] asks its caller before each iteration (a deadline) and stops
+//! with [`QpStatus::Timeout`]: a dual iterate violates rows, so it is no answer, but the working
+//! set reached is kept and the next solve re-enters it.
 
 // Index loops mirror the matrix formulas of the condensing.
 #![allow(clippy::needless_range_loop)]
