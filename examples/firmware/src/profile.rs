@@ -7,6 +7,7 @@ use core::hint::black_box;
 use mpc_runtime::nlp::{linearize, Trajectory};
 use mpc_runtime::qp::{OcpQp, OcpQpSolution, OcpQpSolver};
 use mpc_runtime::OcpModel;
+use pendulum_controller::estimator::Ekf;
 use pendulum_controller::ControllerOptions;
 
 use crate::board;
@@ -17,6 +18,8 @@ use crate::swing_up::{QpSolver, N, NU, NX};
 const SWING_STATE: [f32; NX] = [1.0, -0.5, 3.0, -2.0];
 /// A torque of the swing-up, N m.
 const SWING_TORQUE: f32 = 2.0;
+/// The EKF's prediction step: one control period at 500 Hz, s.
+const EKF_STEP: f32 = 0.002;
 
 fn count(f: impl FnOnce()) -> u32 {
     let t0 = board::ticks();
@@ -49,6 +52,16 @@ pub fn run(solver: &mut QpSolver, model: &Robot, options: &ControllerOptions<f32
     let fb = count(|| {
         black_box(solver.feedback(&qp, &x0, &mut solution));
     });
+    // One EKF step as the acrobot's hardware preset runs it (one 2 ms prediction piece and the
+    // update), with the options' filter settings whether or not the case runs the filter.
+    let settings = ControllerOptions::<f32, NU, N>::hardware_acrobot().ekf_settings();
+    let mut ekf = Ekf::new();
+    ekf.restart(&SWING_STATE, &settings);
+    let measured = w.x[1];
+    let ekf_count = count(|| {
+        black_box(ekf.predict(model, &w.u[0], EKF_STEP, &settings));
+        black_box(ekf.update(black_box(&measured), &settings));
+    });
     let unit = board::COUNT_UNIT;
     crate::out!("== breakdown of one RTI step ({}) ==", unit);
     crate::out!("RK4 with sensitivities, one interval: {}", sens);
@@ -58,6 +71,7 @@ pub fn run(solver: &mut QpSolver, model: &Robot, options: &ControllerOptions<f32
         prep,
         prepared
     );
+    crate::out!("EKF predict (2 ms) + update: {}", ekf_count);
     crate::out!(
         "QP feedback (cold active set, {} iterations): {}",
         solution.iterations,
