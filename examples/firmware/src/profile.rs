@@ -1,6 +1,6 @@
 //! A breakdown of one RTI step into its parts, each counted on its own: the model's RK4
 //! sensitivity, the linearisation (all `N` sensitivities and cost terms), the QP preparation
-//! (condensing and factorisation) and the QP feedback (the active-set solve).
+//! (condensing and factorisation), the QP feedback (the active-set solve) and one EKF step.
 
 use core::hint::black_box;
 
