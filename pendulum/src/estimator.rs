@@ -264,7 +264,7 @@ impl<T: Real> Ekf<T> {
             f[i][i] = T::ONE;
         }
         let fp = mul(&f, &self.p);
-        let mut p = symmetric_product(&fp, &f);
+        let mut p = mul_transposed(&fp, &f);
         for i in 0..NX {
             for j in 0..NX {
                 p[i][j] += settings.process_noise[i][j] * dt;
@@ -332,30 +332,19 @@ impl<T: Real> Ekf<T> {
                 ikh[i][r] -= kt[r][i];
             }
         }
-        let mut p = symmetric_product(&mul(&ikh, &self.p), &ikh);
-        // K R K^T as (K R) K^T: NE NX (NX + NE) products instead of NE^2 NX^2.
-        let mut kr = [[T::ZERO; NX]; NE];
+        let mut p = mul_transposed(&mul(&ikh, &self.p), &ikh);
         for i in 0..NE {
-            for b in 0..NX {
-                let mut v = T::ZERO;
-                for a in 0..NX {
-                    v += kt[a][i] * settings.measurement_noise[a][b];
-                }
-                kr[i][b] = v;
-            }
-        }
-        for i in 0..NE {
-            for j in i..NE {
+            for j in 0..NE {
                 let mut krk = T::ZERO;
-                for b in 0..NX {
-                    krk += kr[i][b] * kt[b][j];
+                for a in 0..NX {
+                    for b in 0..NX {
+                        krk += kt[a][i] * settings.measurement_noise[a][b] * kt[b][j];
+                    }
                 }
                 p[i][j] += krk;
-                if j > i {
-                    p[j][i] = p[i][j];
-                }
             }
         }
+        symmetrize(&mut p);
         if !x.iter().all(|v| v.is_finite()) || !all_finite(&p) {
             return false;
         }
@@ -381,18 +370,16 @@ fn mul<T: Real, const K: usize>(a: &[[T; K]; K], b: &[[T; K]; K]) -> [[T; K]; K]
     c
 }
 
-/// `a b^T` for square matrices whose product is symmetric (`a = b P` with `P` symmetric, as in
-/// `F P F^T`): the upper triangle is computed and mirrored, half the products of the full one.
-fn symmetric_product<T: Real, const K: usize>(a: &[[T; K]; K], b: &[[T; K]; K]) -> [[T; K]; K] {
+/// `a b^T` for square matrices.
+fn mul_transposed<T: Real, const K: usize>(a: &[[T; K]; K], b: &[[T; K]; K]) -> [[T; K]; K] {
     let mut c = [[T::ZERO; K]; K];
     for i in 0..K {
-        for j in i..K {
+        for j in 0..K {
             let mut s = T::ZERO;
             for k in 0..K {
                 s += a[i][k] * b[j][k];
             }
             c[i][j] = s;
-            c[j][i] = s;
         }
     }
     c
