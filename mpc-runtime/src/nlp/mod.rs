@@ -187,7 +187,7 @@ impl Deadline {
         let now = clock.micros();
         self.longest = self.longest.max(now.saturating_sub(self.last));
         self.last = now;
-        now.saturating_add(self.longest.max(self.expected)) < self.at
+        now.saturating_add(self.forecast()) < self.at
     }
 
     /// Whether the budget is spent.
@@ -207,16 +207,16 @@ impl Deadline {
         self.expected = iteration_us;
     }
 
-    /// The same deadline for a loop nested inside one step of this one (a QP's iterations
-    /// inside an SQP iteration or an RTI feedback), starting now: it learns the length of its
-    /// own iterations and leaves this one's forecast alone.
-    pub fn nested<C: Clock>(&self, clock: &C) -> Deadline {
+    /// The same deadline, `reserve_us` earlier, for a loop nested inside one step of this one
+    /// (a QP's iterations inside an SQP iteration or an RTI feedback), starting now: it learns
+    /// the length of its own iterations and leaves this one's forecast alone.
+    pub fn nested<C: Clock>(&self, clock: &C, reserve_us: u64) -> Deadline {
         if self.at == u64::MAX {
             return Self::NONE;
         }
         Deadline {
             start: self.start,
-            at: self.at,
+            at: self.at.saturating_sub(reserve_us).max(self.start),
             last: clock.micros(),
             longest: 0,
             expected: 0,
@@ -231,6 +231,12 @@ impl Deadline {
         if self.at != u64::MAX {
             self.longest = self.longest.max(self.at - self.start);
         }
+    }
+
+    /// The forecast of one more iteration that [`allows`](Self::allows) reserves: the longest
+    /// so far or the expected one, us.
+    pub fn forecast(&self) -> u64 {
+        self.longest.max(self.expected)
     }
 
     /// The longest iteration measured so far (`0`: none), us.

@@ -180,7 +180,7 @@ where
         clock: &C,
         deadline: &Deadline,
     ) -> NlpStatus {
-        let mut qp_deadline = deadline.nested(clock);
+        let mut qp_deadline = deadline.nested(clock, 0);
         let status = self.rti_feedback(x0, &mut || qp_deadline.allows(clock));
         clock.charge(
             cost::QP_SOLVE_US + cost::QP_ITERATION_US * u64::from(self.stats.qp_iterations),

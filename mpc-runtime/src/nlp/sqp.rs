@@ -149,7 +149,10 @@ where
             if !deadline.allows(clock) {
                 return NlpStatus::Timeout;
             }
-            let mut qp_deadline = deadline.nested(clock);
+            // The QP keeps the slack the iteration's start kept (an iteration's forecast: what
+            // a caller after the solve, an RTI step after a warm start, counts on); on a
+            // modelled clock, which does not advance inside the QP, it is never cut.
+            let mut qp_deadline = deadline.nested(clock, deadline.forecast());
             let status = self
                 .qp_solver
                 .solve_until(&self.qp, &mut self.step, &mut || qp_deadline.allows(clock));
