@@ -141,6 +141,7 @@ impl Clock for ModelledClock {
 /// far, so that the budget holds rather than being overrun by the iteration that crosses it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Deadline {
+    was_cut: bool,
     start: u64,
     at: u64,
     last: u64,
@@ -151,6 +152,7 @@ pub struct Deadline {
 impl Deadline {
     /// No budget.
     pub const NONE: Deadline = Deadline {
+        was_cut: false,
         start: 0,
         at: u64::MAX,
         last: 0,
@@ -170,6 +172,7 @@ impl Deadline {
             return Self::NONE;
         }
         Deadline {
+            was_cut: false,
             start: start_us,
             at: start_us.saturating_add(budget_us),
             last: clock.micros(),
@@ -190,9 +193,9 @@ impl Deadline {
         now.saturating_add(self.forecast()) < self.at
     }
 
-    /// Whether the budget is spent.
+    /// Whether the budget is spent, or an iteration was [`cut`](Self::cut) short by it.
     pub fn passed<C: Clock>(&self, clock: &C) -> bool {
-        self.at != u64::MAX && clock.micros() >= self.at
+        self.at != u64::MAX && (self.was_cut || clock.micros() >= self.at)
     }
 
     /// Whether `cost_us` more of work ends before the deadline.
@@ -215,6 +218,7 @@ impl Deadline {
             return Self::NONE;
         }
         Deadline {
+            was_cut: false,
             start: self.start,
             at: self.at.saturating_sub(reserve_us).max(self.start),
             last: clock.micros(),
@@ -223,13 +227,17 @@ impl Deadline {
         }
     }
 
-    /// Records an iteration cut short by the deadline (its QP stopped): it is taken as long as
-    /// the whole budget, since it did not fit in what was left, so that the forecast built from
-    /// [`longest`](Self::longest) does not start another one in a later call of the same
-    /// budget.
-    pub fn cut(&mut self) {
+    /// Records an iteration cut short by the deadline (its QP stopped): it ran since the last
+    /// [`allows`](Self::allows) and needed more, taken as the longest iteration so far once more,
+    /// so that the forecast built from [`longest`](Self::longest) starts no such iteration in a
+    /// later call where it would not fit; and nothing more of this kind starts in this call
+    /// ([`passed`](Self::passed)).
+    pub fn cut<C: Clock>(&mut self, clock: &C) {
         if self.at != u64::MAX {
-            self.longest = self.longest.max(self.at - self.start);
+            let now = clock.micros();
+            self.longest = self.longest.saturating_add(now.saturating_sub(self.last));
+            self.last = now;
+            self.was_cut = true;
         }
     }
 

@@ -163,7 +163,7 @@ where
             if status == QpStatus::Timeout {
                 // The budget ran out inside the QP: the iterate (the best so far) stays, and the
                 // caller's forecast of an iteration learns that this one did not fit.
-                deadline.cut();
+                deadline.cut(clock);
                 return NlpStatus::Timeout;
             }
             if !matches!(status, QpStatus::Solved | QpStatus::MaxIterations) {
