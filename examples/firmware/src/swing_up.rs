@@ -13,7 +13,7 @@ use pendulum_controller::{
 
 use crate::board;
 use crate::fixed::Fixed;
-use crate::stats::Series;
+use crate::stats::{Exact, Series};
 
 /// Shooting intervals of the horizon.
 pub const N: usize = 20;
@@ -52,8 +52,9 @@ pub struct Samples {
     pub prepare: Series,
     /// Both phases of the step.
     pub total: Series,
-    /// `Controller::control` on the first call after a jump in time and state (see [`jumps`]).
-    pub after_jump: Series,
+    /// `Controller::control` on the first call after a jump in time and state (see [`jumps`]),
+    /// one sample per jump.
+    pub after_jump: Exact<{ JUMPS.len() }>,
 }
 
 impl Samples {
@@ -63,20 +64,16 @@ impl Samples {
             feedback: Series::new(),
             prepare: Series::new(),
             total: Series::new(),
-            after_jump: Series::new(),
+            after_jump: Exact::new(),
         }
     }
 
     /// Empties every series, in place (a new value would be built on the stack).
     pub fn clear(&mut self) {
-        for series in [
-            &mut self.feedback,
-            &mut self.prepare,
-            &mut self.total,
-            &mut self.after_jump,
-        ] {
+        for series in [&mut self.feedback, &mut self.prepare, &mut self.total] {
             series.clear();
         }
+        self.after_jump.clear();
     }
 }
 
@@ -236,12 +233,12 @@ pub fn jumps<M: OcpModel<f32, NX, NU>>(
             let t1 = board::ticks();
             mpc.prepare(&clock);
             let t2 = board::ticks();
-            let series = if step == 0 {
-                &mut samples.after_jump
+            let count = board::to_count(t1.wrapping_sub(t0));
+            if step == 0 {
+                samples.after_jump.add(count, budget);
             } else {
-                &mut samples.feedback
-            };
-            series.add(board::to_count(t1.wrapping_sub(t0)), budget);
+                samples.feedback.add(count, budget);
+            }
             samples
                 .prepare
                 .add(board::to_count(t2.wrapping_sub(t1)), u32::MAX);
@@ -278,14 +275,17 @@ pub fn is_success(x: &[f32; NX]) -> bool {
 /// preset's weights the acrobot's RTI iterates settle at a local minimum near hanging down
 /// (`q2` about -0.11 rad, 0.1 N m), in f64 on the host as well as in f32 here; a stage cost ten
 /// times weaker against the same terminal cost swings it up within 5 s.
+#[cfg(not(any(feature = "robot-pendubot", feature = "robot-acrobot")))]
 pub const ACROBOT_STAGE_WEIGHTS: [f32; NX] = [10.0, 10.0, 1.0, 1.0];
 /// Input weight of the acrobot: with the preset's 1e-6 the condensed Hessian is badly
 /// conditioned for f32 (400-600 QP failures per run with an earlier QP solver; none now, but the
 /// f32 torques then leave the f64 ones by over 1 % of the limit on 3.3 % of the steps, against
 /// 1.8 % with 1e-4: `tests/tests/f32_vs_f64.rs`).
+#[cfg(not(any(feature = "robot-pendubot", feature = "robot-acrobot")))]
 pub const ACROBOT_INPUT_WEIGHT: f32 = 1e-4;
 
 /// The acrobot preset with [`ACROBOT_STAGE_WEIGHTS`] and [`ACROBOT_INPUT_WEIGHT`].
+#[cfg(not(any(feature = "robot-pendubot", feature = "robot-acrobot")))]
 pub fn acrobot_options() -> ControllerOptions<f32, NU, N> {
     let mut o = ControllerOptions::acrobot();
     o.q = ACROBOT_STAGE_WEIGHTS;

@@ -141,6 +141,8 @@ impl Clock for ModelledClock {
 /// far, so that the budget holds rather than being overrun by the iteration that crosses it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Deadline {
+    was_cut: bool,
+    start: u64,
     at: u64,
     last: u64,
     longest: u64,
@@ -150,6 +152,8 @@ pub struct Deadline {
 impl Deadline {
     /// No budget.
     pub const NONE: Deadline = Deadline {
+        was_cut: false,
+        start: 0,
         at: u64::MAX,
         last: 0,
         longest: 0,
@@ -158,13 +162,20 @@ impl Deadline {
 
     /// `budget_us` microseconds from now on `clock` (`0`: no budget).
     pub fn after<C: Clock>(clock: &C, budget_us: u64) -> Self {
+        Self::since(clock, clock.micros(), budget_us)
+    }
+
+    /// `budget_us` microseconds from `start_us` on `clock` (a reading taken earlier: the
+    /// start of the call; `0`: no budget).
+    pub fn since<C: Clock>(clock: &C, start_us: u64, budget_us: u64) -> Self {
         if budget_us == 0 {
             return Self::NONE;
         }
-        let now = clock.micros();
         Deadline {
-            at: now.saturating_add(budget_us),
-            last: now,
+            was_cut: false,
+            start: start_us,
+            at: start_us.saturating_add(budget_us),
+            last: clock.micros(),
             longest: 0,
             expected: 0,
         }
@@ -179,12 +190,12 @@ impl Deadline {
         let now = clock.micros();
         self.longest = self.longest.max(now.saturating_sub(self.last));
         self.last = now;
-        now.saturating_add(self.longest.max(self.expected)) < self.at
+        now.saturating_add(self.forecast()) < self.at
     }
 
-    /// Whether the budget is spent.
+    /// Whether the budget is spent, or an iteration was [`cut`](Self::cut) short by it.
     pub fn passed<C: Clock>(&self, clock: &C) -> bool {
-        self.at != u64::MAX && clock.micros() >= self.at
+        self.at != u64::MAX && (self.was_cut || clock.micros() >= self.at)
     }
 
     /// Whether `cost_us` more of work ends before the deadline.
@@ -197,6 +208,43 @@ impl Deadline {
     /// knows it.
     pub fn expect(&mut self, iteration_us: u64) {
         self.expected = iteration_us;
+    }
+
+    /// The same deadline, `reserve_us` earlier, for a loop nested inside one step of this one
+    /// (a QP's iterations inside an SQP iteration or an RTI feedback), starting now: it learns
+    /// the length of its own iterations and leaves this one's forecast alone.
+    pub fn nested<C: Clock>(&self, clock: &C, reserve_us: u64) -> Deadline {
+        if self.at == u64::MAX {
+            return Self::NONE;
+        }
+        Deadline {
+            was_cut: false,
+            start: self.start,
+            at: self.at.saturating_sub(reserve_us).max(self.start),
+            last: clock.micros(),
+            longest: 0,
+            expected: 0,
+        }
+    }
+
+    /// Records an iteration cut short by the deadline (its QP stopped): it ran since the last
+    /// [`allows`](Self::allows) and needed more, taken as the longest iteration so far once more,
+    /// so that the forecast built from [`longest`](Self::longest) starts no such iteration in a
+    /// later call where it would not fit; and nothing more of this kind starts in this call
+    /// ([`passed`](Self::passed)).
+    pub fn cut<C: Clock>(&mut self, clock: &C) {
+        if self.at != u64::MAX {
+            let now = clock.micros();
+            self.longest = self.longest.saturating_add(now.saturating_sub(self.last));
+            self.last = now;
+            self.was_cut = true;
+        }
+    }
+
+    /// The forecast of one more iteration that [`allows`](Self::allows) reserves: the longest
+    /// so far or the expected one, us.
+    pub fn forecast(&self) -> u64 {
+        self.longest.max(self.expected)
     }
 
     /// The longest iteration measured so far (`0`: none), us.

@@ -60,6 +60,10 @@
 //! decrease. The working set of the last solve is kept and, with [`CondensingActiveSet::warm_start`],
 //! re-entered at the next solve (dropping rows with negative multipliers until the start is dual
 //! feasible), which in SQP-RTI typically leaves zero or one iteration.
+//!
+//! [`OcpQpSolver::feedback_until`] asks its caller before each iteration (a deadline) and stops
+//! with [`QpStatus::Timeout`]: a dual iterate violates rows, so it is no answer, but the working
+//! set reached is kept and the next solve re-enters it.
 
 // Index loops mirror the matrix formulas of the condensing.
 #![allow(clippy::needless_range_loop)]
@@ -1102,7 +1106,8 @@ impl<
         false
     }
 
-    fn iterate(&mut self) -> (QpStatus, u32) {
+    /// The dual iterations, each only if `more()` allows it.
+    fn iterate(&mut self, more: &mut dyn FnMut() -> bool) -> (QpStatus, u32) {
         /// What ends a dual step short of the full step.
         #[derive(Clone, Copy)]
         enum Block {
@@ -1129,6 +1134,9 @@ impl<
                 iters += 1;
                 if iters > self.settings.max_iterations {
                     return (QpStatus::MaxIterations, iters);
+                }
+                if !more() {
+                    return (QpStatus::Timeout, iters - 1);
                 }
                 let (dd, ee) = self.project(e);
                 let nw = self.w.nw;
@@ -1274,6 +1282,16 @@ impl<
         x0: &[T; NX],
         sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
     ) -> QpStatus {
+        self.feedback_until(qp, x0, sol, &mut || true)
+    }
+
+    fn feedback_until(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N, NC>,
+        x0: &[T; NX],
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
+        more: &mut dyn FnMut() -> bool,
+    ) -> QpStatus {
         sol.iterations = 0;
         if !x0.iter().all(|x| x.is_finite()) {
             return QpStatus::NonFiniteData;
@@ -1293,7 +1311,7 @@ impl<
             self.reset_working_set();
             self.recompute_y();
         }
-        let (mut status, iters) = self.iterate();
+        let (mut status, iters) = self.iterate(more);
         sol.iterations = iters;
         if status == QpStatus::Solved {
             self.resolve_multipliers();
