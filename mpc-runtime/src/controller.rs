@@ -148,6 +148,9 @@ pub struct Mpc<T, M, S, const NX: usize, const NU: usize, const N: usize, const 
     last_call: Option<T>,
     /// RTI: whether the preparation for the next feedback is done.
     prepared: bool,
+    /// RTI: the last preparation failed (its QP could not be condensed or factorised): the next
+    /// call starts the solver again instead of preparing the same iterate once more.
+    preparation_failed: bool,
     /// The interval between the last two solves: the lead time the preparation assumes.
     solve_interval: T,
     /// The input currently held.
@@ -188,6 +191,7 @@ where
             last_solve: None,
             last_call: None,
             prepared: false,
+            preparation_failed: false,
             solve_interval: settings.mpc_cycle_dt,
             u_hold: [T::ZERO; NU],
             last_status: ControlStatus::Held,
@@ -291,6 +295,7 @@ where
         self.last_solve = None;
         self.last_call = None;
         self.prepared = false;
+        self.preparation_failed = false;
         self.u_hold = [T::ZERO; NU];
         self.last_status = ControlStatus::Held;
     }
@@ -399,7 +404,8 @@ where
         let start = clock.micros();
         let status = self.solver.prepare(&self.model, &self.ocp, elapsed, clock);
         self.preparation_us = learn(self.preparation_us, clock.micros().saturating_sub(start));
-        status == NlpStatus::Success
+        self.preparation_failed = status != NlpStatus::Success;
+        !self.preparation_failed
     }
 
     /// After a failure the solver starts again from the measurement, with the inputs of `guess`
@@ -449,6 +455,17 @@ where
                 if warm.is_usable() && deadline.fits(clock, self.rti_step_us()) {
                     self.prepared = self.prepare_timed(clock, T::ZERO);
                 }
+            }
+            if self.preparation_failed && !jumped {
+                // The iterate the last preparation failed on would fail again (a deferred call
+                // keeps it): start from the stored plan, or from the measurement.
+                let guess = if self.has_stored {
+                    self.stored
+                } else {
+                    Trajectory::constant(x)
+                };
+                self.restart_solver(x, &guess);
+                self.preparation_failed = false;
             }
             if !self.prepared {
                 if deadline.fits(clock, self.rti_step_us()) {
@@ -953,6 +970,37 @@ mod tests {
         );
         assert!(solved_after_cut > 0, "no solve after the cuts ({cut})");
         assert!(most_qp_iterations < BUDGET_US as u32);
+    }
+
+    /// A preparation that fails (here on an iterate made non-finite) is not tried again on the
+    /// same iterate: the next call starts the solver from the stored plan and solves. (Before,
+    /// it answered from the stored plan, and a call with no time to prepare kept the failing
+    /// iterate for the next preparation: a chain of fallbacks on the firmware.)
+    #[test]
+    fn the_call_after_a_failed_preparation_starts_again_and_solves() {
+        let mut mpc = Mpc::new(settings(0.0, true), Pendulum { g: 9.81 }, swing_up(), sqp());
+        let plant = Pendulum { g: 9.81 };
+        let mut x = [0.0, 0.0];
+        for k in 0..20 {
+            let u = mpc.step(&x, k as f64 * STEP, false, &NoClock, &NoHooks);
+            assert!(
+                matches!(mpc.last_status(), ControlStatus::Solved(_)),
+                "call {k}"
+            );
+            x = plant.discrete(&x, &u, STEP);
+            if k < 19 {
+                mpc.prepare(&NoClock);
+            }
+        }
+        mpc.solver_mut().iterate_mut().x[5][0] = f64::NAN;
+        mpc.prepare(&NoClock);
+        let u = mpc.step(&x, 20.0 * STEP, false, &NoClock, &NoHooks);
+        assert!(u[0].is_finite());
+        assert!(
+            matches!(mpc.last_status(), ControlStatus::Solved(_)),
+            "{:?}",
+            mpc.last_status()
+        );
     }
 
     #[test]
