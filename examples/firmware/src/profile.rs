@@ -1,13 +1,14 @@
 //! A breakdown of one RTI step into its parts, each counted on its own: the model's RK4
 //! sensitivity, the linearisation (all `N` sensitivities and cost terms), the QP preparation
-//! (condensing and factorisation), the QP feedback (the active-set solve) and one EKF step.
+//! (condensing and factorisation), the QP feedback (the active-set solve), one EKF step and
+//! the tuned pendubot's delay compensation.
 
 use core::hint::black_box;
 
 use mpc_runtime::nlp::{linearize, Trajectory};
 use mpc_runtime::qp::{OcpQp, OcpQpSolution, OcpQpSolver};
 use mpc_runtime::OcpModel;
-use pendulum_controller::estimator::Ekf;
+use pendulum_controller::estimator::{Ekf, InputBuffer};
 use pendulum_controller::ControllerOptions;
 
 use crate::board;
@@ -62,6 +63,19 @@ pub fn run(solver: &mut QpSolver, model: &Robot, options: &ControllerOptions<f32
         black_box(ekf.predict(model, &w.u[0], EKF_STEP, &settings));
         black_box(ekf.update(black_box(&measured), &settings));
     });
+    // The delay compensation of the tuned pendubot (its 25 ms): the state predicted over the
+    // window with the torques applied in it, one 2 ms piece each.
+    let delay = ControllerOptions::<f32, NU, N>::tuned_pendubot().delay_compensation;
+    let mut applied = InputBuffer::<f32, NU>::new();
+    // Whole pieces (12.5 -> 13: the oldest one covers the window's start).
+    let pieces = (delay / EKF_STEP + 0.5) as usize;
+    for i in 0..=pieces {
+        applied.push(i as f32 * EKF_STEP, w.u[i % N]);
+    }
+    let now = pieces as f32 * EKF_STEP;
+    let delay_count = count(|| {
+        black_box(applied.predict(model, black_box(&SWING_STATE), now - delay, now));
+    });
     let unit = board::COUNT_UNIT;
     crate::out!("== breakdown of one RTI step ({}) ==", unit);
     crate::out!("RK4 with sensitivities, one interval: {}", sens);
@@ -72,6 +86,12 @@ pub fn run(solver: &mut QpSolver, model: &Robot, options: &ControllerOptions<f32
         prepared
     );
     crate::out!("EKF predict (2 ms) + update: {}", ekf_count);
+    crate::out!(
+        "delay compensation ({} ms, {} pieces): {}",
+        (delay * 1000.0 + 0.5) as u32,
+        pieces,
+        delay_count
+    );
     crate::out!(
         "QP feedback (cold active set, {} iterations): {}",
         solution.iterations,

@@ -1061,7 +1061,9 @@ pub(crate) fn cost_slope<
     for i in 0..NX {
         d += qp.q_vec_n[i] * step.x_n[i];
     }
-    let soft = |lower: T, upper: T, dv: T| soft_penalty_slope(qp, lower, upper, dv);
+    let soft = |lower: T, upper: T, dv: T| {
+        soft_penalty_slope(qp.soft_linear, qp.soft_quadratic, lower, upper, dv)
+    };
     for k in 1..N {
         for i in (0..NX).filter(|&i| qp.soft[i]) {
             d += soft(qp.lbx[k][i], qp.ubx[k][i], step.x[k][i]);
@@ -1085,30 +1087,18 @@ pub(crate) fn cost_slope<
     d
 }
 
-/// One-sided directional derivative of a soft row's penalty `soft_linear v + soft_quadratic v^2 / 2`,
-/// `v` its violation, for a change `dv` of the row; `lower` and `upper` are the bounds minus the
+/// One-sided directional derivative of a soft row's penalty `linear v + quadratic v^2 / 2`, `v`
+/// its violation, for a change `dv` of the row; `lower` and `upper` are the bounds minus the
 /// row's value (delta form).
-fn soft_penalty_slope<
-    T: Real,
-    const NX: usize,
-    const NU: usize,
-    const N: usize,
-    const NC: usize,
->(
-    qp: &OcpQp<T, NX, NU, N, NC>,
-    lower: T,
-    upper: T,
-    dv: T,
-) -> T {
-    let slope = |v: T| qp.soft_linear + qp.soft_quadratic * v;
+fn soft_penalty_slope<T: Real>(linear: T, quadratic: T, lower: T, upper: T, dv: T) -> T {
     if upper < T::ZERO {
-        slope(-upper) * dv
+        (linear - quadratic * upper) * dv
     } else if lower > T::ZERO {
-        -slope(lower) * dv
+        -(linear + quadratic * lower) * dv
     } else if upper == T::ZERO {
-        qp.soft_linear * dv.max(T::ZERO)
+        linear * dv.max(T::ZERO)
     } else if lower == T::ZERO {
-        qp.soft_linear * (-dv).max(T::ZERO)
+        linear * (-dv).max(T::ZERO)
     } else {
         T::ZERO
     }
