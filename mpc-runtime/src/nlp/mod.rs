@@ -855,29 +855,26 @@ where
         complementarity: T::ZERO,
     };
     // Complementarity of a signed multiplier (positive on the upper side) with its bound
-    // distance, and the violation. A soft bound's slack `s >= 0` adds the conditions
-    // `|l| <= soft_linear` where `s = 0` and `|l| = soft_linear + soft_quadratic s` where `s > 0`
-    // (the penalty's slope), so a bound violated at the optimum leaves no residual.
+    // distance, and the violation. A soft row's slack `s >= 0` (its violation) moves the bound
+    // by `s` and adds the slack's own conditions: `|l| <= soft_linear + soft_quadratic s` and
+    // complementarity `s (soft_linear + soft_quadratic s - |l|) = 0`, so a row violated at the
+    // optimum leaves no residual, nor does one at its bound with a tiny violation of rounding.
     let (soft_linear, soft_quadratic) = (def.soft_linear, def.soft_quadratic);
     let bound = |res: &mut KktResidual<T>, v: T, lb: T, ub: T, l: T, soft: bool| {
-        if !soft {
-            res.inequality = res.inequality.max(lb - v).max(v - ub);
-        }
-        let (over, under) = (v - ub, lb - v);
-        if soft && (over > T::ZERO || under > T::ZERO) {
-            let (s, sign) = if over > T::ZERO {
-                (over, T::ONE)
-            } else {
-                (under, -T::ONE)
-            };
+        let slack = if soft {
+            let s = (v - ub).max(lb - v).max(T::ZERO);
             let slope = soft_linear + soft_quadratic * s;
-            res.complementarity = res.complementarity.max((l - sign * slope).abs());
-            return;
-        }
-        if soft {
-            res.complementarity = res.complementarity.max(l.abs() - soft_linear);
-        }
-        let gap = if l > T::ZERO { ub - v } else { v - lb };
+            res.complementarity = res
+                .complementarity
+                .max(l.abs() - slope)
+                .max((s * (slope - l.abs())).abs());
+            s
+        } else {
+            res.inequality = res.inequality.max(lb - v).max(v - ub);
+            T::ZERO
+        };
+        let distance = if l > T::ZERO { ub - v } else { v - lb };
+        let gap = distance + slack;
         if l != T::ZERO && gap.is_finite() {
             res.complementarity = res.complementarity.max((l * gap).abs());
         }
