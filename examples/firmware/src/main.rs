@@ -34,11 +34,12 @@ use swing_up::{Mpc, QpSolver, Samples, DT, NX};
 const BUDGET_STEP_MEDIAN: u32 = 400_000;
 /// Budget on the stack high-water mark, bytes.
 const BUDGET_STACK: usize = 32 * 1024;
-/// Aims (reported, not asserted): preparation + feedback, feedback, code, static RAM, stack.
-const AIM_STEP: u32 = 168_000;
-const AIM_FEEDBACK: u32 = 30_000;
-const AIM_CODE: usize = 96 * 1024;
-const AIM_STATIC_RAM: usize = 16 * 1024;
+/// Aims (reported, not asserted; those of the speed work, examples/firmware/README.md "Aims"):
+/// preparation + feedback, feedback, code (flash), static RAM, stack.
+const AIM_STEP: u32 = 150_000;
+const AIM_FEEDBACK: u32 = 15_000;
+const AIM_CODE: usize = 128 * 1024;
+const AIM_STATIC_RAM: usize = 32 * 1024;
 const AIM_STACK: usize = 8 * 1024;
 /// How far past its budget an ordinary control call (every one after the first) of a hardware
 /// run may end, in thousandths of the budget: the work after the QP's last iteration (its
@@ -503,13 +504,13 @@ fn main() -> ! {
         static_ram.saturating_sub(size_of::<Mpc<Robot>>() + size_of::<Samples>())
     );
     out!(
-        "aims: code {} <= {}: {}; static RAM without the samples {} <= {}: {}",
+        "aims: code {} <= {}: {}; static RAM {} <= {}: {}",
         sizes.text,
         AIM_CODE,
         verdict(sizes.text <= AIM_CODE),
-        static_ram - size_of::<Samples>(),
+        static_ram,
         AIM_STATIC_RAM,
-        verdict(static_ram - size_of::<Samples>() <= AIM_STATIC_RAM)
+        verdict(static_ram <= AIM_STATIC_RAM)
     );
     out!("result: {}", if ok { "all checks pass" } else { "FAILED" });
     board::exit(ok)
