@@ -738,6 +738,11 @@ pub struct Evaluation<T> {
     pub soft_penalty: T,
 }
 
+/// How far `v` lies outside `[lb, ub]` (zero inside).
+fn violation_of<T: Real>(v: T, lb: T, ub: T) -> T {
+    (lb - v).max(v - ub).max(T::ZERO)
+}
+
 fn bound_violation<T: Real, const NX: usize>(
     x: &[T; NX],
     lb: &[T; NX],
@@ -749,7 +754,7 @@ fn bound_violation<T: Real, const NX: usize>(
     let mut hard = T::ZERO;
     let mut penalty = T::ZERO;
     for i in 0..NX {
-        let v = (lb[i] - x[i]).max(x[i] - ub[i]).max(T::ZERO);
+        let v = violation_of(x[i], lb[i], ub[i]);
         if soft[i] {
             penalty += soft_linear * v + T::lit(0.5) * soft_quadratic * v * v;
         } else {
@@ -784,9 +789,7 @@ where
             violation += (next[i] - target[i]).abs();
         }
         for i in 0..NU {
-            violation += (def.lbu[k][i] - w.u[k][i])
-                .max(w.u[k][i] - def.ubu[k][i])
-                .max(T::ZERO);
+            violation += violation_of(w.u[k][i], def.lbu[k][i], def.ubu[k][i]);
         }
         if k > 0 {
             let (h, p) = bound_violation(
@@ -862,7 +865,7 @@ where
     let (soft_linear, soft_quadratic) = (def.soft_linear, def.soft_quadratic);
     let bound = |res: &mut KktResidual<T>, v: T, lb: T, ub: T, l: T, soft: bool| {
         let slack = if soft {
-            let s = (v - ub).max(lb - v).max(T::ZERO);
+            let s = violation_of(v, lb, ub);
             let slope = soft_linear + soft_quadratic * s;
             res.complementarity = res
                 .complementarity
