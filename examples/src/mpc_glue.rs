@@ -292,6 +292,12 @@ fn estimation_settings<const NU: usize>(o: &ControllerOptions<f64, NU, SHOOTING_
             o.delay_compensation * 1e3
         ));
     }
+    if o.delay_estimation > 0.0 {
+        text.push_str(&format!(
+            ", delay estimated up to {} ms",
+            o.delay_estimation * 1e3
+        ));
+    }
     text
 }
 

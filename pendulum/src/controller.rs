@@ -10,7 +10,7 @@
 //! torques on the two joints.
 
 use crate::estimator::JOINTS;
-use crate::estimator::{Ekf, EkfSettings, InputBuffer};
+use crate::estimator::{DelayEstimator, Ekf, EkfSettings, InputBuffer};
 use crate::options::{ControllerOptions, Estimator, OptionError, QpSolverKind, SolverType, NX};
 use mpc_runtime::controller::{
     seconds_to_us, ControlStatus, Hooks, Mpc, MpcSettings, NlpBackend, WarmStarts,
@@ -69,6 +69,11 @@ pub struct Controller<T, M, S, const NU: usize, const N: usize> {
     /// The state estimator (`estimator = ekf`) and its noise model.
     ekf: Ekf<T>,
     ekf_settings: EkfSettings<T>,
+    /// The online delay estimate (`delay_estimation`).
+    delay: DelayEstimator<T>,
+    /// The delay the state was predicted over at the last call, s (the filter's time line
+    /// lags the call's by it).
+    delay_used: T,
 }
 
 impl<T, M, const NU: usize, const N: usize, const NZ: usize>
@@ -255,6 +260,8 @@ where
             inputs: InputBuffer::new(),
             ekf: Ekf::new(),
             ekf_settings: options.ekf_settings(),
+            delay: DelayEstimator::new(),
+            delay_used: options.delay_compensation,
             options,
         }
     }
@@ -313,6 +320,7 @@ where
         self.mpc.ocp_mut().set_x_ref(&self.options.x_target);
         self.inputs.clear();
         self.ekf.reset();
+        self.delay = DelayEstimator::new();
         if self.options.disturbance_estimation {
             self.mpc.model_mut().set_disturbance(&[T::ZERO; JOINTS]);
         }
@@ -327,6 +335,22 @@ where
     /// (`estimator`) and predicted over `delay_compensation`.
     pub fn solver_state(&self) -> &[T; NX] {
         &self.solver_state
+    }
+
+    /// The delay the measurements are predicted forward over, s: `delay_compensation` plus,
+    /// with `delay_estimation`, the delay estimated online (`docs/estimator.md` §2).
+    pub fn delay(&self) -> T {
+        let estimated = if self.options.delay_estimation > T::ZERO {
+            self.delay.delay(self.options.delay_estimation)
+        } else {
+            T::ZERO
+        };
+        self.options.delay_compensation + estimated
+    }
+
+    /// The online delay estimator (`delay_estimation`), for diagnostics.
+    pub fn delay_estimator(&self) -> &DelayEstimator<T> {
+        &self.delay
     }
 
     /// The upright target the solves aim at now (`x_target`, or with an angle window the one
@@ -350,6 +374,11 @@ where
         }
         let jumped = self.mpc.jumped(t);
         let mut x = self.measured_state(x, jumped);
+        if self.options.delay_estimation > T::ZERO {
+            let longest = self.options.delay_estimation;
+            self.delay
+                .update(self.mpc.model(), &self.inputs, &x, t, longest, jumped);
+        }
         if !jumped {
             self.filter_velocities(&mut x, t);
         }
@@ -393,10 +422,12 @@ where
 
     /// The state the solver is given for the measurement `z` at time `t`
     /// (`docs/estimator.md`): filtered by the EKF on the measurement's (delayed) time line, then
-    /// predicted over `delay_compensation` with the inputs applied meanwhile. After a jump the
-    /// inputs before it are unknown (someone else drove the plant) and the filter starts over.
+    /// predicted over `delay_compensation` (plus the estimated delay, with `delay_estimation`)
+    /// with the inputs applied meanwhile. After a jump the inputs before it are unknown
+    /// (someone else drove the plant) and the filter starts over.
     fn estimate(&mut self, z: &[T; NX], t: T, jumped: bool) -> [T; NX] {
-        let delay = self.options.delay_compensation;
+        let delay = self.delay();
+        let delay_before = core::mem::replace(&mut self.delay_used, delay);
         if jumped {
             self.inputs.clear();
         }
@@ -408,7 +439,7 @@ where
                     let (ekf, model) = (&mut self.ekf, self.mpc.model());
                     let mut ok = true;
                     self.inputs
-                        .for_each_piece(last - delay, t - delay, |u, dt| {
+                        .for_each_piece(last - delay_before, t - delay, |u, dt| {
                             ok = ok && ekf.predict(model, u, dt, &settings);
                         });
                     ok && self.ekf.update(z, &settings)

@@ -129,6 +129,155 @@ impl<T: Real, const NU: usize> InputBuffer<T, NU> {
         self.for_each_piece(from, to, |u, dt| x = model.discrete(&x, u, dt));
         x
     }
+
+    /// The mean input over `[from, to]`, or `None` when the window is empty or reaches before
+    /// the oldest entry (what was applied then is unknown). Scans back from the newest entry,
+    /// so a window near the present costs a few entries.
+    pub fn mean(&self, from: T, to: T) -> Option<[T; NU]> {
+        if self.len == 0 || !(to > from) || from < self.entry(0).0 {
+            return None;
+        }
+        let mut sum = [T::ZERO; NU];
+        let mut end = to;
+        for i in (0..self.len).rev() {
+            let (begin, u) = self.entry(i);
+            if begin >= end {
+                continue;
+            }
+            let held = end - begin.max(from);
+            for (s, v) in sum.iter_mut().zip(u) {
+                *s += *v * held;
+            }
+            if begin <= from {
+                break;
+            }
+            end = begin;
+        }
+        let span = to - from;
+        Some(sum.map(|s| s / span))
+    }
+}
+
+/// Candidate delays of the [`DelayEstimator`]: `j / (DELAY_CANDIDATES - 1)` of the longest
+/// delay for `j = 0 .. DELAY_CANDIDATES` (2 ms apart for the robustness benchmark's 40 ms,
+/// one per 500 Hz call; `docs/estimator.md` §2).
+pub const DELAY_CANDIDATES: usize = 21;
+
+/// Memory of the delay estimator, s: each candidate's squared prediction error is an
+/// exponentially weighted sum over about this long (`docs/estimator.md` §2).
+pub const DELAY_MEMORY: f64 = 0.5;
+
+/// A candidate delay replaces the estimate only when its error is below this fraction of the
+/// estimate's, so that unmodelled effects do not make the estimate wander (`docs/estimator.md`
+/// §2).
+pub const DELAY_SWITCH_RATIO: f64 = 0.8;
+
+/// ... and only when its error is below the estimate's by at least this much, (rad/s)^2 (ten
+/// calls' velocity errors of 3 mrad/s): while the inputs are steady, every candidate predicts
+/// alike and rounding must not choose among them (`docs/estimator.md` §2).
+pub const DELAY_EVIDENCE: f64 = 1e-4;
+
+/// Online estimate of the measurement delay (`delay_estimation`, `docs/estimator.md` §2): for
+/// each candidate delay `d`, how well the model predicts each measurement from the previous one
+/// with the inputs applied `d` earlier. A delayed measurement `z(t) = x(t - d)` follows the
+/// inputs of `d` ago; the candidate whose inputs explain the measured velocities best is the
+/// delay.
+#[derive(Clone, Copy, Debug)]
+pub struct DelayEstimator<T> {
+    error: [T; DELAY_CANDIDATES],
+    chosen: usize,
+    last: Option<([T; NX], T)>,
+}
+
+impl<T: Real> Default for DelayEstimator<T> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<T: Real> DelayEstimator<T> {
+    /// No delay estimated yet (the estimate is zero).
+    pub fn new() -> Self {
+        Self {
+            error: [T::ZERO; DELAY_CANDIDATES],
+            chosen: 0,
+            last: None,
+        }
+    }
+
+    /// The estimated delay, s, for candidates spread over `[0, longest]`.
+    pub fn delay(&self, longest: T) -> T {
+        longest * T::lit(self.chosen as f64 / (DELAY_CANDIDATES - 1) as f64)
+    }
+
+    /// Each candidate's weighted sum of squared velocity prediction errors, (rad/s)^2, the
+    /// shortest delay first: for diagnostics.
+    pub fn errors(&self) -> &[T; DELAY_CANDIDATES] {
+        &self.error
+    }
+
+    /// Feeds the measurement `z` at time `t`, with `inputs` the inputs applied before `t`.
+    /// After a jump (`jumped`: someone else drove the plant) the measurement only starts the
+    /// next comparison; the estimate and its errors are kept (the delay outlives a reset).
+    pub fn update<M: OcpModel<T, NX, NU>, const NU: usize>(
+        &mut self,
+        model: &M,
+        inputs: &InputBuffer<T, NU>,
+        z: &[T; NX],
+        t: T,
+        longest: T,
+        jumped: bool,
+    ) {
+        let last = self.last.replace((*z, t));
+        let Some((z0, t0)) = last.filter(|_| !jumped) else {
+            return;
+        };
+        let dt = t - t0;
+        if !(dt > T::ZERO) {
+            return;
+        }
+        let spacing = longest / T::lit((DELAY_CANDIDATES - 1) as f64);
+        let mut means = [[T::ZERO; NU]; DELAY_CANDIDATES];
+        for (j, mean) in means.iter_mut().enumerate() {
+            let d = spacing * T::lit(j as f64);
+            match inputs.mean(t0 - d, t - d) {
+                Some(m) => *mean = m,
+                None => return,
+            }
+        }
+        // The prediction with the undelayed inputs, and its change for another candidate's.
+        let s = model.discrete_sensitivity(&z0, &means[0], dt);
+        let forget = (T::ONE - dt / T::lit(DELAY_MEMORY)).max(T::ZERO);
+        for (error, mean) in self.error.iter_mut().zip(&means) {
+            let mut e = T::ZERO;
+            // The velocities: the inputs act on them first.
+            for i in NX / 2..NX {
+                let mut predicted = s.x_next[i];
+                for c in 0..NU {
+                    predicted += s.b[i][c] * (mean[c] - means[0][c]);
+                }
+                let r = z[i] - predicted;
+                e += r * r;
+            }
+            *error = forget * *error + e;
+        }
+        if !self.error.iter().all(|e| e.is_finite()) {
+            *self = Self::new();
+            return;
+        }
+        let mut best = 0;
+        for j in 1..DELAY_CANDIDATES {
+            if self.error[j] < self.error[best] {
+                best = j;
+            }
+        }
+        let current = self.error[self.chosen];
+        if self.error[best] < T::lit(DELAY_SWITCH_RATIO) * current
+            && current - self.error[best] > T::lit(DELAY_EVIDENCE)
+        {
+            self.chosen = best;
+        }
+    }
 }
 
 /// The noise model of the filter (the controller's options `process_noise`,
@@ -690,6 +839,23 @@ mod tests {
         }
         assert_eq!(b.len(), INPUT_BUFFER_LEN);
         assert_eq!(b.entry(0).0, 10.0 + INPUT_BUFFER_LEN as f64);
+    }
+
+    #[test]
+    fn the_buffer_means_its_inputs_over_a_window_it_covers() {
+        let mut b = InputBuffer::<f64, 1>::new();
+        assert_eq!(b.mean(0.0, 1.0), None);
+        b.push(1.0, [10.0]);
+        b.push(2.0, [20.0]);
+        b.push(3.0, [30.0]);
+        // Within one piece, across two, across all three and past the newest.
+        assert_eq!(b.mean(1.25, 1.75), Some([10.0]));
+        assert_eq!(b.mean(1.5, 2.5), Some([15.0]));
+        assert_eq!(b.mean(1.0, 3.5), Some([(10.0 + 20.0 + 30.0 * 0.5) / 2.5]));
+        assert_eq!(b.mean(2.0, 3.0), Some([20.0]));
+        // Before the oldest entry nothing is known; an empty window has no mean.
+        assert_eq!(b.mean(0.5, 1.5), None);
+        assert_eq!(b.mean(2.0, 2.0), None);
     }
 
     #[test]

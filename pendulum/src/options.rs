@@ -189,6 +189,10 @@ pub struct ControllerOptions<T, const NU: usize, const N: usize> {
     /// it through the prediction model with the inputs applied meanwhile
     /// (`docs/estimator.md` §2).
     pub delay_compensation: T,
+    /// Longest measurement delay the controller estimates online, s (`delay_estimation`, 0:
+    /// none): the delay compensation then predicts over `delay_compensation` plus the
+    /// estimated delay (`docs/estimator.md` §2).
+    pub delay_estimation: T,
     /// What the solver sees as the current state (`estimator`).
     pub estimator: Estimator,
     /// The estimator also estimates a constant disturbance torque per joint, which the
@@ -568,6 +572,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
             q_final: seed::Q_FINAL.map(lit),
             x_target: [lit(core::f64::consts::PI), T::ZERO, T::ZERO, T::ZERO],
             delay_compensation: T::ZERO,
+            delay_estimation: T::ZERO,
             estimator: Estimator::None,
             disturbance_estimation: false,
             process_noise: noise::diagonal(noise::PROCESS),
@@ -748,6 +753,17 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         check(
             "delay_compensation",
             self.delay_compensation,
+            DELAY_COMPENSATION,
+        )?;
+        check(
+            "delay_estimation",
+            self.delay_estimation,
+            DELAY_COMPENSATION,
+        )?;
+        // Both delays are predicted over with the inputs of the same buffer.
+        check(
+            "delay_compensation + delay_estimation",
+            self.delay_compensation + self.delay_estimation,
             DELAY_COMPENSATION,
         )?;
         check_covariance("process_noise", &self.process_noise)?;

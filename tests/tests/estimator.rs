@@ -8,6 +8,7 @@ use mpc_runtime::{OcpModel, Real};
 use pendulum_controller::estimator::{cholesky, Disturbed, Ekf, EkfSettings};
 use pendulum_controller::{Controller, ControllerOptions, Estimator, OptionError, QpBackend, NX};
 use rand::{Rng, SeedableRng};
+use std::f64::consts::PI;
 
 const N: usize = 20;
 /// Dense-QP capacity: one input per node plus one slack per soft velocity-bound row.
@@ -267,10 +268,68 @@ fn delay_compensation_is_exact_with_the_plant_as_model() {
     }
 }
 
+/// Longest delay the estimation test's controller considers, s (the robustness benchmark's
+/// longest, `docs/protocols.md` §4).
+const LONGEST_DELAY: f64 = 0.04;
+/// Time the delay estimate may take to settle in the estimation test, s.
+const DELAY_SETTLING: f64 = 1.0;
+
+/// Model = plant, a pure delay of the whole state of 0, 6, 10, 14 and 20 steps and no
+/// compensation configured: `delay_estimation` finds the delay within a second of the
+/// swing-up (exactly the candidate, never another one after that), the state the solver gets
+/// is then the true current state to 1e-9, and without a delay the estimate is zero at every
+/// call.
+#[test]
+fn delay_estimation_finds_a_pure_delay_with_the_plant_as_model() {
+    for (name, options) in [
+        ("pendubot", ControllerOptions::<f64, 1, N>::tuned_pendubot()),
+        ("acrobot", ControllerOptions::<f64, 1, N>::tuned_acrobot()),
+    ] {
+        for steps in [0, 6, 10, 14, 20] {
+            let p = params();
+            let model = generated::two_input::Model { p };
+            let mut o = options.clone();
+            o.delay_compensation = 0.0;
+            o.delay_estimation = LONGEST_DELAY;
+            let mut c = build(o.clone(), Disturbed::new(model, o.actuation));
+            let mut history = vec![[0.0; NX]; steps + 1];
+            let mut x = [0.0; NX];
+            let truth = steps as f64 * DT;
+            let mut worst = 0.0f64;
+            for k in 0..1500 {
+                let t = k as f64 * DT;
+                let z = history[history.len() - 1 - steps];
+                let tau = c.control(&z, t, &NoClock);
+                if steps == 0 {
+                    assert_eq!(c.delay(), 0.0, "{name}: a delay found where there is none");
+                }
+                if t >= DELAY_SETTLING {
+                    assert!(
+                        (c.delay() - truth).abs() < 1e-12,
+                        "{name}, {steps} steps: estimate {} s at {t} s",
+                        c.delay()
+                    );
+                    for i in 0..NX {
+                        let mut e = c.solver_state()[i] - x[i];
+                        if i < 2 {
+                            // The controller's angles are on a branch of its own.
+                            e = (e + PI).rem_euclid(2.0 * PI) - PI;
+                        }
+                        worst = worst.max(e.abs());
+                    }
+                }
+                x = model.discrete(&x, &tau, DT);
+                history.push(x);
+            }
+            assert!(worst <= DELAY_TOLERANCE, "{name}, {steps} steps: {worst}");
+        }
+    }
+}
+
 #[test]
 fn bad_covariances_are_rejected_naming_the_option() {
     type Breaker = fn(&mut ControllerOptions<f64, 1, N>);
-    let cases: [(&str, Breaker); 6] = [
+    let cases: [(&str, Breaker); 8] = [
         ("process_noise", |o| o.process_noise[2][2] = -1.0),
         ("process_noise", |o| o.process_noise[0][1] = 0.5),
         ("measurement_noise", |o| o.measurement_noise[3][3] = 0.0),
@@ -282,6 +341,11 @@ fn bad_covariances_are_rejected_naming_the_option() {
             o.disturbance_noise[1][1] = f64::NAN
         }),
         ("delay_compensation", |o| o.delay_compensation = 0.5),
+        ("delay_estimation", |o| o.delay_estimation = -0.01),
+        ("delay_compensation + delay_estimation", |o| {
+            o.delay_compensation = 0.06;
+            o.delay_estimation = 0.06;
+        }),
     ];
     for (name, break_it) in cases {
         let mut o = ControllerOptions::<f64, 1, N>::tuned_pendubot();
