@@ -130,31 +130,39 @@ impl<T: Real, const NU: usize> InputBuffer<T, NU> {
         x
     }
 
-    /// The mean input over `[from, to]`, or `None` when the window is empty or reaches before
-    /// the oldest entry (what was applied then is unknown). Scans back from the newest entry,
-    /// so a window near the present costs a few entries.
-    pub fn mean(&self, from: T, to: T) -> Option<[T; NU]> {
-        if self.len == 0 || !(to > from) || from < self.entry(0).0 {
+    /// `out[k]`: the integral of the input from `times[k]` to `to`, for `times` in decreasing
+    /// order and none after `to`; `None` when one reaches before the oldest entry (what was
+    /// applied then is unknown). One scan back from the newest entry for all of them.
+    pub fn integrals_back<const K: usize>(&self, to: T, times: &[T; K]) -> Option<[[T; NU]; K]> {
+        let mut out = [[T::ZERO; NU]; K];
+        if self.len == 0 {
             return None;
         }
-        let mut sum = [T::ZERO; NU];
-        let mut end = to;
-        for i in (0..self.len).rev() {
-            let (begin, u) = self.entry(i);
-            if begin >= end {
-                continue;
-            }
-            let held = end - begin.max(from);
-            for (s, v) in sum.iter_mut().zip(u) {
-                *s += *v * held;
-            }
-            if begin <= from {
-                break;
-            }
-            end = begin;
+        let mut i = self.len - 1;
+        while i > 0 && self.entry(i).0 >= to {
+            i -= 1;
         }
-        let span = to - from;
-        Some(sum.map(|s| s / span))
+        // `acc` is the integral from `end` to `to`; entry `i` is held over `[begin_i, end]`.
+        let mut acc = [T::ZERO; NU];
+        let mut end = to;
+        for (k, &from) in times.iter().enumerate() {
+            if from > end || from < self.entry(0).0 {
+                return None;
+            }
+            while self.entry(i).0 > from {
+                let (begin, u) = self.entry(i);
+                for (a, v) in acc.iter_mut().zip(u) {
+                    *a += *v * (end - begin);
+                }
+                end = begin;
+                i -= 1;
+            }
+            let u = self.entry(i).1;
+            for c in 0..NU {
+                out[k][c] = acc[c] + u[c] * (end - from);
+            }
+        }
+        Some(out)
     }
 }
 
@@ -236,15 +244,19 @@ impl<T: Real> DelayEstimator<T> {
         if !(dt > T::ZERO) {
             return;
         }
+        // Candidate j's window is [t0 - d_j, t - d_j]: its mean input from two integrals back
+        // to the window's ends.
         let spacing = longest / T::lit((DELAY_CANDIDATES - 1) as f64);
-        let mut means = [[T::ZERO; NU]; DELAY_CANDIDATES];
-        for (j, mean) in means.iter_mut().enumerate() {
-            let d = spacing * T::lit(j as f64);
-            match inputs.mean(t0 - d, t - d) {
-                Some(m) => *mean = m,
-                None => return,
-            }
-        }
+        let delays: [T; DELAY_CANDIDATES] = core::array::from_fn(|j| spacing * T::lit(j as f64));
+        let (Some(to_start), Some(to_end)) = (
+            inputs.integrals_back(t, &delays.map(|d| t0 - d)),
+            inputs.integrals_back(t, &delays.map(|d| t - d)),
+        ) else {
+            return;
+        };
+        let means: [[T; NU]; DELAY_CANDIDATES] = core::array::from_fn(|j| {
+            core::array::from_fn(|c| (to_start[j][c] - to_end[j][c]) / dt)
+        });
         // The prediction with the undelayed inputs, and its change for another candidate's.
         let s = model.discrete_sensitivity(&z0, &means[0], dt);
         let forget = (T::ONE - dt / T::lit(DELAY_MEMORY)).max(T::ZERO);
@@ -842,20 +854,24 @@ mod tests {
     }
 
     #[test]
-    fn the_buffer_means_its_inputs_over_a_window_it_covers() {
+    fn the_buffer_integrates_its_inputs_back_from_a_time() {
         let mut b = InputBuffer::<f64, 1>::new();
-        assert_eq!(b.mean(0.0, 1.0), None);
+        assert_eq!(b.integrals_back(1.0, &[0.5]), None);
         b.push(1.0, [10.0]);
         b.push(2.0, [20.0]);
         b.push(3.0, [30.0]);
-        // Within one piece, across two, across all three and past the newest.
-        assert_eq!(b.mean(1.25, 1.75), Some([10.0]));
-        assert_eq!(b.mean(1.5, 2.5), Some([15.0]));
-        assert_eq!(b.mean(1.0, 3.5), Some([(10.0 + 20.0 + 30.0 * 0.5) / 2.5]));
-        assert_eq!(b.mean(2.0, 3.0), Some([20.0]));
-        // Before the oldest entry nothing is known; an empty window has no mean.
-        assert_eq!(b.mean(0.5, 1.5), None);
-        assert_eq!(b.mean(2.0, 2.0), None);
+        // Back from past the newest entry: within one piece, across two, to the oldest's start.
+        let i = b.integrals_back(3.5, &[3.25, 2.5, 2.0, 1.0]).unwrap();
+        assert_eq!(
+            i,
+            [[7.5], [15.0 + 10.0], [15.0 + 20.0], [15.0 + 20.0 + 10.0]]
+        );
+        // From inside a piece, and a time equal to `to`.
+        let i = b.integrals_back(2.5, &[2.5, 1.5]).unwrap();
+        assert_eq!(i, [[0.0], [10.0 + 5.0]]);
+        // Before the oldest entry nothing is known; times must not pass `to`.
+        assert_eq!(b.integrals_back(3.5, &[2.0, 0.5]), None);
+        assert_eq!(b.integrals_back(2.0, &[2.5]), None);
     }
 
     #[test]

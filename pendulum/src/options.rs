@@ -191,7 +191,8 @@ pub struct ControllerOptions<T, const NU: usize, const N: usize> {
     pub delay_compensation: T,
     /// Longest measurement delay the controller estimates online, s (`delay_estimation`, 0:
     /// none): the delay compensation then predicts over `delay_compensation` plus the
-    /// estimated delay (`docs/estimator.md` §2).
+    /// estimated delay, so `delay_compensation` is then the lead beyond the delay the
+    /// measurements show (`docs/estimator.md` §2).
     pub delay_estimation: T,
     /// What the solver sees as the current state (`estimator`).
     pub estimator: Estimator,
@@ -512,6 +513,12 @@ mod tuned {
     /// criterion from 15 to 19 of 21 levels, but any of it costs the competition
     /// (`docs/estimator.md` §5).
     pub const PENDUBOT_DELAY_COMPENSATION: f64 = 0.025;
+    /// The acrobot's `delay_estimation`, s: the robustness benchmark's longest delay
+    /// (`docs/protocols.md` §4). Robustness (seed 0, full grid): time delay 71.4 % -> 100 %,
+    /// overall 0.901 -> 0.948, the other criteria unchanged; both competition stages' scores
+    /// (seeds 0-9) unchanged to the last digit, since without a delay the estimate stays zero
+    /// (`docs/estimator.md` §2).
+    pub const ACROBOT_DELAY_ESTIMATION: f64 = 0.04;
 }
 
 /// The real robot's limits as the hardware presets keep to them (`docs/protocols.md` §5).
@@ -599,7 +606,8 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// reset: competition score 0.62 against 0.73) with a solve every simulator step (500 Hz), a
     /// longer horizon, which the elbow needs to swing the arm up from rest (with 0.5 s it stalls
     /// hanging down), lighter velocity weights, measured angles taken near the target, and the
-    /// EKF (`tuned::ESTIMATOR`, `docs/estimator.md`).
+    /// EKF (`tuned::ESTIMATOR`, `docs/estimator.md`) and the delay estimated online
+    /// (`tuned::ACROBOT_DELAY_ESTIMATION`).
     pub fn tuned_acrobot() -> Self {
         let mut o = Self::acrobot();
         o.tuned_estimator();
@@ -608,6 +616,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         o.solver_type = SolverType::Sqp;
         o.wrap_measurement = true;
         o.q = tuned::Q.map(T::lit);
+        o.delay_estimation = T::lit(tuned::ACROBOT_DELAY_ESTIMATION);
         o
     }
 
@@ -632,7 +641,12 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// `hardware::NLP_MAX_ITER` iterations within a 1.5 ms budget). The host predicts with
     /// model 1.0.
     pub fn hardware_acrobot() -> Self {
-        Self::hardware(Self::tuned_acrobot())
+        let mut o = Self::hardware(Self::tuned_acrobot());
+        // No delay estimation: the stage's simulation has no delay (its scores are the same
+        // with it, seeds 0-9), and on the M4F its 7 000 instructions per call pushed a control
+        // call to 262 700, past the 1.5 ms budget and its margin (`docs/estimator.md` §2).
+        o.delay_estimation = T::ZERO;
+        o
     }
 
     /// What we would run on the real robot, for the pendubot (see

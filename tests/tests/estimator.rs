@@ -243,6 +243,8 @@ fn delay_compensation_is_exact_with_the_plant_as_model() {
         let model = generated::two_input::Model { p };
         let mut o = options;
         o.delay_compensation = DELAY_STEPS as f64 * DT;
+        // The delay is known here; an estimate would be added to it.
+        o.delay_estimation = 0.0;
         let mut c = build(o.clone(), Disturbed::new(model, o.actuation));
         let mut history = vec![[0.0; NX]; DELAY_STEPS + 1];
         let mut x = [0.0; NX];
