@@ -732,7 +732,7 @@ const CYCLE_TOLERANCE: f64 = 1e-3;
 /// measurement forgetting `1 / FORGET` of the old forecast, and counting at most `SPIKE` times
 /// the forecast (a one-off preemption of the host must not stop the warm starts for good). The
 /// first measurement is taken as it is.
-fn learn(forecast: u64, us: u64) -> u64 {
+pub(crate) fn learn(forecast: u64, us: u64) -> u64 {
     const FORGET: u64 = 8;
     const SPIKE: u64 = 4;
     match (forecast, us) {

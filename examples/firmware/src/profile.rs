@@ -53,6 +53,12 @@ pub fn run(solver: &mut QpSolver, model: &Robot, options: &ControllerOptions<f32
     let fb = count(|| {
         black_box(solver.feedback(&qp, &x0, &mut solution));
     });
+    let cold_iterations = solution.iterations;
+    // The RTI case: the same QP prepared again and solved from the working set just found.
+    prepared &= solver.prepare(&qp).is_ok();
+    let fb_warm = count(|| {
+        black_box(solver.feedback(&qp, &x0, &mut solution));
+    });
     // One EKF step as the acrobot's hardware preset runs it (one 2 ms prediction piece and the
     // update), with the options' filter settings whether or not the case runs the filter.
     let settings = ControllerOptions::<f32, NU, N>::hardware_acrobot().ekf_settings();
@@ -94,7 +100,12 @@ pub fn run(solver: &mut QpSolver, model: &Robot, options: &ControllerOptions<f32
     );
     crate::out!(
         "QP feedback (cold active set, {} iterations): {}",
-        solution.iterations,
+        cold_iterations,
         fb
+    );
+    crate::out!(
+        "QP feedback (warm start from that working set, re-prepared, {} iterations): {}",
+        solution.iterations,
+        fb_warm
     );
 }

@@ -180,8 +180,15 @@ where
         clock: &C,
         deadline: &Deadline,
     ) -> NlpStatus {
-        let mut qp_deadline = deadline.nested(clock, 0);
+        // An iteration starts only if the longest of this call or of the last calls fits (the
+        // work before the first iteration, the warm start, can be shorter than an iteration),
+        // with as much again left for the work after the last one (the expansion, the step).
+        let forecast = self.qp_iteration_us;
+        let mut qp_deadline = deadline.nested(clock, forecast);
+        qp_deadline.expect(forecast);
         let status = self.rti_feedback(x0, &mut || qp_deadline.allows(clock));
+        self.qp_iteration_us =
+            crate::controller::learn(self.qp_iteration_us, qp_deadline.longest());
         clock.charge(
             cost::QP_SOLVE_US + cost::QP_ITERATION_US * u64::from(self.stats.qp_iterations),
         );

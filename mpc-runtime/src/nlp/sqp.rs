@@ -61,6 +61,9 @@ pub struct SqpSolver<T, S, const NX: usize, const NU: usize, const N: usize, con
     pub(super) step: OcpQpSolution<T, NX, NU, N, NC>,
     trial: Trajectory<T, NX, NU, N>,
     merit_penalty: T,
+    /// The forecast of one QP iteration of an RTI feedback from earlier calls, us (`0`: none;
+    /// see [`crate::controller::learn`]).
+    pub(super) qp_iteration_us: u64,
 }
 
 impl<T, S, const NX: usize, const NU: usize, const N: usize, const NC: usize>
@@ -82,6 +85,7 @@ where
             step: OcpQpSolution::new(),
             trial: Trajectory::constant(&zero),
             merit_penalty: T::ZERO,
+            qp_iteration_us: 0,
         }
     }
 

@@ -81,10 +81,36 @@ pub(crate) fn node_bounds<
     }
 }
 
+/// The states `xs[k] = x_k` (`x_0 = x0`) and `x_n = x_N` of the inputs `u` by forward
+/// simulation of the QP's dynamics.
+#[inline(always)]
+pub(crate) fn simulate<
+    T: Real,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NC: usize,
+>(
+    qp: &OcpQp<T, NX, NU, N, NC>,
+    x0: &[T; NX],
+    u: &[[T; NU]; N],
+    xs: &mut [[T; NX]; N],
+    x_n: &mut [T; NX],
+) {
+    let mut x = *x0;
+    for k in 0..N {
+        xs[k] = x;
+        let mut nx = qp.c[k];
+        for (i, ni) in nx.iter_mut().enumerate() {
+            *ni += dot(&qp.a[k][i], &x) + dot(&qp.b[k][i], &u[k]);
+        }
+        x = nx;
+    }
+    *x_n = x;
+}
+
 /// Given `sol.u`, `x0` and the bound multipliers in `sol`, fills the states by forward
-/// simulation and the dynamics multipliers by the backward sweep of the stationarity
-/// conditions in the states
-/// (`pi_{k-1} = Q_k x_k + S_k' u_k + q_k + A_k' pi_k + lam_x_k + C_k' lam_g_k`).
+/// simulation and the dynamics multipliers by [`expand_pi`].
 pub(crate) fn expand_states_and_pi<
     T: Real,
     const NX: usize,
@@ -96,17 +122,24 @@ pub(crate) fn expand_states_and_pi<
     x0: &[T; NX],
     sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
 ) {
+    simulate(qp, x0, &sol.u, &mut sol.x, &mut sol.x_n);
+    expand_pi(qp, sol);
+}
+
+/// Given the primal trajectory and the bound multipliers in `sol`, fills the dynamics
+/// multipliers by the backward sweep of the stationarity conditions in the states
+/// (`pi_{k-1} = Q_k x_k + S_k' u_k + q_k + A_k' pi_k + lam_x_k + C_k' lam_g_k`).
+pub(crate) fn expand_pi<
+    T: Real,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NC: usize,
+>(
+    qp: &OcpQp<T, NX, NU, N, NC>,
+    sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
+) {
     let z = T::ZERO;
-    let mut x = *x0;
-    for k in 0..N {
-        sol.x[k] = x;
-        let mut nx = qp.c[k];
-        for (i, ni) in nx.iter_mut().enumerate() {
-            *ni += dot(&qp.a[k][i], &x) + dot(&qp.b[k][i], &sol.u[k]);
-        }
-        x = nx;
-    }
-    sol.x_n = x;
     if N == 0 {
         return;
     }

@@ -71,7 +71,7 @@
 use super::blocked::{
     cholesky_blocked, inverse_blocked, solve_rows_blocked, substitute_transposed,
 };
-use super::common::{check_data, expand_states_and_pi, node_bounds};
+use super::common::{check_data, expand_pi, node_bounds, simulate};
 use super::dense::{axpy, backward_solve_transposed, dot, forward_solve};
 use super::{OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
 use crate::real::Real;
@@ -201,10 +201,11 @@ struct Condensed<
     l_over_q: T,
     /// `soft_linear`: the multiplier at which a soft row switches mode.
     cap: T,
-    /// `y`-space bounds of input rows.
+    /// The bounds of the input rows (`ubu`, `lbu` at position `id` of `v`); their `y`-space
+    /// bounds are formed only for the rows that need them ([`Self::bound`]).
     bu: [T; NZ],
     bl: [T; NZ],
-    /// `y`-space bounds of state rows in hard mode.
+    /// The bounds of the state rows (`ubx`, `lbx` of node `k + 1`).
     sbu: [[T; NX]; N],
     sbl: [[T; NX]; N],
     /// `L^{-1} (C_k Gamma_k + D_k E_k)[r, :]`, nonzero in entries `row_start(k)..nv`.
@@ -215,7 +216,7 @@ struct Condensed<
     /// Whether general row `(k, r)` has a finite bound, and its slack index or [`NO_SLACK`].
     has_g: [[bool; NC]; N],
     gslack: [[usize; NC]; N],
-    /// `y`-space bounds of general rows in hard mode.
+    /// The bounds of the general rows (`ug`, `lg`).
     gbu: [[T; NC]; N],
     gbl: [[T; NC]; N],
 }
@@ -402,35 +403,83 @@ impl<
         }
     }
 
-    fn bound(&self, e: Entry) -> T {
-        if self.nv <= e.id && e.id < NZ {
-            -self.l_over_q
-        } else if e.id < NZ {
-            if e.upper {
-                self.bu[e.id]
-            } else {
-                self.bl[e.id]
-            }
+    /// Whether row `e`'s side has a finite bound (independent of `x0`).
+    fn has_bound(&self, e: Entry) -> bool {
+        let (upper, lower) = if e.id < NZ {
+            (self.bu[e.id], self.bl[e.id])
         } else {
-            let (upper, lower) = match locate::<NX, N, NZ, NC>(e.id) {
-                Located::State(k, i) => (&self.sbu[k][i], &self.sbl[k][i]),
-                Located::General(k, r) => (&self.gbu[k][r], &self.gbl[k][r]),
-            };
-            let b = if e.upper { *upper } else { *lower };
-            if e.elastic {
-                b - self.l_over_q
-            } else {
-                b
+            match locate::<NX, N, NZ, NC>(e.id) {
+                Located::State(k, i) => (self.sbu[k][i], self.sbl[k][i]),
+                Located::General(k, r) => (self.gbu[k][r], self.gbl[k][r]),
             }
+        };
+        if e.upper {
+            upper.is_finite()
+        } else {
+            lower.is_finite()
+        }
+    }
+
+    /// The `y`-space bound `b` of row `e` (`m' y <= b`) for `x0` and `f = L^{-1} g(x0)`: the
+    /// primal bound moved by the row's offset at `x0` and by `m' f` (infinite for an absent
+    /// side).
+    fn bound(&self, e: Entry, f: &[T; NZ], x0: &[T; NX]) -> T {
+        let nv = self.nv;
+        if nv <= e.id && e.id < NZ {
+            return -self.l_over_q;
+        }
+        // `(ub, lb, offset, m' f)` of the unsigned row.
+        let (ub, lb, off, mf) = if e.id < NZ {
+            let id = e.id;
+            let mf = dot(&self.linv[id][id..nv], &f[id..nv]);
+            (self.bu[id], self.bl[id], T::ZERO, mf)
+        } else {
+            match locate::<NX, N, NZ, NC>(e.id) {
+                Located::State(k, i) => {
+                    let lo = row_start::<NU, N>(k);
+                    let off = dot(&self.phi[k][i], x0) + self.phi_c[k][i];
+                    let mf = dot(&self.srow[k][i][lo..nv], &f[lo..nv]);
+                    (self.sbu[k][i], self.sbl[k][i], off, mf)
+                }
+                Located::General(k, r) => {
+                    let lo = row_start::<NU, N>(k);
+                    let off = dot(&self.gphi[k][r], x0) + self.gphic[k][r];
+                    let mf = dot(&self.grow[k][r][lo..nv], &f[lo..nv]);
+                    (self.gbu[k][r], self.gbl[k][r], off, mf)
+                }
+            }
+        };
+        let b = if e.upper {
+            if ub.is_finite() {
+                ub - off + mf
+            } else {
+                T::INFINITY
+            }
+        } else if lb.is_finite() {
+            off - lb - mf
+        } else {
+            T::INFINITY
+        };
+        if e.elastic {
+            b - self.l_over_q
+        } else {
+            b
         }
     }
 }
 
 /// The working set and the feedback workspace.
 #[derive(Clone)]
-struct Work<T, const NX: usize, const N: usize, const NZ: usize, const NC: usize> {
+struct Work<T, const NX: usize, const NU: usize, const N: usize, const NZ: usize, const NC: usize> {
+    /// The initial state of the solve.
+    x0: [T; NX],
     /// `L^{-1} g(x0)` (inputs, then slacks).
     f: [T; NZ],
+    /// The primal trajectory of `y` ([`CondensingActiveSet::primal`]): the inputs, the states
+    /// `x_0..x_{N-1}` and `x_N`.
+    u: [[T; NU]; N],
+    x: [[T; NX]; N],
+    x_n: [T; NX],
     y: [T; NZ],
     z: [T; NZ],
     g: [T; NZ],
@@ -448,13 +497,23 @@ struct Work<T, const NX: usize, const N: usize, const NZ: usize, const NC: usize
     in_g: [[bool; NC]; N],
 }
 
-impl<T: Real, const NX: usize, const N: usize, const NZ: usize, const NC: usize>
-    Work<T, NX, N, NZ, NC>
+impl<
+        T: Real,
+        const NX: usize,
+        const NU: usize,
+        const N: usize,
+        const NZ: usize,
+        const NC: usize,
+    > Work<T, NX, NU, N, NZ, NC>
 {
     fn new() -> Self {
         let z = T::ZERO;
         Self {
+            x0: [z; NX],
             f: [z; NZ],
+            u: [[z; NU]; N],
+            x: [[z; NX]; N],
+            x_n: [z; NX],
             y: [z; NZ],
             z: [z; NZ],
             g: [z; NZ],
@@ -543,7 +602,7 @@ pub struct CondensingActiveSet<
     /// Start each feedback from the working set of the previous one.
     pub warm_start: bool,
     d: Condensed<T, NX, NU, N, NZ, NC>,
-    w: Work<T, NX, N, NZ, NC>,
+    w: Work<T, NX, NU, N, NZ, NC>,
 }
 
 impl<
@@ -810,79 +869,74 @@ impl<
         d.inv_sqrt_q = T::ONE / q.sqrt();
         d.l_over_q = qp.soft_linear / q;
         d.cap = qp.soft_linear;
+        // The bounds (their `y`-space form depends on `x0`: `Condensed::bound`).
+        for k in 0..N {
+            for c in 0..NU {
+                let id = pos::<NU, N>(k, c);
+                d.bu[id] = qp.ubu[k][c];
+                d.bl[id] = qp.lbu[k][c];
+            }
+            let (lb, ub) = node_bounds(qp, k + 1);
+            d.sbu[k] = *ub;
+            d.sbl[k] = *lb;
+            d.gbu[k] = qp.ug[k];
+            d.gbl[k] = qp.lg[k];
+        }
         d.prepared = true;
+        if self.warm_start {
+            self.reenter_working_set();
+        } else {
+            self.reset_working_set();
+        }
         Ok(())
     }
 
-    /// Forms the `y`-space bounds for `x0`.
-    fn embed(&mut self, qp: &OcpQp<T, NX, NU, N, NC>, x0: &[T; NX]) {
-        let d = &mut self.d;
+    /// Stores `x0` and forms `f = L^{-1} g(x0)`: all the `y`-space bounds need (they are formed
+    /// only for the rows in or entering the working set, [`Condensed::bound`]).
+    fn embed(&mut self, x0: &[T; NX]) {
+        let d = &self.d;
         let w = &mut self.w;
-        let nv = d.nv;
-        let inf = T::INFINITY;
-        for r in 0..nv {
+        w.x0 = *x0;
+        for r in 0..d.nv {
             w.f[r] = d.f0[r] + dot(&d.fx[r], x0);
-        }
-        for id in 0..nv {
-            let mf = dot(&d.linv[id][id..nv], &w.f[id..nv]);
-            let (k, c) = stage_of::<NU, N>(id);
-            let (lb, ub) = (qp.lbu[k][c], qp.ubu[k][c]);
-            d.bu[id] = if ub.is_finite() { ub + mf } else { inf };
-            d.bl[id] = if lb.is_finite() { -lb - mf } else { inf };
-        }
-        for k in 0..N {
-            let (lb, ub) = node_bounds(qp, k + 1);
-            for i in 0..NX {
-                if !d.has_row[k][i] {
-                    d.sbu[k][i] = inf;
-                    d.sbl[k][i] = inf;
-                    continue;
-                }
-                let off = dot(&d.phi[k][i], x0) + d.phi_c[k][i];
-                let lo = row_start::<NU, N>(k);
-                let mf = dot(&d.srow[k][i][lo..nv], &w.f[lo..nv]);
-                d.sbu[k][i] = if ub[i].is_finite() {
-                    ub[i] - off + mf
-                } else {
-                    inf
-                };
-                d.sbl[k][i] = if lb[i].is_finite() {
-                    off - lb[i] - mf
-                } else {
-                    inf
-                };
-            }
-            for r in 0..NC {
-                if !d.has_g[k][r] {
-                    d.gbu[k][r] = inf;
-                    d.gbl[k][r] = inf;
-                    continue;
-                }
-                let off = dot(&d.gphi[k][r], x0) + d.gphic[k][r];
-                let lo = row_start::<NU, N>(k);
-                let mf = dot(&d.grow[k][r][lo..nv], &w.f[lo..nv]);
-                let (lb, ub) = (qp.lg[k][r], qp.ug[k][r]);
-                d.gbu[k][r] = if ub.is_finite() { ub - off + mf } else { inf };
-                d.gbl[k][r] = if lb.is_finite() { off - lb - mf } else { inf };
-            }
         }
     }
 
-    /// The most violated row outside the working set (in hard mode: its slack is zero).
-    fn most_violated(&self) -> (Entry, T) {
+    /// The primal trajectory of `y`: `v = L^{-T} (y - f)` and the states by forward simulation
+    /// from `x0` (into `w.u`, `w.x`, `w.x_n`).
+    fn primal(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) {
+        let d = &self.d;
+        let w = &mut self.w;
+        let nv = d.nv;
+        // (`w.z` is free here: the dual step sets it before use.)
+        let v = &mut w.z;
+        for r in 0..nv {
+            v[r] = w.y[r] - w.f[r];
+        }
+        backward_solve_transposed(d.l.as_flattened(), nv, NZ, &mut v[..nv]);
+        for k in 0..N {
+            for c in 0..NU {
+                w.u[k][c] = v[pos::<NU, N>(k, c)];
+            }
+        }
+        simulate(qp, &w.x0, &w.u, &mut w.x, &mut w.x_n);
+    }
+
+    /// The most violated row outside the working set (in hard mode: its slack is zero), judged
+    /// on the primal trajectory of `y` (computed here): a row's `y`-space violation `m' y - b`
+    /// is its primal violation (`x_ki - ubx_ki`, ...) at `v = L^{-T} (y - f)`.
+    fn most_violated(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) -> (Entry, T) {
+        self.primal(qp);
         let d = &self.d;
         let w = &self.w;
         let y = &w.y;
         let nv = d.nv;
         let mut best = Entry::hard(0, true);
         let mut worst = -T::INFINITY;
-        for id in 0..nv {
-            if w.in_v[id] {
-                continue;
-            }
-            let val = dot(&d.linv[id][id..nv], &y[id..nv]);
-            let vu = val - d.bu[id];
-            let vl = -val - d.bl[id];
+        // Violations of the upper and the lower side of row `id`, kept if the worst so far.
+        let mut judge = |val: T, ub: T, lb: T, id: usize| {
+            let vu = val - ub;
+            let vl = lb - val;
             if vu > worst {
                 worst = vu;
                 best = Entry::hard(id, true);
@@ -891,42 +945,28 @@ impl<
                 worst = vl;
                 best = Entry::hard(id, false);
             }
+        };
+        for id in 0..nv {
+            if w.in_v[id] {
+                continue;
+            }
+            let (k, c) = stage_of::<NU, N>(id);
+            judge(w.u[k][c], d.bu[id], d.bl[id], id);
         }
         for k in 0..N {
-            let lo = row_start::<NU, N>(k);
+            let x = if k + 1 < N { &w.x[k + 1] } else { &w.x_n };
             for i in 0..NX {
                 if !d.has_row[k][i] || w.in_s[k][i] {
                     continue;
                 }
-                let val = dot(&d.srow[k][i][lo..nv], &y[lo..nv]);
-                let vu = val - d.sbu[k][i];
-                let vl = -val - d.sbl[k][i];
-                let id = NZ + k * NX + i;
-                if vu > worst {
-                    worst = vu;
-                    best = Entry::hard(id, true);
-                }
-                if vl > worst {
-                    worst = vl;
-                    best = Entry::hard(id, false);
-                }
+                judge(x[i], d.sbu[k][i], d.sbl[k][i], NZ + k * NX + i);
             }
             for r in 0..NC {
                 if !d.has_g[k][r] || w.in_g[k][r] {
                     continue;
                 }
-                let val = dot(&d.grow[k][r][lo..nv], &y[lo..nv]);
-                let vu = val - d.gbu[k][r];
-                let vl = -val - d.gbl[k][r];
-                let id = NZ + N * NX + k * NC + r;
-                if vu > worst {
-                    worst = vu;
-                    best = Entry::hard(id, true);
-                }
-                if vl > worst {
-                    worst = vl;
-                    best = Entry::hard(id, false);
-                }
+                let val = dot(&qp.c_mat[k][r], &w.x[k]) + dot(&qp.d_mat[k][r], &w.u[k]);
+                judge(val, d.gbu[k][r], d.gbl[k][r], NZ + N * NX + k * NC + r);
             }
         }
         // Negative slacks of elastic rows (multiplier below `cap`).
@@ -992,14 +1032,20 @@ impl<
 
     /// Solves `G_W lam = -b_W` and sets `y = -A_W' lam`.
     fn resolve_multipliers(&mut self) {
-        let nw = self.w.nw;
-        for j in 0..nw {
-            self.w.lam[j] = -self.d.bound(self.w.ids[j]);
-        }
-        let lw = self.w.lw.as_flattened();
-        forward_solve(lw, nw, NZ, &mut self.w.lam[..nw]);
-        backward_solve_transposed(lw, nw, NZ, &mut self.w.lam[..nw]);
+        self.solve_multipliers();
         self.recompute_y();
+    }
+
+    /// Solves `G_W lam = -b_W`.
+    fn solve_multipliers(&mut self) {
+        let (d, w) = (&self.d, &mut self.w);
+        let nw = w.nw;
+        for j in 0..nw {
+            w.lam[j] = -d.bound(w.ids[j], &w.f, &w.x0);
+        }
+        let lw = w.lw.as_flattened();
+        forward_solve(lw, nw, NZ, &mut w.lam[..nw]);
+        backward_solve_transposed(lw, nw, NZ, &mut w.lam[..nw]);
     }
 
     fn recompute_y(&mut self) {
@@ -1037,9 +1083,10 @@ impl<
         self.w.refactor_from(j)
     }
 
-    /// Re-enters the stored working set, keeping it dual feasible (multipliers non-negative,
-    /// hard soft rows at most `cap`).
-    fn warm_start_set(&mut self) -> bool {
+    /// Re-enters the stored working set for the prepared rows (the end of `prepare`: the rows'
+    /// Gram matrix and its factor do not depend on `x0`), with zero multipliers; rows that no
+    /// longer exist, lost their bound or became dependent are left out.
+    fn reenter_working_set(&mut self) {
         let old_n = self.w.nw;
         let old = self.w.ids;
         self.reset_working_set();
@@ -1061,7 +1108,7 @@ impl<
             }
             // The soft flags may have changed since the working set was stored.
             e.elastic = e.elastic && self.d.is_soft(e);
-            if !self.d.bound(e).is_finite() {
+            if !self.d.has_bound(e) {
                 continue;
             }
             let (dd, ee) = self.project(e);
@@ -1069,6 +1116,13 @@ impl<
                 self.append(e, dd, T::ZERO);
             }
         }
+    }
+
+    /// Makes the re-entered working set dual feasible for `x0` (multipliers non-negative,
+    /// hard soft rows at most `cap`), removing rows or turning hard rows elastic. False if that
+    /// fails (the solve then starts cold).
+    fn warm_start_set(&mut self) -> bool {
+        let old_n = self.w.nw;
         for _ in 0..WARM_START_ROUNDS * (old_n + 1) {
             self.resolve_multipliers();
             // First the implicit non-negativity rows with negative multipliers (hard rows past
@@ -1107,7 +1161,11 @@ impl<
     }
 
     /// The dual iterations, each only if `more()` allows it.
-    fn iterate(&mut self, more: &mut dyn FnMut() -> bool) -> (QpStatus, u32) {
+    fn iterate(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N, NC>,
+        more: &mut dyn FnMut() -> bool,
+    ) -> (QpStatus, u32) {
         /// What ends a dual step short of the full step.
         #[derive(Clone, Copy)]
         enum Block {
@@ -1124,7 +1182,7 @@ impl<
         let cap = self.d.cap;
         let mut iters = 0u32;
         loop {
-            let (mut e, viol) = self.most_violated();
+            let (mut e, viol) = self.most_violated(qp);
             // (`viol` is finite or -inf: the data were checked.)
             if viol <= tol {
                 return (QpStatus::Solved, iters);
@@ -1175,7 +1233,15 @@ impl<
                 }
                 let independent = nw < self.space_dimension(e) && dd > dep * ee;
                 let t_f = if independent {
-                    (self.d.row_dot(e, &self.w.y) - self.d.bound(e)) / dd
+                    let b = self.d.bound(e, &self.w.f, &self.w.x0);
+                    // (Never negative: the violation was judged on the primal trajectory, and
+                    // rounding may leave it a hair apart from the `y`-space one.)
+                    let t_f = (self.d.row_dot(e, &self.w.y) - b) / dd;
+                    if t_f < T::ZERO {
+                        T::ZERO
+                    } else {
+                        t_f
+                    }
                 } else {
                     T::INFINITY
                 };
@@ -1217,27 +1283,18 @@ impl<
         }
     }
 
-    fn expand(
-        &mut self,
-        qp: &OcpQp<T, NX, NU, N, NC>,
-        x0: &[T; NX],
-        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
-    ) {
+    /// The primal-dual solution from the primal trajectory ([`Self::primal`]) and the
+    /// working set's multipliers.
+    fn expand(&mut self, qp: &OcpQp<T, NX, NU, N, NC>, sol: &mut OcpQpSolution<T, NX, NU, N, NC>) {
         let d = &self.d;
         let w = &mut self.w;
         let nv = d.nv;
         let z = T::ZERO;
-        // v = L^{-T} (y - f).
-        let mut v = [z; NZ];
-        for r in 0..nv {
-            v[r] = w.y[r] - w.f[r];
-        }
-        backward_solve_transposed(d.l.as_flattened(), nv, NZ, &mut v[..nv]);
+        sol.u = w.u;
+        sol.x = w.x;
+        sol.x_n = w.x_n;
         for k in 0..N {
-            for c in 0..NU {
-                sol.u[k][c] = v[pos::<NU, N>(k, c)];
-                sol.lam_u[k][c] = z;
-            }
+            sol.lam_u[k] = [z; NU];
             sol.lam_x[k] = [z; NX];
             sol.lam_g[k] = [z; NC];
         }
@@ -1256,7 +1313,7 @@ impl<
                 }
             }
         }
-        expand_states_and_pi(qp, x0, sol);
+        expand_pi(qp, sol);
     }
 }
 
@@ -1299,30 +1356,28 @@ impl<
         if !self.d.prepared {
             return QpStatus::NumericalFailure;
         }
-        self.embed(qp, x0);
-        let ok = if self.warm_start {
-            self.warm_start_set()
-        } else {
-            self.reset_working_set();
-            self.recompute_y();
-            true
-        };
-        if !ok {
+        self.embed(x0);
+        // (`prepare` re-entered the stored working set; without warm starts it emptied it.)
+        if !self.warm_start_set() {
             self.reset_working_set();
             self.recompute_y();
         }
-        let (mut status, iters) = self.iterate(more);
+        let (mut status, iters) = self.iterate(qp, more);
         sol.iterations = iters;
+        if status == QpStatus::Timeout {
+            // No answer (see `QpStatus::Timeout`): nothing to expand, the working set is kept.
+            return status;
+        }
         if status == QpStatus::Solved {
             self.resolve_multipliers();
         }
+        self.primal(qp);
+        self.expand(qp, sol);
         if status == QpStatus::Infeasible || status == QpStatus::NumericalFailure {
             // Do not warm start the next solve from a failed working set.
-            self.expand(qp, x0, sol);
             self.reset_working_set();
             return status;
         }
-        self.expand(qp, x0, sol);
         let finite = sol.u.as_flattened().iter().all(|x| x.is_finite())
             && sol.pi.as_flattened().iter().all(|x| x.is_finite());
         if !finite {
