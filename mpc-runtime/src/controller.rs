@@ -717,6 +717,19 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         }
     }
 
+    fn feedback_primal_until(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N>,
+        x0: &[T; NX],
+        sol: &mut OcpQpSolution<T, NX, NU, N>,
+        more: &mut dyn FnMut() -> bool,
+    ) -> (QpStatus, bool) {
+        match self {
+            QpBackend::Dense(s) => s.feedback_primal_until(qp, x0, sol, more),
+            QpBackend::Ipm(s) => s.feedback_primal_until(qp, x0, sol, more),
+        }
+    }
+
     fn reset(&mut self) {
         match self {
             QpBackend::Dense(s) => s.reset_working_set(),

@@ -22,6 +22,7 @@ where
         def: &OcpDefinition<T, NX, NU, N, NC>,
         elapsed: T,
     ) -> NlpStatus {
+        self.complete_multipliers();
         let x = &self.w.x[0];
         if !def.is_valid()
             || !elapsed.is_finite()
@@ -64,9 +65,10 @@ where
         for i in 0..NX {
             self.qp.x0[i] = x0[i] - self.w.x[0][i];
         }
-        let status = self
-            .qp_solver
-            .feedback_until(&self.qp, &self.qp.x0, &mut self.step, more);
+        // The multipliers `pi` are not needed before the next preparation, which fills them.
+        let (status, pi_pending) =
+            self.qp_solver
+                .feedback_primal_until(&self.qp, &self.qp.x0, &mut self.step, more);
         self.stats.iterations = 1;
         self.stats.qp_iterations = self.step.iterations;
         if !matches!(status, QpStatus::Solved | QpStatus::MaxIterations) {
@@ -75,6 +77,7 @@ where
         let w = self.w;
         super::apply_step(&w, &self.step, T::ONE, &mut self.w);
         self.lam = self.step.clone();
+        self.pi_pending = pi_pending;
         if self.w.is_finite() {
             NlpStatus::Success
         } else {

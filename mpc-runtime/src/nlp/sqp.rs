@@ -53,7 +53,9 @@ pub struct SqpSolver<T, S, const NX: usize, const NU: usize, const N: usize, con
     pub qp_solver: S,
     /// The current iterate (the solution after a solve).
     pub w: Trajectory<T, NX, NU, N>,
-    /// The NLP multipliers (dynamics and bounds) at `w`.
+    /// The NLP multipliers (dynamics and bounds) at `w`. After an RTI feedback the dynamics
+    /// multipliers `lam.pi` are filled only by the next preparation or solve (the feedback needs
+    /// none of them: [`OcpQpSolver::feedback_primal_until`]).
     pub lam: OcpQpSolution<T, NX, NU, N, NC>,
     /// Statistics of the last solve.
     pub stats: SolveStats<T>,
@@ -64,6 +66,8 @@ pub struct SqpSolver<T, S, const NX: usize, const NU: usize, const N: usize, con
     /// The forecast of one QP iteration of an RTI feedback from earlier calls, us (`0`: none;
     /// see [`crate::controller::learn`]).
     pub(super) qp_iteration_us: u64,
+    /// Whether `lam.pi` is still to be filled from `qp` (after an RTI feedback).
+    pub(super) pi_pending: bool,
 }
 
 impl<T, S, const NX: usize, const NU: usize, const N: usize, const NC: usize>
@@ -86,6 +90,7 @@ where
             trial: Trajectory::constant(&zero),
             merit_penalty: T::ZERO,
             qp_iteration_us: 0,
+            pi_pending: false,
         }
     }
 
@@ -93,7 +98,16 @@ where
     pub(super) fn set_guess(&mut self, w: &Trajectory<T, NX, NU, N>) {
         self.w = *w;
         self.lam = OcpQpSolution::new();
+        self.pi_pending = false;
         self.merit_penalty = T::ZERO;
+    }
+
+    /// Fills `lam.pi` if an RTI feedback left it (before `qp` is linearised anew).
+    pub(super) fn complete_multipliers(&mut self) {
+        if self.pi_pending {
+            self.lam.fill_pi(&self.qp);
+            self.pi_pending = false;
+        }
     }
 
     /// The QP of the last linearisation.
@@ -117,6 +131,7 @@ where
         C: Clock,
     {
         self.stats = SolveStats::default();
+        self.complete_multipliers();
         if !def.accepts(x0)
             || !has_path_constraints::<M, T, NX, NU, NC>(model, x0)
             || !has_cost_terms(model, def)
@@ -126,6 +141,7 @@ where
         if !self.w.is_finite() {
             self.w = Trajectory::constant(x0);
             self.lam = OcpQpSolution::new();
+            self.pi_pending = false;
         }
         let mut current: Option<Evaluation<T>> = None;
         for iter in 0..=self.settings.nlp_max_iter {

@@ -1283,9 +1283,73 @@ impl<
         }
     }
 
+    /// The feedback (see [`OcpQpSolver::feedback_until`]), with the dynamics multipliers
+    /// `sol.pi` only if `with_pi`.
+    fn feedback_impl(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N, NC>,
+        x0: &[T; NX],
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
+        more: &mut dyn FnMut() -> bool,
+        with_pi: bool,
+    ) -> QpStatus {
+        sol.iterations = 0;
+        if !x0.iter().all(|x| x.is_finite()) {
+            return QpStatus::NonFiniteData;
+        }
+        if !self.d.prepared {
+            return QpStatus::NumericalFailure;
+        }
+        self.embed(x0);
+        // (`prepare` re-entered the stored working set; without warm starts it emptied it.)
+        if !self.warm_start_set() {
+            self.reset_working_set();
+            self.recompute_y();
+        }
+        let (mut status, iters) = self.iterate(qp, more);
+        sol.iterations = iters;
+        if status == QpStatus::Timeout {
+            // No answer (see `QpStatus::Timeout`): nothing to expand, the working set is kept.
+            return status;
+        }
+        // After dual steps the multipliers (and `y` from them) are solved afresh. Without any
+        // (the warm start solved it), the warm start has just done that and the primal
+        // trajectory of the check is the one of that `y`.
+        if status != QpStatus::Solved || iters > 0 {
+            if status == QpStatus::Solved {
+                self.resolve_multipliers();
+            }
+            self.primal(qp);
+        }
+        self.expand(qp, sol, with_pi);
+        if status == QpStatus::Infeasible || status == QpStatus::NumericalFailure {
+            // Do not warm start the next solve from a failed working set.
+            self.reset_working_set();
+            return status;
+        }
+        // (`x` stands in for `pi` when that is left to the caller: `pi` is finite with it.)
+        let rest = if with_pi {
+            sol.pi.as_flattened()
+        } else {
+            sol.x.as_flattened()
+        };
+        let finite = sol.u.as_flattened().iter().all(|x| x.is_finite())
+            && rest.iter().all(|x| x.is_finite());
+        if !finite {
+            status = QpStatus::NumericalFailure;
+            self.reset_working_set();
+        }
+        status
+    }
+
     /// The primal-dual solution from the primal trajectory ([`Self::primal`]) and the
-    /// working set's multipliers.
-    fn expand(&mut self, qp: &OcpQp<T, NX, NU, N, NC>, sol: &mut OcpQpSolution<T, NX, NU, N, NC>) {
+    /// working set's multipliers (`sol.pi` only if `with_pi`).
+    fn expand(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N, NC>,
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
+        with_pi: bool,
+    ) {
         let d = &self.d;
         let w = &mut self.w;
         let nv = d.nv;
@@ -1313,7 +1377,9 @@ impl<
                 }
             }
         }
-        expand_pi(qp, sol);
+        if with_pi {
+            expand_pi(qp, sol);
+        }
     }
 }
 
@@ -1349,41 +1415,17 @@ impl<
         sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
         more: &mut dyn FnMut() -> bool,
     ) -> QpStatus {
-        sol.iterations = 0;
-        if !x0.iter().all(|x| x.is_finite()) {
-            return QpStatus::NonFiniteData;
-        }
-        if !self.d.prepared {
-            return QpStatus::NumericalFailure;
-        }
-        self.embed(x0);
-        // (`prepare` re-entered the stored working set; without warm starts it emptied it.)
-        if !self.warm_start_set() {
-            self.reset_working_set();
-            self.recompute_y();
-        }
-        let (mut status, iters) = self.iterate(qp, more);
-        sol.iterations = iters;
-        if status == QpStatus::Timeout {
-            // No answer (see `QpStatus::Timeout`): nothing to expand, the working set is kept.
-            return status;
-        }
-        if status == QpStatus::Solved {
-            self.resolve_multipliers();
-        }
-        self.primal(qp);
-        self.expand(qp, sol);
-        if status == QpStatus::Infeasible || status == QpStatus::NumericalFailure {
-            // Do not warm start the next solve from a failed working set.
-            self.reset_working_set();
-            return status;
-        }
-        let finite = sol.u.as_flattened().iter().all(|x| x.is_finite())
-            && sol.pi.as_flattened().iter().all(|x| x.is_finite());
-        if !finite {
-            status = QpStatus::NumericalFailure;
-            self.reset_working_set();
-        }
-        status
+        self.feedback_impl(qp, x0, sol, more, true)
+    }
+
+    /// Leaves `sol.pi` (the backward sweep of the expansion) to the caller.
+    fn feedback_primal_until(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N, NC>,
+        x0: &[T; NX],
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
+        more: &mut dyn FnMut() -> bool,
+    ) -> (QpStatus, bool) {
+        (self.feedback_impl(qp, x0, sol, more, false), true)
     }
 }

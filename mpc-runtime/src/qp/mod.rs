@@ -225,6 +225,13 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
             iterations: 0,
         }
     }
+
+    /// Fills the dynamics multipliers `pi` of this solution of `qp` from its primal trajectory
+    /// and bound multipliers (the backward sweep of the stationarity conditions in the states):
+    /// what [`OcpQpSolver::feedback_primal_until`] may leave undone.
+    pub fn fill_pi(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) {
+        common::expand_pi(qp, self);
+    }
 }
 
 impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize> Default
@@ -301,6 +308,20 @@ pub trait OcpQpSolver<
     ) -> QpStatus {
         let _ = more;
         self.feedback(qp, x0, sol)
+    }
+    /// [`feedback_until`](Self::feedback_until) for a caller that needs the primal solution at
+    /// once and the dynamics multipliers only later: a solver may leave `sol.pi` unset and
+    /// returns `true` with the status when it did; the caller then fills it with
+    /// [`OcpQpSolution::fill_pi`] from the same `qp` when it needs it. The default solves in
+    /// full (`false`).
+    fn feedback_primal_until(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N, NC>,
+        x0: &[T; NX],
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
+        more: &mut dyn FnMut() -> bool,
+    ) -> (QpStatus, bool) {
+        (self.feedback_until(qp, x0, sol, more), false)
     }
     /// Forgets warm-start information, so that the next solve behaves as a new solver's.
     fn reset(&mut self) {}
