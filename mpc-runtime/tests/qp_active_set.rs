@@ -290,3 +290,81 @@ fn a_deadline_stops_the_iterations_and_the_next_solve_goes_on() {
         "only {tested} problems needed 4 or more iterations"
     );
 }
+
+/// The RTI case: `prepare` of the next, slightly changed QP re-enters the working set of the
+/// last solve (factored there, before any `x0`), and the feedback from it reaches the solution
+/// of a cold solve, in fewer iterations.
+#[test]
+fn the_working_set_prepare_re_enters_warm_starts_the_next_qp() {
+    let mut rng = Rng::new(31);
+    let mut warm = CondensingActiveSet::<f64, 4, 1, 20, 100>::new(settings());
+    let mut cold = CondensingActiveSet::<f64, 4, 1, 20, 100>::new(settings());
+    cold.warm_start = false;
+    let (mut warm_iters, mut cold_iters, mut entered) = (0, 0, 0);
+    for case in 0..30 {
+        let kind = [Kind::State, Kind::Soft][case % 2];
+        let qp: OcpQp<f64, 4, 1, 20> = random_qp(&mut rng, kind, 10.0);
+        let mut first = OcpQpSolution::new();
+        assert_eq!(warm.solve(&qp, &mut first), QpStatus::Solved);
+        let stored = warm.working_set_size();
+        // The next linearisation: gradients and the initial state moved a little.
+        let mut next = qp.clone();
+        for k in 0..20 {
+            next.r_vec[k][0] += 0.01 * rng.range(-1.0, 1.0);
+            next.q_vec[k][0] += 0.01 * rng.range(-1.0, 1.0);
+        }
+        next.x0[1] += 0.01;
+        assert!(warm.prepare(&next).is_ok());
+        // Re-entered at once (no row of a solved working set is dependent).
+        assert_eq!(warm.working_set_size(), stored, "case {case}");
+        entered += stored;
+        let mut a = OcpQpSolution::new();
+        let mut b = OcpQpSolution::new();
+        assert_eq!(warm.feedback(&next, &next.x0, &mut a), QpStatus::Solved);
+        assert_eq!(cold.solve(&next, &mut b), QpStatus::Solved);
+        assert!(
+            primal_diff(&a, &b) < 1e-9,
+            "case {case}: {}",
+            primal_diff(&a, &b)
+        );
+        assert!(
+            dual_diff(&a, &b) < 1e-8,
+            "case {case}: {}",
+            dual_diff(&a, &b)
+        );
+        warm_iters += a.iterations;
+        cold_iters += b.iterations;
+    }
+    assert!(entered > 30, "only {entered} rows re-entered");
+    assert!(
+        2 * warm_iters < cold_iters,
+        "warm {warm_iters} vs cold {cold_iters} iterations"
+    );
+}
+
+/// `feedback_primal_until` leaves the dynamics multipliers, `fill_pi` fills them: together
+/// bit for bit what `feedback` gives.
+#[test]
+fn the_primal_feedback_and_fill_pi_equal_the_feedback() {
+    let mut rng = Rng::new(41);
+    let mut full = CondensingActiveSet::<f64, 4, 1, 20, 100>::new(settings());
+    let mut primal = CondensingActiveSet::<f64, 4, 1, 20, 100>::new(settings());
+    for case in 0..12 {
+        let kind = [Kind::Box, Kind::State, Kind::Soft][case % 3];
+        let qp: OcpQp<f64, 4, 1, 20> = random_qp(&mut rng, kind, 10.0);
+        assert!(full.prepare(&qp).is_ok());
+        assert!(primal.prepare(&qp).is_ok());
+        let mut a = OcpQpSolution::new();
+        let mut b = OcpQpSolution::new();
+        // (A non-zero `pi` on entry: the primal feedback must leave it as it is.)
+        b.pi = [[1.0; 4]; 20];
+        assert_eq!(full.feedback(&qp, &qp.x0, &mut a), QpStatus::Solved);
+        let (status, pending) = primal.feedback_primal_until(&qp, &qp.x0, &mut b, &mut || true);
+        assert_eq!(status, QpStatus::Solved);
+        assert!(pending);
+        assert_eq!(b.pi, [[1.0; 4]; 20], "case {case}");
+        assert_eq!((a.x, a.x_n, a.u), (b.x, b.x_n, b.u), "case {case}");
+        b.fill_pi(&qp);
+        assert_eq!(a.pi, b.pi, "case {case}");
+    }
+}

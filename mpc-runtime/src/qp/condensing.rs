@@ -9,9 +9,8 @@
 //! `W_k = Q_k + A_k' W_{k+1} A_k` (`H[k, j] = B_k' W_{k+1} Gamma_{k+1}[:, j] + S_k Gamma_k[:, j]`,
 //! `O(N^2 NU^2 NX + N NX^3)` after the `O(N^2 NU NX^2)` forward pass), its Cholesky factor `L`, the
 //! gradient `g(x0) = g0 + G x0` and the state-bound rows `Gamma_k[i, :]`, all pre-multiplied by
-//! `L^{-1}`. [`OcpQpSolver::feedback`] only forms `L^{-1} g(x0)` and the bound offsets
-//! `Phi_k x0 + phi_k` (matrix-vector products), iterates, and expands the primal-dual solution by
-//! a forward simulation and a backward multiplier sweep.
+//! `L^{-1}`. [`OcpQpSolver::feedback`] only forms `f = L^{-1} g(x0)` (a matrix-vector
+//! product), iterates, and expands the primal-dual solution (see [The feedback](#the-feedback)).
 //!
 //! A general row `lg <= C_k x_k + D_k u_k <= ug` condenses like a state-bound row: its dense row
 //! is `C_k Gamma_k + D_k E_k` (pre-multiplied by `L^{-1}`, nonzero on the inputs `u_0..u_k`) and
@@ -60,6 +59,34 @@
 //! decrease. The working set of the last solve is kept and, with [`CondensingActiveSet::warm_start`],
 //! re-entered at the next solve (dropping rows with negative multipliers until the start is dual
 //! feasible), which in SQP-RTI typically leaves zero or one iteration.
+//!
+//! # The feedback
+//!
+//! Only what depends on `x0` is left to it:
+//!
+//! - The stored working set is re-entered at the end of [`OcpQpSolver::prepare`]: the Gram
+//!   matrix of its rows and its Cholesky factor do not depend on `x0`. The feedback solves for
+//!   its multipliers and drops rows (turns hard soft rows elastic) until they are dual feasible,
+//!   rarely more than the one solve in RTI. The factor stays valid until the next `prepare`, so
+//!   feedbacks for several `x0` on one preparation warm start from each other.
+//! - Violations are judged on the primal trajectory: a row's `y`-space violation `m' y - b`
+//!   equals its primal violation (`x_ki - ubx_ki`, `lbu_kc - u_kc`, `C_k x_k + D_k u_k - ug`, in
+//!   hard mode) at `v = L^{-T} (y - f)`, the states by forward simulation from `x0`: one
+//!   triangular solve and one simulation (about `(N NU)^2 / 2 + N NX (NX + NU)` multiply-adds)
+//!   instead of a dot product of `y` with every row (`N NX` state rows of up to `N NU` entries).
+//!   The `y`-space bounds `b(x0)` are formed only for the rows in or entering the working set;
+//!   the slacks' non-negativity of elastic rows is checked on `y`. A step length from the
+//!   `y`-space violation is never negative (the two differ by rounding).
+//! - The expansion takes the last check's trajectory (when the warm start solved the problem;
+//!   after dual steps the multipliers and `y` are solved afresh from the working set first). The
+//!   backward sweep for the dynamics multipliers `pi` is left to a caller that asks for it
+//!   ([`OcpQpSolver::feedback_primal_until`]: the RTI feedback, whose next preparation fills
+//!   it); after a [`QpStatus::Timeout`] nothing is expanded.
+//!
+//! On the Cortex-M4F (`examples/firmware`, QEMU instruction counts, f32, N = 20, NX = 4, NU = 1,
+//! 2026-12-21) a warm feedback of zero iterations from a working set of 7 rows takes 16 500
+//! instructions instead of 44 500 (`solver.feedback`, with `pi`), and the controller's RTI
+//! feedback call 15 600 instead of 37 900 (median of the seed presets' closed loops).
 //!
 //! [`OcpQpSolver::feedback_until`] asks its caller before each iteration (a deadline) and stops
 //! with [`QpStatus::Timeout`]: a dual iterate violates rows, so it is no answer, but the working
@@ -1427,5 +1454,101 @@ impl<
         more: &mut dyn FnMut() -> bool,
     ) -> (QpStatus, bool) {
         (self.feedback_impl(qp, x0, sol, more, false), true)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small QP with input bounds, state bounds (one component soft), a general row and some
+    /// sides absent; entries from a fixed pseudo-random sequence.
+    fn small_qp() -> OcpQp<f64, 2, 1, 5, 1> {
+        let mut seed = 7u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut qp = OcpQp::<f64, 2, 1, 5, 1>::new();
+        for k in 0..5 {
+            qp.a[k] = [
+                [1.0 + 0.1 * next(), 0.1],
+                [0.1 * next(), 1.0 + 0.1 * next()],
+            ];
+            qp.b[k] = [[0.1 * next()], [0.1 + 0.05 * next()]];
+            qp.c[k] = [0.01 * next(), 0.01 * next()];
+            qp.q_mat[k] = [[1.0, 0.0], [0.0, 0.5]];
+            qp.r_mat[k] = [[0.1]];
+            qp.q_vec[k] = [next(), next()];
+            qp.r_vec[k] = [next()];
+            qp.lbu[k] = [-0.5 + 0.1 * next()];
+            qp.ubu[k] = if k == 2 { [f64::INFINITY] } else { [0.5] };
+            qp.lbx[k] = [-1.0, -0.3];
+            qp.ubx[k] = [1.0, if k == 3 { f64::INFINITY } else { 0.3 }];
+            qp.c_mat[k] = [[next(), next()]];
+            qp.d_mat[k] = [[next()]];
+            qp.lg[k] = [-0.4];
+            qp.ug[k] = if k == 1 { [f64::INFINITY] } else { [0.4] };
+        }
+        qp.q_mat_n = [[2.0, 0.0], [0.0, 1.0]];
+        qp.lbx_n = [-1.0, -0.2];
+        qp.ubx_n = [1.0, 0.2];
+        qp.soft = [false, true];
+        qp.soft_linear = 1.0;
+        qp.soft_quadratic = 10.0;
+        qp
+    }
+
+    /// The primal-space check judges what the `y`-space rows say: for every row with a finite
+    /// side and any `y`, `m' y - b(x0)` equals the row's primal value at `v = L^{-T} (y - f)`
+    /// minus its bound (to rounding).
+    #[test]
+    fn primal_violations_equal_the_y_space_ones() {
+        let qp = small_qp();
+        let mut s = CondensingActiveSet::<f64, 2, 1, 5, 10, 1>::new(QpSettings::default());
+        assert!(s.prepare(&qp).is_ok());
+        s.embed(&[0.3, -0.2]);
+        let mut checked = 0;
+        for trial in 0..3 {
+            for r in 0..s.d.nv {
+                s.w.y[r] = 0.3 * (r as f64 + trial as f64).sin();
+            }
+            s.primal(&qp);
+            let mut rows = [(0, 0.0, 0.0, 0.0); 5 * (1 + 2 + 1)];
+            let mut n = 0;
+            for k in 0..5 {
+                // Input `u_k`, the state rows of node `k + 1`, the general row of stage `k`.
+                let id = pos::<1, 5>(k, 0);
+                rows[n] = (id, s.w.u[k][0], qp.lbu[k][0], qp.ubu[k][0]);
+                n += 1;
+                let (lb, ub) = node_bounds(&qp, k + 1);
+                let x = if k + 1 < 5 { s.w.x[k + 1] } else { s.w.x_n };
+                for i in 0..2 {
+                    rows[n] = (10 + k * 2 + i, x[i], lb[i], ub[i]);
+                    n += 1;
+                }
+                let g = dot(&qp.c_mat[k][0], &s.w.x[k]) + qp.d_mat[k][0][0] * s.w.u[k][0];
+                rows[n] = (10 + 5 * 2 + k, g, qp.lg[k][0], qp.ug[k][0]);
+                n += 1;
+            }
+            for &(id, val, lb, ub) in &rows[..n] {
+                for (upper, bound) in [(true, ub), (false, lb)] {
+                    if !bound.is_finite() {
+                        continue;
+                    }
+                    let e = Entry::hard(id, upper);
+                    let y_space = s.d.row_dot(e, &s.w.y) - s.d.bound(e, &s.w.f, &s.w.x0);
+                    let primal = if upper { val - bound } else { bound - val };
+                    assert!(
+                        (y_space - primal).abs() < 1e-12,
+                        "row {id} upper {upper}: {y_space} vs {primal}"
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 3 * 5 * 5, "only {checked} sides checked");
     }
 }
