@@ -256,7 +256,7 @@ mod tests {
     use crate::nlp::sqp::SqpSettings;
     use crate::nlp::test_models::{swing_up, DoubleIntegrator, Pendulum, UMAX};
     use crate::nlp::NoClock;
-    use crate::qp::CondensingActiveSet;
+    use crate::qp::{CondensingActiveSet, OcpQpSolution, QpStatus};
 
     const N: usize = 30;
     type Sqp = SqpSolver<f64, CondensingActiveSet<f64, 2, 1, N, N>, 2, 1, N>;
@@ -351,6 +351,44 @@ mod tests {
         assert_upright(closed_loop(&mut ddp, false, steps));
         let mut ddp = DdpSolver::<f64, 2, 1, N>::new(DdpSettings::default());
         assert_upright(closed_loop(&mut ddp, true, steps));
+    }
+
+    /// The RTI feedback leaves the dynamics multipliers of its QP to the next preparation, which
+    /// fills them (from that QP, before linearising anew) as a full QP solve has them.
+    #[test]
+    fn the_rti_multipliers_are_filled_by_the_next_preparation() {
+        let (model, def) = (Pendulum { g: 9.81 }, swing_up());
+        let x = [0.3, 0.1];
+        let mut rti = Sqp::new(SqpSettings::default(), Default::default());
+        assert!(rti.solve(&model, &def, &x, 0.0, &NoClock).is_usable());
+        assert_eq!(rti.prepare(&model, &def, 0.0, &NoClock), NlpStatus::Success);
+        let qp = rti.qp().clone();
+        let x1 = [0.31, 0.12];
+        assert!(rti.feedback(&model, &def, &x1, &NoClock).is_usable());
+        assert!(rti.pi_pending);
+        // The same QP solved in full by a solver of its own.
+        let mut reference = CondensingActiveSet::<f64, 2, 1, N, N>::default();
+        let mut full = OcpQpSolution::new();
+        assert!(reference.prepare(&qp).is_ok());
+        assert_eq!(
+            reference.feedback(&qp, &rti.qp().x0, &mut full),
+            QpStatus::Solved
+        );
+        assert_eq!(
+            rti.prepare(&model, &def, STEP, &NoClock),
+            NlpStatus::Success
+        );
+        assert!(!rti.pi_pending);
+        let worst = rti
+            .lam
+            .pi
+            .iter()
+            .flatten()
+            .zip(full.pi.iter().flatten())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-9, "pi differs by {worst}");
+        assert!(full.pi.iter().flatten().any(|p| p.abs() > 1e-6));
     }
 
     #[test]
