@@ -626,7 +626,8 @@ pub struct CondensingActiveSet<
 > {
     /// Solver settings (`tolerance` is the primal feasibility tolerance; `mode` is ignored).
     pub settings: QpSettings<T>,
-    /// Start each feedback from the working set of the previous one.
+    /// Start each feedback from the working set of the previous one (read by `prepare`, which
+    /// re-enters that working set or, when false, empties it).
     pub warm_start: bool,
     d: Condensed<T, NX, NU, N, NZ, NC>,
     w: Work<T, NX, NU, N, NZ, NC>,
