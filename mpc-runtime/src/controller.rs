@@ -717,6 +717,19 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>
         }
     }
 
+    fn feedback_primal_until(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N>,
+        x0: &[T; NX],
+        sol: &mut OcpQpSolution<T, NX, NU, N>,
+        more: &mut dyn FnMut() -> bool,
+    ) -> (QpStatus, bool) {
+        match self {
+            QpBackend::Dense(s) => s.feedback_primal_until(qp, x0, sol, more),
+            QpBackend::Ipm(s) => s.feedback_primal_until(qp, x0, sol, more),
+        }
+    }
+
     fn reset(&mut self) {
         match self {
             QpBackend::Dense(s) => s.reset_working_set(),
@@ -732,7 +745,7 @@ const CYCLE_TOLERANCE: f64 = 1e-3;
 /// measurement forgetting `1 / FORGET` of the old forecast, and counting at most `SPIKE` times
 /// the forecast (a one-off preemption of the host must not stop the warm starts for good). The
 /// first measurement is taken as it is.
-fn learn(forecast: u64, us: u64) -> u64 {
+pub(crate) fn learn(forecast: u64, us: u64) -> u64 {
     const FORGET: u64 = 8;
     const SPIKE: u64 = 4;
     match (forecast, us) {

@@ -9,9 +9,8 @@
 //! `W_k = Q_k + A_k' W_{k+1} A_k` (`H[k, j] = B_k' W_{k+1} Gamma_{k+1}[:, j] + S_k Gamma_k[:, j]`,
 //! `O(N^2 NU^2 NX + N NX^3)` after the `O(N^2 NU NX^2)` forward pass), its Cholesky factor `L`, the
 //! gradient `g(x0) = g0 + G x0` and the state-bound rows `Gamma_k[i, :]`, all pre-multiplied by
-//! `L^{-1}`. [`OcpQpSolver::feedback`] only forms `L^{-1} g(x0)` and the bound offsets
-//! `Phi_k x0 + phi_k` (matrix-vector products), iterates, and expands the primal-dual solution by
-//! a forward simulation and a backward multiplier sweep.
+//! `L^{-1}`. [`OcpQpSolver::feedback`] only forms `f = L^{-1} g(x0)` (a matrix-vector
+//! product), iterates, and expands the primal-dual solution (see [The feedback](#the-feedback)).
 //!
 //! A general row `lg <= C_k x_k + D_k u_k <= ug` condenses like a state-bound row: its dense row
 //! is `C_k Gamma_k + D_k E_k` (pre-multiplied by `L^{-1}`, nonzero on the inputs `u_0..u_k`) and
@@ -61,6 +60,34 @@
 //! re-entered at the next solve (dropping rows with negative multipliers until the start is dual
 //! feasible), which in SQP-RTI typically leaves zero or one iteration.
 //!
+//! # The feedback
+//!
+//! Only what depends on `x0` is left to it:
+//!
+//! - The stored working set is re-entered at the end of [`OcpQpSolver::prepare`]: the Gram
+//!   matrix of its rows and its Cholesky factor do not depend on `x0`. The feedback solves for
+//!   its multipliers and drops rows (turns hard soft rows elastic) until they are dual feasible,
+//!   rarely more than the one solve in RTI. The factor stays valid until the next `prepare`, so
+//!   feedbacks for several `x0` on one preparation warm start from each other.
+//! - Violations are judged on the primal trajectory: a row's `y`-space violation `m' y - b`
+//!   equals its primal violation (`x_ki - ubx_ki`, `lbu_kc - u_kc`, `C_k x_k + D_k u_k - ug`, in
+//!   hard mode) at `v = L^{-T} (y - f)`, the states by forward simulation from `x0`: one
+//!   triangular solve and one simulation (about `(N NU)^2 / 2 + N NX (NX + NU)` multiply-adds)
+//!   instead of a dot product of `y` with every row (`N NX` state rows of up to `N NU` entries).
+//!   The `y`-space bounds `b(x0)` are formed only for the rows in or entering the working set;
+//!   the slacks' non-negativity of elastic rows is checked on `y`. A step length from the
+//!   `y`-space violation is never negative (the two differ by rounding).
+//! - The expansion takes the last check's trajectory (when the warm start solved the problem;
+//!   after dual steps the multipliers and `y` are solved afresh from the working set first). The
+//!   backward sweep for the dynamics multipliers `pi` is left to a caller that asks for it
+//!   ([`OcpQpSolver::feedback_primal_until`]: the RTI feedback, whose next preparation fills
+//!   it); after a [`QpStatus::Timeout`] nothing is expanded.
+//!
+//! On the Cortex-M4F (`examples/firmware`, QEMU instruction counts, f32, N = 20, NX = 4, NU = 1,
+//! 2026-12-21) a warm feedback of zero iterations from a working set of 7 rows takes 16 500
+//! instructions instead of 44 500 (`solver.feedback`, with `pi`), and the controller's RTI
+//! feedback call 15 600 instead of 37 900 (median of the seed presets' closed loops).
+//!
 //! [`OcpQpSolver::feedback_until`] asks its caller before each iteration (a deadline) and stops
 //! with [`QpStatus::Timeout`]: a dual iterate violates rows, so it is no answer, but the working
 //! set reached is kept and the next solve re-enters it.
@@ -71,7 +98,7 @@
 use super::blocked::{
     cholesky_blocked, inverse_blocked, solve_rows_blocked, substitute_transposed,
 };
-use super::common::{check_data, expand_states_and_pi, node_bounds};
+use super::common::{check_data, expand_pi, node_bounds, simulate};
 use super::dense::{axpy, backward_solve_transposed, dot, forward_solve};
 use super::{OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
 use crate::real::Real;
@@ -201,10 +228,11 @@ struct Condensed<
     l_over_q: T,
     /// `soft_linear`: the multiplier at which a soft row switches mode.
     cap: T,
-    /// `y`-space bounds of input rows.
+    /// The bounds of the input rows (`ubu`, `lbu` at position `id` of `v`); their `y`-space
+    /// bounds are formed only for the rows that need them ([`Self::bound`]).
     bu: [T; NZ],
     bl: [T; NZ],
-    /// `y`-space bounds of state rows in hard mode.
+    /// The bounds of the state rows (`ubx`, `lbx` of node `k + 1`).
     sbu: [[T; NX]; N],
     sbl: [[T; NX]; N],
     /// `L^{-1} (C_k Gamma_k + D_k E_k)[r, :]`, nonzero in entries `row_start(k)..nv`.
@@ -215,7 +243,7 @@ struct Condensed<
     /// Whether general row `(k, r)` has a finite bound, and its slack index or [`NO_SLACK`].
     has_g: [[bool; NC]; N],
     gslack: [[usize; NC]; N],
-    /// `y`-space bounds of general rows in hard mode.
+    /// The bounds of the general rows (`ug`, `lg`).
     gbu: [[T; NC]; N],
     gbl: [[T; NC]; N],
 }
@@ -402,35 +430,83 @@ impl<
         }
     }
 
-    fn bound(&self, e: Entry) -> T {
-        if self.nv <= e.id && e.id < NZ {
-            -self.l_over_q
-        } else if e.id < NZ {
-            if e.upper {
-                self.bu[e.id]
-            } else {
-                self.bl[e.id]
-            }
+    /// Whether row `e`'s side has a finite bound (independent of `x0`).
+    fn has_bound(&self, e: Entry) -> bool {
+        let (upper, lower) = if e.id < NZ {
+            (self.bu[e.id], self.bl[e.id])
         } else {
-            let (upper, lower) = match locate::<NX, N, NZ, NC>(e.id) {
-                Located::State(k, i) => (&self.sbu[k][i], &self.sbl[k][i]),
-                Located::General(k, r) => (&self.gbu[k][r], &self.gbl[k][r]),
-            };
-            let b = if e.upper { *upper } else { *lower };
-            if e.elastic {
-                b - self.l_over_q
-            } else {
-                b
+            match locate::<NX, N, NZ, NC>(e.id) {
+                Located::State(k, i) => (self.sbu[k][i], self.sbl[k][i]),
+                Located::General(k, r) => (self.gbu[k][r], self.gbl[k][r]),
             }
+        };
+        if e.upper {
+            upper.is_finite()
+        } else {
+            lower.is_finite()
+        }
+    }
+
+    /// The `y`-space bound `b` of row `e` (`m' y <= b`) for `x0` and `f = L^{-1} g(x0)`: the
+    /// primal bound moved by the row's offset at `x0` and by `m' f` (infinite for an absent
+    /// side).
+    fn bound(&self, e: Entry, f: &[T; NZ], x0: &[T; NX]) -> T {
+        let nv = self.nv;
+        if nv <= e.id && e.id < NZ {
+            return -self.l_over_q;
+        }
+        // `(ub, lb, offset, m' f)` of the unsigned row.
+        let (ub, lb, off, mf) = if e.id < NZ {
+            let id = e.id;
+            let mf = dot(&self.linv[id][id..nv], &f[id..nv]);
+            (self.bu[id], self.bl[id], T::ZERO, mf)
+        } else {
+            match locate::<NX, N, NZ, NC>(e.id) {
+                Located::State(k, i) => {
+                    let lo = row_start::<NU, N>(k);
+                    let off = dot(&self.phi[k][i], x0) + self.phi_c[k][i];
+                    let mf = dot(&self.srow[k][i][lo..nv], &f[lo..nv]);
+                    (self.sbu[k][i], self.sbl[k][i], off, mf)
+                }
+                Located::General(k, r) => {
+                    let lo = row_start::<NU, N>(k);
+                    let off = dot(&self.gphi[k][r], x0) + self.gphic[k][r];
+                    let mf = dot(&self.grow[k][r][lo..nv], &f[lo..nv]);
+                    (self.gbu[k][r], self.gbl[k][r], off, mf)
+                }
+            }
+        };
+        let b = if e.upper {
+            if ub.is_finite() {
+                ub - off + mf
+            } else {
+                T::INFINITY
+            }
+        } else if lb.is_finite() {
+            off - lb - mf
+        } else {
+            T::INFINITY
+        };
+        if e.elastic {
+            b - self.l_over_q
+        } else {
+            b
         }
     }
 }
 
 /// The working set and the feedback workspace.
 #[derive(Clone)]
-struct Work<T, const NX: usize, const N: usize, const NZ: usize, const NC: usize> {
+struct Work<T, const NX: usize, const NU: usize, const N: usize, const NZ: usize, const NC: usize> {
+    /// The initial state of the solve.
+    x0: [T; NX],
     /// `L^{-1} g(x0)` (inputs, then slacks).
     f: [T; NZ],
+    /// The primal trajectory of `y` ([`CondensingActiveSet::primal`]): the inputs, the states
+    /// `x_0..x_{N-1}` and `x_N`.
+    u: [[T; NU]; N],
+    x: [[T; NX]; N],
+    x_n: [T; NX],
     y: [T; NZ],
     z: [T; NZ],
     g: [T; NZ],
@@ -448,13 +524,23 @@ struct Work<T, const NX: usize, const N: usize, const NZ: usize, const NC: usize
     in_g: [[bool; NC]; N],
 }
 
-impl<T: Real, const NX: usize, const N: usize, const NZ: usize, const NC: usize>
-    Work<T, NX, N, NZ, NC>
+impl<
+        T: Real,
+        const NX: usize,
+        const NU: usize,
+        const N: usize,
+        const NZ: usize,
+        const NC: usize,
+    > Work<T, NX, NU, N, NZ, NC>
 {
     fn new() -> Self {
         let z = T::ZERO;
         Self {
+            x0: [z; NX],
             f: [z; NZ],
+            u: [[z; NU]; N],
+            x: [[z; NX]; N],
+            x_n: [z; NX],
             y: [z; NZ],
             z: [z; NZ],
             g: [z; NZ],
@@ -540,10 +626,11 @@ pub struct CondensingActiveSet<
 > {
     /// Solver settings (`tolerance` is the primal feasibility tolerance; `mode` is ignored).
     pub settings: QpSettings<T>,
-    /// Start each feedback from the working set of the previous one.
+    /// Start each feedback from the working set of the previous one (read by `prepare`, which
+    /// re-enters that working set or, when false, empties it).
     pub warm_start: bool,
     d: Condensed<T, NX, NU, N, NZ, NC>,
-    w: Work<T, NX, N, NZ, NC>,
+    w: Work<T, NX, NU, N, NZ, NC>,
 }
 
 impl<
@@ -810,79 +897,74 @@ impl<
         d.inv_sqrt_q = T::ONE / q.sqrt();
         d.l_over_q = qp.soft_linear / q;
         d.cap = qp.soft_linear;
+        // The bounds (their `y`-space form depends on `x0`: `Condensed::bound`).
+        for k in 0..N {
+            for c in 0..NU {
+                let id = pos::<NU, N>(k, c);
+                d.bu[id] = qp.ubu[k][c];
+                d.bl[id] = qp.lbu[k][c];
+            }
+            let (lb, ub) = node_bounds(qp, k + 1);
+            d.sbu[k] = *ub;
+            d.sbl[k] = *lb;
+            d.gbu[k] = qp.ug[k];
+            d.gbl[k] = qp.lg[k];
+        }
         d.prepared = true;
+        if self.warm_start {
+            self.reenter_working_set();
+        } else {
+            self.reset_working_set();
+        }
         Ok(())
     }
 
-    /// Forms the `y`-space bounds for `x0`.
-    fn embed(&mut self, qp: &OcpQp<T, NX, NU, N, NC>, x0: &[T; NX]) {
-        let d = &mut self.d;
+    /// Stores `x0` and forms `f = L^{-1} g(x0)`: all the `y`-space bounds need (they are formed
+    /// only for the rows in or entering the working set, [`Condensed::bound`]).
+    fn embed(&mut self, x0: &[T; NX]) {
+        let d = &self.d;
         let w = &mut self.w;
-        let nv = d.nv;
-        let inf = T::INFINITY;
-        for r in 0..nv {
+        w.x0 = *x0;
+        for r in 0..d.nv {
             w.f[r] = d.f0[r] + dot(&d.fx[r], x0);
-        }
-        for id in 0..nv {
-            let mf = dot(&d.linv[id][id..nv], &w.f[id..nv]);
-            let (k, c) = stage_of::<NU, N>(id);
-            let (lb, ub) = (qp.lbu[k][c], qp.ubu[k][c]);
-            d.bu[id] = if ub.is_finite() { ub + mf } else { inf };
-            d.bl[id] = if lb.is_finite() { -lb - mf } else { inf };
-        }
-        for k in 0..N {
-            let (lb, ub) = node_bounds(qp, k + 1);
-            for i in 0..NX {
-                if !d.has_row[k][i] {
-                    d.sbu[k][i] = inf;
-                    d.sbl[k][i] = inf;
-                    continue;
-                }
-                let off = dot(&d.phi[k][i], x0) + d.phi_c[k][i];
-                let lo = row_start::<NU, N>(k);
-                let mf = dot(&d.srow[k][i][lo..nv], &w.f[lo..nv]);
-                d.sbu[k][i] = if ub[i].is_finite() {
-                    ub[i] - off + mf
-                } else {
-                    inf
-                };
-                d.sbl[k][i] = if lb[i].is_finite() {
-                    off - lb[i] - mf
-                } else {
-                    inf
-                };
-            }
-            for r in 0..NC {
-                if !d.has_g[k][r] {
-                    d.gbu[k][r] = inf;
-                    d.gbl[k][r] = inf;
-                    continue;
-                }
-                let off = dot(&d.gphi[k][r], x0) + d.gphic[k][r];
-                let lo = row_start::<NU, N>(k);
-                let mf = dot(&d.grow[k][r][lo..nv], &w.f[lo..nv]);
-                let (lb, ub) = (qp.lg[k][r], qp.ug[k][r]);
-                d.gbu[k][r] = if ub.is_finite() { ub - off + mf } else { inf };
-                d.gbl[k][r] = if lb.is_finite() { off - lb - mf } else { inf };
-            }
         }
     }
 
-    /// The most violated row outside the working set (in hard mode: its slack is zero).
-    fn most_violated(&self) -> (Entry, T) {
+    /// The primal trajectory of `y`: `v = L^{-T} (y - f)` and the states by forward simulation
+    /// from `x0` (into `w.u`, `w.x`, `w.x_n`).
+    fn primal(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) {
+        let d = &self.d;
+        let w = &mut self.w;
+        let nv = d.nv;
+        // (`w.z` is free here: the dual step sets it before use.)
+        let v = &mut w.z;
+        for r in 0..nv {
+            v[r] = w.y[r] - w.f[r];
+        }
+        backward_solve_transposed(d.l.as_flattened(), nv, NZ, &mut v[..nv]);
+        for k in 0..N {
+            for c in 0..NU {
+                w.u[k][c] = v[pos::<NU, N>(k, c)];
+            }
+        }
+        simulate(qp, &w.x0, &w.u, &mut w.x, &mut w.x_n);
+    }
+
+    /// The most violated row outside the working set (in hard mode: its slack is zero), judged
+    /// on the primal trajectory of `y` (computed here): a row's `y`-space violation `m' y - b`
+    /// is its primal violation (`x_ki - ubx_ki`, ...) at `v = L^{-T} (y - f)`.
+    fn most_violated(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) -> (Entry, T) {
+        self.primal(qp);
         let d = &self.d;
         let w = &self.w;
         let y = &w.y;
         let nv = d.nv;
         let mut best = Entry::hard(0, true);
         let mut worst = -T::INFINITY;
-        for id in 0..nv {
-            if w.in_v[id] {
-                continue;
-            }
-            let val = dot(&d.linv[id][id..nv], &y[id..nv]);
-            let vu = val - d.bu[id];
-            let vl = -val - d.bl[id];
+        // Violations of the upper and the lower side of row `id`, kept if the worst so far.
+        let mut judge = |val: T, ub: T, lb: T, id: usize| {
+            let vu = val - ub;
+            let vl = lb - val;
             if vu > worst {
                 worst = vu;
                 best = Entry::hard(id, true);
@@ -891,42 +973,28 @@ impl<
                 worst = vl;
                 best = Entry::hard(id, false);
             }
+        };
+        for id in 0..nv {
+            if w.in_v[id] {
+                continue;
+            }
+            let (k, c) = stage_of::<NU, N>(id);
+            judge(w.u[k][c], d.bu[id], d.bl[id], id);
         }
         for k in 0..N {
-            let lo = row_start::<NU, N>(k);
+            let x = if k + 1 < N { &w.x[k + 1] } else { &w.x_n };
             for i in 0..NX {
                 if !d.has_row[k][i] || w.in_s[k][i] {
                     continue;
                 }
-                let val = dot(&d.srow[k][i][lo..nv], &y[lo..nv]);
-                let vu = val - d.sbu[k][i];
-                let vl = -val - d.sbl[k][i];
-                let id = NZ + k * NX + i;
-                if vu > worst {
-                    worst = vu;
-                    best = Entry::hard(id, true);
-                }
-                if vl > worst {
-                    worst = vl;
-                    best = Entry::hard(id, false);
-                }
+                judge(x[i], d.sbu[k][i], d.sbl[k][i], NZ + k * NX + i);
             }
             for r in 0..NC {
                 if !d.has_g[k][r] || w.in_g[k][r] {
                     continue;
                 }
-                let val = dot(&d.grow[k][r][lo..nv], &y[lo..nv]);
-                let vu = val - d.gbu[k][r];
-                let vl = -val - d.gbl[k][r];
-                let id = NZ + N * NX + k * NC + r;
-                if vu > worst {
-                    worst = vu;
-                    best = Entry::hard(id, true);
-                }
-                if vl > worst {
-                    worst = vl;
-                    best = Entry::hard(id, false);
-                }
+                let val = dot(&qp.c_mat[k][r], &w.x[k]) + dot(&qp.d_mat[k][r], &w.u[k]);
+                judge(val, d.gbu[k][r], d.gbl[k][r], NZ + N * NX + k * NC + r);
             }
         }
         // Negative slacks of elastic rows (multiplier below `cap`).
@@ -992,14 +1060,20 @@ impl<
 
     /// Solves `G_W lam = -b_W` and sets `y = -A_W' lam`.
     fn resolve_multipliers(&mut self) {
-        let nw = self.w.nw;
-        for j in 0..nw {
-            self.w.lam[j] = -self.d.bound(self.w.ids[j]);
-        }
-        let lw = self.w.lw.as_flattened();
-        forward_solve(lw, nw, NZ, &mut self.w.lam[..nw]);
-        backward_solve_transposed(lw, nw, NZ, &mut self.w.lam[..nw]);
+        self.solve_multipliers();
         self.recompute_y();
+    }
+
+    /// Solves `G_W lam = -b_W`.
+    fn solve_multipliers(&mut self) {
+        let (d, w) = (&self.d, &mut self.w);
+        let nw = w.nw;
+        for j in 0..nw {
+            w.lam[j] = -d.bound(w.ids[j], &w.f, &w.x0);
+        }
+        let lw = w.lw.as_flattened();
+        forward_solve(lw, nw, NZ, &mut w.lam[..nw]);
+        backward_solve_transposed(lw, nw, NZ, &mut w.lam[..nw]);
     }
 
     fn recompute_y(&mut self) {
@@ -1037,9 +1111,10 @@ impl<
         self.w.refactor_from(j)
     }
 
-    /// Re-enters the stored working set, keeping it dual feasible (multipliers non-negative,
-    /// hard soft rows at most `cap`).
-    fn warm_start_set(&mut self) -> bool {
+    /// Re-enters the stored working set for the prepared rows (the end of `prepare`: the rows'
+    /// Gram matrix and its factor do not depend on `x0`), with zero multipliers; rows that no
+    /// longer exist, lost their bound or became dependent are left out.
+    fn reenter_working_set(&mut self) {
         let old_n = self.w.nw;
         let old = self.w.ids;
         self.reset_working_set();
@@ -1061,7 +1136,7 @@ impl<
             }
             // The soft flags may have changed since the working set was stored.
             e.elastic = e.elastic && self.d.is_soft(e);
-            if !self.d.bound(e).is_finite() {
+            if !self.d.has_bound(e) {
                 continue;
             }
             let (dd, ee) = self.project(e);
@@ -1069,6 +1144,13 @@ impl<
                 self.append(e, dd, T::ZERO);
             }
         }
+    }
+
+    /// Makes the re-entered working set dual feasible for `x0` (multipliers non-negative,
+    /// hard soft rows at most `cap`), removing rows or turning hard rows elastic. False if that
+    /// fails (the solve then starts cold).
+    fn warm_start_set(&mut self) -> bool {
+        let old_n = self.w.nw;
         for _ in 0..WARM_START_ROUNDS * (old_n + 1) {
             self.resolve_multipliers();
             // First the implicit non-negativity rows with negative multipliers (hard rows past
@@ -1107,7 +1189,11 @@ impl<
     }
 
     /// The dual iterations, each only if `more()` allows it.
-    fn iterate(&mut self, more: &mut dyn FnMut() -> bool) -> (QpStatus, u32) {
+    fn iterate(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N, NC>,
+        more: &mut dyn FnMut() -> bool,
+    ) -> (QpStatus, u32) {
         /// What ends a dual step short of the full step.
         #[derive(Clone, Copy)]
         enum Block {
@@ -1124,7 +1210,7 @@ impl<
         let cap = self.d.cap;
         let mut iters = 0u32;
         loop {
-            let (mut e, viol) = self.most_violated();
+            let (mut e, viol) = self.most_violated(qp);
             // (`viol` is finite or -inf: the data were checked.)
             if viol <= tol {
                 return (QpStatus::Solved, iters);
@@ -1175,7 +1261,15 @@ impl<
                 }
                 let independent = nw < self.space_dimension(e) && dd > dep * ee;
                 let t_f = if independent {
-                    (self.d.row_dot(e, &self.w.y) - self.d.bound(e)) / dd
+                    let b = self.d.bound(e, &self.w.f, &self.w.x0);
+                    // (Never negative: the violation was judged on the primal trajectory, and
+                    // rounding may leave it a hair apart from the `y`-space one.)
+                    let t_f = (self.d.row_dot(e, &self.w.y) - b) / dd;
+                    if t_f < T::ZERO {
+                        T::ZERO
+                    } else {
+                        t_f
+                    }
                 } else {
                     T::INFINITY
                 };
@@ -1217,27 +1311,82 @@ impl<
         }
     }
 
-    fn expand(
+    /// The feedback (see [`OcpQpSolver::feedback_until`]), with the dynamics multipliers
+    /// `sol.pi` only if `with_pi`.
+    fn feedback_impl(
         &mut self,
         qp: &OcpQp<T, NX, NU, N, NC>,
         x0: &[T; NX],
         sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
+        more: &mut dyn FnMut() -> bool,
+        with_pi: bool,
+    ) -> QpStatus {
+        sol.iterations = 0;
+        if !x0.iter().all(|x| x.is_finite()) {
+            return QpStatus::NonFiniteData;
+        }
+        if !self.d.prepared {
+            return QpStatus::NumericalFailure;
+        }
+        self.embed(x0);
+        // (`prepare` re-entered the stored working set; without warm starts it emptied it.)
+        if !self.warm_start_set() {
+            self.reset_working_set();
+            self.recompute_y();
+        }
+        let (mut status, iters) = self.iterate(qp, more);
+        sol.iterations = iters;
+        if status == QpStatus::Timeout {
+            // No answer (see `QpStatus::Timeout`): nothing to expand, the working set is kept.
+            return status;
+        }
+        // After dual steps the multipliers (and `y` from them) are solved afresh. Without any
+        // (the warm start solved it), the warm start has just done that and the primal
+        // trajectory of the check is the one of that `y`.
+        if status != QpStatus::Solved || iters > 0 {
+            if status == QpStatus::Solved {
+                self.resolve_multipliers();
+            }
+            self.primal(qp);
+        }
+        self.expand(qp, sol, with_pi);
+        if status == QpStatus::Infeasible || status == QpStatus::NumericalFailure {
+            // Do not warm start the next solve from a failed working set.
+            self.reset_working_set();
+            return status;
+        }
+        // (`x` stands in for `pi` when that is left to the caller: `pi` is finite with it.)
+        let rest = if with_pi {
+            sol.pi.as_flattened()
+        } else {
+            sol.x.as_flattened()
+        };
+        let finite = sol.u.as_flattened().iter().all(|x| x.is_finite())
+            && rest.iter().all(|x| x.is_finite());
+        if !finite {
+            status = QpStatus::NumericalFailure;
+            self.reset_working_set();
+        }
+        status
+    }
+
+    /// The primal-dual solution from the primal trajectory ([`Self::primal`]) and the
+    /// working set's multipliers (`sol.pi` only if `with_pi`).
+    fn expand(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N, NC>,
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
+        with_pi: bool,
     ) {
         let d = &self.d;
         let w = &mut self.w;
         let nv = d.nv;
         let z = T::ZERO;
-        // v = L^{-T} (y - f).
-        let mut v = [z; NZ];
-        for r in 0..nv {
-            v[r] = w.y[r] - w.f[r];
-        }
-        backward_solve_transposed(d.l.as_flattened(), nv, NZ, &mut v[..nv]);
+        sol.u = w.u;
+        sol.x = w.x;
+        sol.x_n = w.x_n;
         for k in 0..N {
-            for c in 0..NU {
-                sol.u[k][c] = v[pos::<NU, N>(k, c)];
-                sol.lam_u[k][c] = z;
-            }
+            sol.lam_u[k] = [z; NU];
             sol.lam_x[k] = [z; NX];
             sol.lam_g[k] = [z; NC];
         }
@@ -1256,7 +1405,9 @@ impl<
                 }
             }
         }
-        expand_states_and_pi(qp, x0, sol);
+        if with_pi {
+            expand_pi(qp, sol);
+        }
     }
 }
 
@@ -1292,43 +1443,113 @@ impl<
         sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
         more: &mut dyn FnMut() -> bool,
     ) -> QpStatus {
-        sol.iterations = 0;
-        if !x0.iter().all(|x| x.is_finite()) {
-            return QpStatus::NonFiniteData;
-        }
-        if !self.d.prepared {
-            return QpStatus::NumericalFailure;
-        }
-        self.embed(qp, x0);
-        let ok = if self.warm_start {
-            self.warm_start_set()
-        } else {
-            self.reset_working_set();
-            self.recompute_y();
-            true
+        self.feedback_impl(qp, x0, sol, more, true)
+    }
+
+    /// Leaves `sol.pi` (the backward sweep of the expansion) to the caller.
+    fn feedback_primal_until(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N, NC>,
+        x0: &[T; NX],
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
+        more: &mut dyn FnMut() -> bool,
+    ) -> (QpStatus, bool) {
+        (self.feedback_impl(qp, x0, sol, more, false), true)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small QP with input bounds, state bounds (one component soft), a general row and some
+    /// sides absent; entries from a fixed pseudo-random sequence.
+    fn small_qp() -> OcpQp<f64, 2, 1, 5, 1> {
+        let mut seed = 7u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
         };
-        if !ok {
-            self.reset_working_set();
-            self.recompute_y();
+        let mut qp = OcpQp::<f64, 2, 1, 5, 1>::new();
+        for k in 0..5 {
+            qp.a[k] = [
+                [1.0 + 0.1 * next(), 0.1],
+                [0.1 * next(), 1.0 + 0.1 * next()],
+            ];
+            qp.b[k] = [[0.1 * next()], [0.1 + 0.05 * next()]];
+            qp.c[k] = [0.01 * next(), 0.01 * next()];
+            qp.q_mat[k] = [[1.0, 0.0], [0.0, 0.5]];
+            qp.r_mat[k] = [[0.1]];
+            qp.q_vec[k] = [next(), next()];
+            qp.r_vec[k] = [next()];
+            qp.lbu[k] = [-0.5 + 0.1 * next()];
+            qp.ubu[k] = if k == 2 { [f64::INFINITY] } else { [0.5] };
+            qp.lbx[k] = [-1.0, -0.3];
+            qp.ubx[k] = [1.0, if k == 3 { f64::INFINITY } else { 0.3 }];
+            qp.c_mat[k] = [[next(), next()]];
+            qp.d_mat[k] = [[next()]];
+            qp.lg[k] = [-0.4];
+            qp.ug[k] = if k == 1 { [f64::INFINITY] } else { [0.4] };
         }
-        let (mut status, iters) = self.iterate(more);
-        sol.iterations = iters;
-        if status == QpStatus::Solved {
-            self.resolve_multipliers();
+        qp.q_mat_n = [[2.0, 0.0], [0.0, 1.0]];
+        qp.lbx_n = [-1.0, -0.2];
+        qp.ubx_n = [1.0, 0.2];
+        qp.soft = [false, true];
+        qp.soft_linear = 1.0;
+        qp.soft_quadratic = 10.0;
+        qp
+    }
+
+    /// The primal-space check judges what the `y`-space rows say: for every row with a finite
+    /// side and any `y`, `m' y - b(x0)` equals the row's primal value at `v = L^{-T} (y - f)`
+    /// minus its bound (to rounding).
+    #[test]
+    fn primal_violations_equal_the_y_space_ones() {
+        let qp = small_qp();
+        let mut s = CondensingActiveSet::<f64, 2, 1, 5, 10, 1>::new(QpSettings::default());
+        assert!(s.prepare(&qp).is_ok());
+        s.embed(&[0.3, -0.2]);
+        let mut checked = 0;
+        for trial in 0..3 {
+            for r in 0..s.d.nv {
+                s.w.y[r] = 0.3 * (r as f64 + trial as f64).sin();
+            }
+            s.primal(&qp);
+            let mut rows = [(0, 0.0, 0.0, 0.0); 5 * (1 + 2 + 1)];
+            let mut n = 0;
+            for k in 0..5 {
+                // Input `u_k`, the state rows of node `k + 1`, the general row of stage `k`.
+                let id = pos::<1, 5>(k, 0);
+                rows[n] = (id, s.w.u[k][0], qp.lbu[k][0], qp.ubu[k][0]);
+                n += 1;
+                let (lb, ub) = node_bounds(&qp, k + 1);
+                let x = if k + 1 < 5 { s.w.x[k + 1] } else { s.w.x_n };
+                for i in 0..2 {
+                    rows[n] = (10 + k * 2 + i, x[i], lb[i], ub[i]);
+                    n += 1;
+                }
+                let g = dot(&qp.c_mat[k][0], &s.w.x[k]) + qp.d_mat[k][0][0] * s.w.u[k][0];
+                rows[n] = (10 + 5 * 2 + k, g, qp.lg[k][0], qp.ug[k][0]);
+                n += 1;
+            }
+            for &(id, val, lb, ub) in &rows[..n] {
+                for (upper, bound) in [(true, ub), (false, lb)] {
+                    if !bound.is_finite() {
+                        continue;
+                    }
+                    let e = Entry::hard(id, upper);
+                    let y_space = s.d.row_dot(e, &s.w.y) - s.d.bound(e, &s.w.f, &s.w.x0);
+                    let primal = if upper { val - bound } else { bound - val };
+                    assert!(
+                        (y_space - primal).abs() < 1e-12,
+                        "row {id} upper {upper}: {y_space} vs {primal}"
+                    );
+                    checked += 1;
+                }
+            }
         }
-        if status == QpStatus::Infeasible || status == QpStatus::NumericalFailure {
-            // Do not warm start the next solve from a failed working set.
-            self.expand(qp, x0, sol);
-            self.reset_working_set();
-            return status;
-        }
-        self.expand(qp, x0, sol);
-        let finite = sol.u.as_flattened().iter().all(|x| x.is_finite())
-            && sol.pi.as_flattened().iter().all(|x| x.is_finite());
-        if !finite {
-            status = QpStatus::NumericalFailure;
-            self.reset_working_set();
-        }
-        status
+        assert!(checked > 3 * 5 * 5, "only {checked} sides checked");
     }
 }
