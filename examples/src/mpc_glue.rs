@@ -154,7 +154,10 @@ where
         self.timing = match status {
             ControlStatus::Held => None,
             _ => {
-                if status != ControlStatus::InvalidMeasurement {
+                if !matches!(
+                    status,
+                    ControlStatus::InvalidMeasurement | ControlStatus::OutOfRange
+                ) {
                     self.solve_t = Some(t);
                 }
                 let outcome = match status {

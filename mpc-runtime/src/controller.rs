@@ -129,6 +129,23 @@ pub enum ControlStatus {
     Failed(NlpStatus),
     /// The measurement was not finite: zero input.
     InvalidMeasurement,
+    /// The state is beyond what the controller's user plans from (a measurement without
+    /// physical meaning, see [`Mpc::reject_out_of_range`]): zero input, no solve.
+    OutOfRange,
+}
+
+/// What the controller expects an SQP iteration, an RTI preparation and an RTI feedback to cost
+/// on the caller's clock, us (`0`: not known). They are learnt from every call; a prior given
+/// before the first call ([`Mpc::expect_costs`]) lets the first call plan its budget too
+/// instead of starting work of unknown cost.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Forecasts {
+    /// One SQP iteration (linearisation, condensing and the QP), us.
+    pub iteration_us: u64,
+    /// One RTI preparation, us.
+    pub preparation_us: u64,
+    /// One RTI feedback, us.
+    pub feedback_us: u64,
 }
 
 /// The MPC controller: model, OCP, solver and the state kept between calls.
@@ -157,11 +174,9 @@ pub struct Mpc<T, M, S, const NX: usize, const NU: usize, const N: usize, const 
     u_hold: [T; NU],
     last_status: ControlStatus,
     /// What an iteration, an RTI preparation and an RTI feedback have cost lately on the
-    /// caller's clock, us ([`learn`]): the forecasts by which a call's budget decides what
-    /// still fits.
-    iteration_us: u64,
-    preparation_us: u64,
-    feedback_us: u64,
+    /// caller's clock ([`learn`]): the forecasts by which a call's budget decides what still
+    /// fits.
+    forecasts: Forecasts,
 }
 
 impl<T, M, S, const NX: usize, const NU: usize, const N: usize, const NC: usize>
@@ -195,9 +210,7 @@ where
             solve_interval: settings.mpc_cycle_dt,
             u_hold: [T::ZERO; NU],
             last_status: ControlStatus::Held,
-            iteration_us: 0,
-            preparation_us: 0,
-            feedback_us: 0,
+            forecasts: Forecasts::default(),
             settings,
         }
     }
@@ -312,9 +325,35 @@ where
     /// A call with a measurement that is not finite: zero input, and the RTI preparation (made
     /// for a state the plant will not be in) is dropped.
     pub fn reject_measurement(&mut self) -> [T; NU] {
-        self.last_status = ControlStatus::InvalidMeasurement;
+        self.reject(ControlStatus::InvalidMeasurement)
+    }
+
+    /// A call with a state beyond what the user plans from (a measurement without physical
+    /// meaning: speeds no plant reaches, angles whose rounding exceeds their resolution),
+    /// answered at once: zero input ([`ControlStatus::OutOfRange`]), and the RTI preparation is
+    /// dropped as in [`reject_measurement`](Self::reject_measurement).
+    pub fn reject_out_of_range(&mut self) -> [T; NU] {
+        self.reject(ControlStatus::OutOfRange)
+    }
+
+    /// Zero input with `status`, no solve, no preparation kept.
+    fn reject(&mut self, status: ControlStatus) -> [T; NU] {
+        self.last_status = status;
         self.prepared = false;
         [T::ZERO; NU]
+    }
+
+    /// What the controller expects the pieces of its work to cost now.
+    pub fn forecasts(&self) -> Forecasts {
+        self.forecasts
+    }
+
+    /// Takes `prior` as the forecasts (`0`: unknown), for example a conservative measurement
+    /// on the platform before the first call: the first call then starts no work its budget
+    /// cannot hold (a warm-start SQP iteration longer than the budget, say), where without a
+    /// prior the costs are unknown until measured. Later calls keep learning from there.
+    pub fn expect_costs(&mut self, prior: Forecasts) {
+        self.forecasts = prior;
     }
 
     /// The input at time `t` for the state estimate `x` (finite: check it first, see
@@ -365,9 +404,10 @@ where
             self.last_solve = Some(t);
             // One budget for the whole call, warm start included.
             let mut deadline = Deadline::since(clock, start_us, self.solver.max_solve_time_us());
-            deadline.expect(self.iteration_us);
+            deadline.expect(self.forecasts.iteration_us);
             self.solve_step(x, elapsed, restart, clock, &mut deadline, hooks);
-            self.iteration_us = learn(self.iteration_us, deadline.longest());
+            let f = &mut self.forecasts;
+            f.iteration_us = learn(f.iteration_us, deadline.longest());
         } else {
             self.last_status = ControlStatus::Held;
         }
@@ -396,14 +436,16 @@ where
 
     /// The forecast of an RTI preparation and feedback in one call, us.
     fn rti_step_us(&self) -> u64 {
-        self.preparation_us.saturating_add(self.feedback_us)
+        let f = &self.forecasts;
+        f.preparation_us.saturating_add(f.feedback_us)
     }
 
     /// The RTI preparation, timed on `clock` for the forecast.
     fn prepare_timed<C: Clock>(&mut self, clock: &C, elapsed: T) -> bool {
         let start = clock.micros();
         let status = self.solver.prepare(&self.model, &self.ocp, elapsed, clock);
-        self.preparation_us = learn(self.preparation_us, clock.micros().saturating_sub(start));
+        let f = &mut self.forecasts;
+        f.preparation_us = learn(f.preparation_us, clock.micros().saturating_sub(start));
         self.preparation_failed = status != NlpStatus::Success;
         !self.preparation_failed
     }
@@ -484,7 +526,8 @@ where
                     self.solver
                         .feedback_within(&self.model, &self.ocp, x, clock, deadline);
                 let spent = clock.micros().saturating_sub(start);
-                self.feedback_us = learn(self.feedback_us, spent);
+                let f = &mut self.forecasts;
+                f.feedback_us = learn(f.feedback_us, spent);
                 status
             } else {
                 NlpStatus::QpFailure(QpStatus::NumericalFailure)
@@ -551,7 +594,7 @@ where
             if !guess.is_finite() {
                 continue;
             }
-            if best.is_none() && !deadline.fits(clock, self.iteration_us) {
+            if best.is_none() && !deadline.fits(clock, self.forecasts.iteration_us) {
                 // Not even one iteration fits: this guess, unsolved, is the start the next
                 // iterations improve on.
                 self.solver.set_guess(&guess);
@@ -1011,6 +1054,46 @@ mod tests {
         assert_eq!(seconds_to_us(1.5e-6), 2);
         assert_eq!(seconds_to_us(0.01), 10_000);
         assert_eq!(seconds_to_us(1e-9f32), 1);
+    }
+
+    /// On a clock that counts modelled work, a budget shorter than one SQP iteration: without
+    /// a prior the first call's warm start starts an iteration of unknown cost and overruns
+    /// the budget; with a prior that says so it answers within it, and prepares afterwards.
+    #[test]
+    fn a_prior_forecast_keeps_the_first_call_within_its_budget() {
+        use crate::nlp::ModelledClock;
+        // Less than one linearisation on the modelled clock.
+        const BUDGET_US: u64 = cost::LINEARIZATION_US - 1;
+        let prior = Forecasts {
+            iteration_us: 2 * cost::LINEARIZATION_US,
+            preparation_us: cost::LINEARIZATION_US,
+            feedback_us: cost::QP_SOLVE_US,
+        };
+        let x = [0.0, 0.0];
+        let mut first_calls = [0; 2];
+        for (with_prior, spent) in [false, true].into_iter().zip(first_calls.iter_mut()) {
+            let mut solver = sqp();
+            if let NlpBackend::Sqp(s) = &mut solver {
+                s.settings.max_solve_time_us = BUDGET_US;
+            }
+            let mut mpc = Mpc::new(
+                settings(0.0, true),
+                Pendulum { g: 9.81 },
+                swing_up(),
+                solver,
+            );
+            if with_prior {
+                mpc.expect_costs(prior);
+                assert_eq!(mpc.forecasts(), prior);
+            }
+            let clock = ModelledClock::default();
+            let u = mpc.step(&x, 0.0, false, &clock, &NoHooks);
+            *spent = clock.micros();
+            assert!(u[0].is_finite());
+            mpc.prepare(&clock);
+        }
+        assert!(first_calls[0] > BUDGET_US, "{first_calls:?}");
+        assert!(first_calls[1] <= BUDGET_US, "{first_calls:?}");
     }
 
     #[test]

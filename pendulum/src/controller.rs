@@ -11,7 +11,9 @@
 
 use crate::estimator::JOINTS;
 use crate::estimator::{Ekf, EkfSettings, InputBuffer};
-use crate::options::{ControllerOptions, Estimator, OptionError, QpSolverKind, SolverType, NX};
+use crate::options::{
+    limits, ControllerOptions, Estimator, OptionError, QpSolverKind, SolverType, NX,
+};
 use mpc_runtime::controller::{
     seconds_to_us, ControlStatus, Hooks, Mpc, MpcSettings, NlpBackend, WarmStarts,
 };
@@ -348,6 +350,12 @@ where
             }
             return [T::ZERO; 2];
         }
+        if !is_physical(x) {
+            // Nothing to plan from: answered at once, within any budget.
+            let u = self.mpc.reject_out_of_range();
+            self.inputs.push(t, u);
+            return [T::ZERO; 2];
+        }
         let jumped = self.mpc.jumped(t);
         let mut x = self.measured_state(x, jumped);
         if !jumped {
@@ -580,6 +588,18 @@ where
         }
         tau
     }
+}
+
+/// Whether the measured state `x` has a physical meaning to plan from: speeds within
+/// [`limits::MAX_MEASURED_SPEED`] and raw angles that `T` still resolves to
+/// [`limits::ANGLE_RESOLUTION`].
+fn is_physical<T: Real>(x: &[T; NX]) -> bool {
+    let resolution = T::lit(limits::ANGLE_RESOLUTION);
+    let speed = T::lit(limits::MAX_MEASURED_SPEED);
+    x[..JOINTS]
+        .iter()
+        .all(|q| q.abs() * T::EPSILON <= resolution)
+        && x[JOINTS..].iter().all(|v| v.abs() <= speed)
 }
 
 /// `a` wrapped into `[-pi, pi)`.

@@ -315,6 +315,15 @@ pub mod limits {
     /// Largest velocity bound and target coordinate (rad, rad/s): over three times the
     /// hardware's 30 rad/s; a bound beyond it bounds nothing.
     pub const MAX_STATE: f64 = 100.0;
+    /// Fastest joint speed a measurement may show to be planned from, rad/s: [`MAX_STATE`]. A
+    /// faster one (a glitch of the measurement, a plant out of control) is answered with zero
+    /// torque at once (`ControlStatus::OutOfRange`), not solved for.
+    pub const MAX_MEASURED_SPEED: f64 = MAX_STATE;
+    /// Coarsest rounding of a measured raw angle that is planned from, rad: an angle `q` with
+    /// `|q| * epsilon` (of the controller's number type) beyond it has lost its trigonometry
+    /// (f32: beyond about 8 400 rad, f64: 4.5e12) and is answered like a speed beyond
+    /// [`MAX_MEASURED_SPEED`].
+    pub const ANGLE_RESOLUTION: f64 = 1e-3;
     /// Longest prediction horizon, s: many times the pendulum's swing-up time.
     pub const MAX_PREDICTION_HORIZON: f64 = 10.0;
     /// Shortest prediction horizon, s: the `N` intervals of a shorter one are shorter than a

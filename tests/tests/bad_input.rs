@@ -37,6 +37,32 @@ fn non_finite_measurements_give_zero_torque_and_a_status() {
     }
 }
 
+/// States without physical meaning (speeds beyond `limits::MAX_MEASURED_SPEED`, angles whose
+/// rounding exceeds `limits::ANGLE_RESOLUTION`) are answered at once with zero torque and their
+/// own status; a large but resolved angle is planned from.
+#[test]
+fn states_beyond_physical_meaning_give_zero_torque_and_a_status() {
+    use pendulum_controller::limits::{ANGLE_RESOLUTION, MAX_MEASURED_SPEED};
+    let p = PendulumParams::<f64>::model_1_1().to_array();
+    let unresolved = 2.0 * ANGLE_RESOLUTION / f64::EPSILON;
+    let fast = 1.01 * MAX_MEASURED_SPEED;
+    for solver in [SolverType::SqpRti, SolverType::Sqp, SolverType::Ddp] {
+        let mut c = controller(solver, p);
+        for x in [
+            [unresolved, 0.0, 0.0, 0.0],
+            [0.0, -unresolved, 0.0, 0.0],
+            [0.0, 0.0, fast, 0.0],
+            [1e6, -1e6, 1e3, -1e3],
+        ] {
+            assert_eq!(c.control(&x, 0.0, &NoClock), [0.0, 0.0], "{x:?}");
+            assert_eq!(c.last_status(), ControlStatus::OutOfRange, "{x:?}");
+        }
+        let u = c.control(&[1e3, 0.0, 0.99 * MAX_MEASURED_SPEED, 0.0], 0.0, &NoClock);
+        assert_ne!(c.last_status(), ControlStatus::OutOfRange, "{solver:?}");
+        assert!(u.iter().all(|v| v.is_finite()));
+    }
+}
+
 #[test]
 fn non_finite_parameters_give_a_failure_status_not_a_nan_torque() {
     let mut p = PendulumParams::<f64>::model_1_1().to_array();

@@ -41,9 +41,9 @@ const AIM_FEEDBACK: u32 = 15_000;
 const AIM_CODE: usize = 128 * 1024;
 const AIM_STATIC_RAM: usize = 32 * 1024;
 const AIM_STACK: usize = 8 * 1024;
-/// How far past its budget an ordinary control call (every one after the first) of a hardware
-/// run may end, in thousandths of the budget: the work after the QP's last iteration (its
-/// expansion, the fallback or the step, the torques). Measured 2026-12-15: at most 8/1000
+/// How far past its budget a control call of a hardware run (every one: the first, those after
+/// the jumps) may end, in thousandths of the budget: the work after the QP's last iteration (its
+/// expansion, the fallback or the step, the torques). Measured 2026-12-21: at most 9/1000
 /// (examples/firmware/README.md, "The time budget on the board's clock").
 const OVERRUN_PER_MILLE: u32 = 20;
 /// QP iteration limit of the active-set solver.
@@ -189,6 +189,7 @@ fn robot(case: Case, storage: &mut Storage) -> bool {
     let plant = |x: &[f32; NX], tau: &[f32; 2]| generated::two_input::rk4(x, tau, &plant_p, DT);
     memory::repaint_stack();
     let mpc = build(options, model, storage.controller);
+    mpc.mpc_mut().expect_costs(swing_up::prior_forecasts());
     let stack_build = memory::stack_high_water();
     memory::repaint_stack();
     let samples = &mut *storage.samples;
@@ -198,7 +199,7 @@ fn robot(case: Case, storage: &mut Storage) -> bool {
     let stack_loop = memory::stack_high_water();
     let limits =
         !within_limits || (result.max_angle <= ANGLE_LIMIT && result.max_speed <= SPEED_LIMIT);
-    // The hardware runs' budget is the robot's: every ordinary call must keep it.
+    // The hardware runs' budget is the robot's: every call must keep it.
     let bounded = budget.saturating_add(budget / 1000 * OVERRUN_PER_MILLE);
     let bound = within_limits.then_some(bounded);
     report(
@@ -245,7 +246,7 @@ fn qp_settings(options: &ControllerOptions<f32, 1, { swing_up::N }>) -> QpSettin
 struct Budgets {
     /// A control call's (`max_solve_time` on the board's clock).
     call: u32,
-    /// The bound asserted on every control call after the first, if any (the hardware runs).
+    /// The bound asserted on every control call, if any (the hardware runs).
     bound: Option<u32>,
 }
 
@@ -294,10 +295,12 @@ fn report(
         budget,
         fb.over
     );
+    // Every control call: the ordinary ones, the first, the first after each jump.
+    let max_call = fb.max.max(jump.max);
     if let Some(bound) = budgets.bound {
         out!(
-            "control calls after the first: max {}, bound {} (the budget + {}/1000)",
-            fb.max_after_first,
+            "every control call (the first and those after the jumps included): max {}, bound {} (the budget + {}/1000)",
+            max_call,
             bound,
             OVERRUN_PER_MILLE
         );
@@ -342,8 +345,8 @@ fn report(
         ("step median <= 400 000", total.median <= BUDGET_STEP_MEDIAN),
         ("stack <= 32 KiB", stack.max(stack_build) <= BUDGET_STACK),
         (
-            "control calls after the first within the budget and its margin",
-            budgets.bound.is_none_or(|b| fb.max_after_first <= b),
+            "every control call within the budget and its margin",
+            budgets.bound.is_none_or(|b| max_call <= b),
         ),
     ];
     let mut ok = true;

@@ -4,6 +4,7 @@
 use core::cell::Cell;
 use core::f32::consts::{PI, TAU};
 
+use mpc_runtime::controller::Forecasts;
 use mpc_runtime::nlp::Clock;
 use mpc_runtime::qp::CondensingActiveSet;
 use mpc_runtime::{OcpModel, Real};
@@ -312,6 +313,27 @@ pub fn hardware_options(preset: ControllerOptions<f32, NU, N>) -> ControllerOpti
         o.estimator = Estimator::None;
     }
     o
+}
+
+/// What one SQP iteration (linearisation, condensing, a cold QP) costs here at most, in counts
+/// (instructions under QEMU, cycles on the board): 290 000-340 000 measured (README, "The time
+/// budget on the board's clock").
+pub const PRIOR_ITERATION: u64 = 340_000;
+/// What one RTI preparation costs, counts: median 172 000-176 000, after a jump up to 180 000.
+pub const PRIOR_PREPARATION: u64 = 180_000;
+/// What one RTI feedback costs, counts: median 37 900-54 300 (the EKF's run outside it).
+pub const PRIOR_FEEDBACK: u64 = 60_000;
+
+/// The controller's forecasts before its first call (`Mpc::expect_costs`), on the board's clock:
+/// without them the first call's warm start starts an SQP iteration of unknown cost, more than a
+/// 1.5 ms budget.
+pub fn prior_forecasts() -> Forecasts {
+    let us = |counts: u64| counts / board::COUNTS_PER_US;
+    Forecasts {
+        iteration_us: us(PRIOR_ITERATION),
+        preparation_us: us(PRIOR_PREPARATION),
+        feedback_us: us(PRIOR_FEEDBACK),
+    }
 }
 
 /// The seed's preset with one solve per plant step and hard velocity bounds (see [`NZ`]).

@@ -340,7 +340,7 @@ impl PyController {
     }
 
     /// The runtime's status of the last `control` call, e.g. "Solved(Success)", "Held",
-    /// "Fallback(MaxIterations)", "InvalidMeasurement".
+    /// "Fallback(MaxIterations)", "InvalidMeasurement", "OutOfRange".
     #[getter]
     fn last_status(&self) -> String {
         self.ctl_ref().status().unwrap_or_default()
