@@ -14,6 +14,7 @@
 //! is given is the caller's estimate. The pendulum's controller (`pendulum-controller`) is one
 //! user.
 
+#[cfg(feature = "ddp")]
 use crate::nlp::ddp::DdpSolver;
 use crate::nlp::sqp::SqpSolver;
 use crate::nlp::{
@@ -622,13 +623,25 @@ where
 }
 
 /// One of two NLP solvers, picked at run time: full SQP (or SQP-RTI) with the QP solver `S`, or
-/// DDP. The controller owns only the one it uses.
+/// DDP (with the feature `ddp`). The controller owns only the one it uses.
 #[derive(Clone, Debug)]
 pub enum NlpBackend<T, S, const NX: usize, const NU: usize, const N: usize> {
     /// SQP and SQP-RTI.
     Sqp(SqpSolver<T, S, NX, NU, N>),
     /// Differential dynamic programming.
+    #[cfg(feature = "ddp")]
     Ddp(DdpSolver<T, NX, NU, N>),
+}
+
+impl<T, S, const NX: usize, const NU: usize, const N: usize> NlpBackend<T, S, NX, NU, N> {
+    /// The SQP solver, if that is the one held.
+    pub fn sqp_mut(&mut self) -> Option<&mut SqpSolver<T, S, NX, NU, N>> {
+        match self {
+            NlpBackend::Sqp(s) => Some(s),
+            #[cfg(feature = "ddp")]
+            NlpBackend::Ddp(_) => None,
+        }
+    }
 }
 
 /// Calls `$call` on the solver an [`NlpBackend`] holds.
@@ -636,6 +649,7 @@ macro_rules! each_backend {
     ($self:expr, $s:ident => $call:expr) => {
         match $self {
             NlpBackend::Sqp($s) => $call,
+            #[cfg(feature = "ddp")]
             NlpBackend::Ddp($s) => $call,
         }
     };
@@ -801,6 +815,7 @@ pub fn seconds_to_us<T: Real>(s: T) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    #[cfg(feature = "ddp")]
     use crate::nlp::ddp::DdpSettings;
     use crate::nlp::sqp::SqpSettings;
     use crate::nlp::test_models::{swing_up, Pendulum, UMAX};
@@ -858,8 +873,11 @@ mod tests {
 
     #[test]
     fn every_solver_swings_up_through_the_generic_controller() {
-        let ddp = Backend::Ddp(DdpSolver::new(DdpSettings::default()));
-        for (solver, rti) in [(sqp(), false), (sqp(), true), (ddp, false)] {
+        #[cfg(feature = "ddp")]
+        let ddp = [(Backend::Ddp(DdpSolver::new(DdpSettings::default())), false)];
+        #[cfg(not(feature = "ddp"))]
+        let ddp = [];
+        for (solver, rti) in [(sqp(), false), (sqp(), true)].into_iter().chain(ddp) {
             let mut mpc = Mpc::new(settings(0.0, rti), Pendulum { g: 9.81 }, swing_up(), solver);
             let x = closed_loop(&mut mpc, 150);
             assert!(
@@ -982,7 +1000,7 @@ mod tests {
         /// Readings after the QP stops: the feedback's own timing.
         const AFTER_QP: u64 = 1;
         let mut solver = sqp();
-        if let NlpBackend::Sqp(s) = &mut solver {
+        if let Some(s) = solver.sqp_mut() {
             s.settings.max_solve_time_us = BUDGET_US;
         }
         let mut no_warm_start = settings(0.0, true);
@@ -1046,16 +1064,6 @@ mod tests {
         );
     }
 
-    #[test]
-    fn any_positive_budget_is_a_budget() {
-        // 0 would be unlimited: a budget rounds up to at least one microsecond.
-        assert_eq!(seconds_to_us(1e-12), 1);
-        assert_eq!(seconds_to_us(0.9e-6), 1);
-        assert_eq!(seconds_to_us(1.5e-6), 2);
-        assert_eq!(seconds_to_us(0.01), 10_000);
-        assert_eq!(seconds_to_us(1e-9f32), 1);
-    }
-
     /// On a clock that counts modelled work, a budget shorter than one SQP iteration: without
     /// a prior the first call's warm start starts an iteration of unknown cost and overruns
     /// the budget; with a prior that says so it answers within it, and prepares afterwards.
@@ -1073,7 +1081,7 @@ mod tests {
         let mut first_calls = [0; 2];
         for (with_prior, spent) in [false, true].into_iter().zip(first_calls.iter_mut()) {
             let mut solver = sqp();
-            if let NlpBackend::Sqp(s) = &mut solver {
+            if let Some(s) = solver.sqp_mut() {
                 s.settings.max_solve_time_us = BUDGET_US;
             }
             let mut mpc = Mpc::new(
@@ -1094,6 +1102,16 @@ mod tests {
         }
         assert!(first_calls[0] > BUDGET_US, "{first_calls:?}");
         assert!(first_calls[1] <= BUDGET_US, "{first_calls:?}");
+    }
+
+    #[test]
+    fn any_positive_budget_is_a_budget() {
+        // 0 would be unlimited: a budget rounds up to at least one microsecond.
+        assert_eq!(seconds_to_us(1e-12), 1);
+        assert_eq!(seconds_to_us(0.9e-6), 1);
+        assert_eq!(seconds_to_us(1.5e-6), 2);
+        assert_eq!(seconds_to_us(0.01), 10_000);
+        assert_eq!(seconds_to_us(1e-9f32), 1);
     }
 
     #[test]

@@ -17,6 +17,7 @@ use crate::options::{
 use mpc_runtime::controller::{
     seconds_to_us, ControlStatus, Hooks, Mpc, MpcSettings, NlpBackend, WarmStarts,
 };
+#[cfg(feature = "ddp")]
 use mpc_runtime::nlp::ddp::{DdpSettings, DdpSolver};
 use mpc_runtime::nlp::sqp::{SqpSettings, SqpSolver};
 use mpc_runtime::nlp::{Clock, OcpDefinition, SolveStats, Trajectory};
@@ -233,12 +234,14 @@ where
                 model,
                 ocp,
                 match options.solver_type {
+                    #[cfg(feature = "ddp")]
                     SolverType::Ddp => NlpBackend::Ddp(DdpSolver::new(DdpSettings {
                         nlp_max_iter: options.nlp_max_iter,
                         max_solve_time_us: budget_us,
                         ..DdpSettings::default()
                     })),
-                    SolverType::Sqp | SolverType::SqpRti => NlpBackend::Sqp(SqpSolver::new(
+                    // Without the feature `ddp`, `validate` refused `Ddp`.
+                    _ => NlpBackend::Sqp(SqpSolver::new(
                         SqpSettings {
                             nlp_max_iter: options.nlp_max_iter,
                             levenberg_marquardt: options.levenberg_marquardt,

@@ -23,7 +23,8 @@ pub enum SolverType {
     /// One SQP iteration per control step, split into preparation and feedback.
     #[default]
     SqpRti,
-    /// Differential dynamic programming to convergence at every control step.
+    /// Differential dynamic programming to convergence at every control step (a build with the
+    /// feature `ddp`, on by default; [`ControllerOptions::validate`] refuses it without).
     Ddp,
 }
 
@@ -719,6 +720,10 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         if self.friction_compensation && NU != 2 {
             return Err(OptionError::Invalid("friction_compensation"));
         }
+        if self.solver_type == SolverType::Ddp && !cfg!(feature = "ddp") {
+            // This build has no DDP solver.
+            return Err(OptionError::Invalid("solver_type"));
+        }
         check("mpc_cycle_dt", self.mpc_cycle_dt, MPC_CYCLE_DT)?;
         check("velocity_filter", self.velocity_filter, VELOCITY_FILTER)?;
         check("outer_cycle_dt", self.outer_cycle_dt, OUTER_CYCLE_DT)?;
@@ -1049,6 +1054,19 @@ mod tests {
         let r = Range::below(0.0, 1.0);
         assert!(r.contains(0.0) && !r.contains(1.0));
         assert!(!Range::closed(-1.0, 1.0).contains(f64::NEG_INFINITY));
+    }
+
+    /// DDP is an option only in a build that has it (feature `ddp`).
+    #[test]
+    fn ddp_is_refused_without_its_feature() {
+        let mut o = Options::pendubot();
+        o.solver_type = SolverType::Ddp;
+        let expected = if cfg!(feature = "ddp") {
+            Ok(())
+        } else {
+            Err(OptionError::Invalid("solver_type"))
+        };
+        assert_eq!(o.validate(), expected);
     }
 
     #[test]

@@ -22,7 +22,6 @@ use core::arch::asm;
 use core::mem::{size_of, MaybeUninit};
 
 use generated::PendulumParams;
-use mpc_runtime::controller::NlpBackend;
 use mpc_runtime::qp::QpSettings;
 use pendulum_controller::{ControllerOptions, OptionError};
 
@@ -485,9 +484,9 @@ fn main() -> ! {
     let Case { options, model, .. } = profile_case(p, p_real);
     // The breakdown borrows the QP solver of a controller built for it.
     let mpc = build(options.clone(), model, storage.controller);
-    match mpc.mpc_mut().solver_mut() {
-        NlpBackend::Sqp(sqp) => profile::run(&mut sqp.qp_solver, &model, &options),
-        NlpBackend::Ddp(_) => unreachable!("the profile's options pick SQP-RTI"),
+    match mpc.mpc_mut().solver_mut().sqp_mut() {
+        Some(sqp) => profile::run(&mut sqp.qp_solver, &model, &options),
+        None => unreachable!("the profile's options pick SQP-RTI"),
     }
     let sizes = memory::image_sizes();
     let static_ram = sizes.data + sizes.bss;

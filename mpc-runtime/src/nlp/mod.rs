@@ -20,6 +20,7 @@
 //! [`ddp::DdpSolver`] takes an `OcpDefinition` without path constraints only (`NC = 0`), so a
 //! problem with them is refused at compile time.
 
+#[cfg(feature = "ddp")]
 pub mod ddp;
 pub mod rti;
 pub mod solver;

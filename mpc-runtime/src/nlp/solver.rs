@@ -6,11 +6,8 @@
 //! iterate ahead on the grid by it, the warm start of the next step, is the solver's job, not
 //! the caller's.
 
-use super::ddp::DdpSolver;
 use super::sqp::SqpSolver;
-use super::{
-    cost, has_cost_terms, Clock, Deadline, NlpStatus, OcpDefinition, SolveStats, Trajectory,
-};
+use super::{cost, Clock, Deadline, NlpStatus, OcpDefinition, SolveStats, Trajectory};
 use crate::problem::OcpModel;
 use crate::qp::OcpQpSolver;
 use crate::real::Real;
@@ -199,53 +196,62 @@ where
     }
 }
 
-impl<T: Real, const NX: usize, const NU: usize, const N: usize> NlpSolver<T, NX, NU, N>
-    for DdpSolver<T, NX, NU, N>
-{
-    common_solver_methods!(0);
+/// DDP through the trait (feature `ddp`).
+#[cfg(feature = "ddp")]
+mod ddp_solver {
+    use super::*;
+    use crate::nlp::ddp::DdpSolver;
+    use crate::nlp::has_cost_terms;
 
-    /// DDP has no measurement-free half of an iteration (its backward pass starts from the
-    /// roll-out from `x0`): the preparation only shifts the iterate.
-    fn prepare<M: OcpModel<T, NX, NU>, C: Clock>(
-        &mut self,
-        model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
-        elapsed: T,
-        _clock: &C,
-    ) -> NlpStatus {
-        if !def.is_valid() || !elapsed.is_finite() || !has_cost_terms(model, def) {
-            return NlpStatus::InvalidInput;
+    impl<T: Real, const NX: usize, const NU: usize, const N: usize> NlpSolver<T, NX, NU, N>
+        for DdpSolver<T, NX, NU, N>
+    {
+        common_solver_methods!(0);
+
+        /// DDP has no measurement-free half of an iteration (its backward pass starts from the
+        /// roll-out from `x0`): the preparation only shifts the iterate.
+        fn prepare<M: OcpModel<T, NX, NU>, C: Clock>(
+            &mut self,
+            model: &M,
+            def: &OcpDefinition<T, NX, NU, N>,
+            elapsed: T,
+            _clock: &C,
+        ) -> NlpStatus {
+            if !def.is_valid() || !elapsed.is_finite() || !has_cost_terms(model, def) {
+                return NlpStatus::InvalidInput;
+            }
+            self.w.shift_time(elapsed, &def.interval);
+            NlpStatus::Success
         }
-        self.w.shift_time(elapsed, &def.interval);
-        NlpStatus::Success
-    }
 
-    /// The whole solve from the prepared (shifted) iterate, within the solver's own budget.
-    fn feedback<M: OcpModel<T, NX, NU>, C: Clock>(
-        &mut self,
-        model: &M,
-        def: &OcpDefinition<T, NX, NU, N>,
-        x0: &[T; NX],
-        clock: &C,
-    ) -> NlpStatus {
-        let mut deadline = Deadline::after(clock, self.max_solve_time_us());
-        self.iterate_within(model, def, x0, clock, &mut deadline)
-    }
+        /// The whole solve from the prepared (shifted) iterate, within the solver's own budget.
+        fn feedback<M: OcpModel<T, NX, NU>, C: Clock>(
+            &mut self,
+            model: &M,
+            def: &OcpDefinition<T, NX, NU, N>,
+            x0: &[T; NX],
+            clock: &C,
+        ) -> NlpStatus {
+            let mut deadline = Deadline::after(clock, self.max_solve_time_us());
+            self.iterate_within(model, def, x0, clock, &mut deadline)
+        }
 
-    fn set_guess(&mut self, w: &Trajectory<T, NX, NU, N>) {
-        DdpSolver::set_guess(self, w);
-    }
+        fn set_guess(&mut self, w: &Trajectory<T, NX, NU, N>) {
+            DdpSolver::set_guess(self, w);
+        }
 
-    fn reset(&mut self) {
-        let w = self.w;
-        DdpSolver::set_guess(self, &w);
+        fn reset(&mut self) {
+            let w = self.w;
+            DdpSolver::set_guess(self, &w);
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nlp::ddp::DdpSettings;
+    #[cfg(feature = "ddp")]
+    use crate::nlp::ddp::{DdpSettings, DdpSolver};
     use crate::nlp::sqp::SqpSettings;
     use crate::nlp::test_models::{swing_up, DoubleIntegrator, Pendulum, UMAX};
     use crate::nlp::NoClock;
@@ -340,6 +346,12 @@ mod tests {
         assert_upright(closed_loop(&mut sqp, false, steps));
         let mut rti = Sqp::new(SqpSettings::default(), Default::default());
         assert_upright(closed_loop(&mut rti, true, steps));
+    }
+
+    #[cfg(feature = "ddp")]
+    #[test]
+    fn ddp_swings_the_pendulum_up_through_the_trait() {
+        let steps = 150;
         let mut ddp = DdpSolver::<f64, 2, 1, N>::new(DdpSettings::default());
         assert_upright(closed_loop(&mut ddp, false, steps));
         let mut ddp = DdpSolver::<f64, 2, 1, N>::new(DdpSettings::default());
@@ -379,10 +391,13 @@ mod tests {
             sqp.prepare(&model, &def, f64::NAN, &NoClock),
             NlpStatus::InvalidInput
         );
-        let mut ddp = DdpSolver::<f64, 2, 1, N>::new(DdpSettings::default());
-        assert_eq!(
-            ddp.prepare(&model, &def, f64::NAN, &NoClock),
-            NlpStatus::InvalidInput
-        );
+        #[cfg(feature = "ddp")]
+        {
+            let mut ddp = DdpSolver::<f64, 2, 1, N>::new(DdpSettings::default());
+            assert_eq!(
+                ddp.prepare(&model, &def, f64::NAN, &NoClock),
+                NlpStatus::InvalidInput
+            );
+        }
     }
 }

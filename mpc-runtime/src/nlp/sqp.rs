@@ -223,6 +223,7 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+    #[cfg(feature = "ddp")]
     use crate::nlp::ddp::{DdpSettings, DdpSolver};
     use crate::nlp::test_models::{DoubleIntegrator, Pendulum};
     use crate::nlp::{NlpSolver, NoClock};
@@ -400,6 +401,7 @@ mod tests {
         }
     }
 
+    #[cfg(feature = "ddp")]
     #[test]
     fn sqp_converges_and_meets_ddp_at_the_same_optimum() {
         let model = Pendulum { g: 9.81 };
