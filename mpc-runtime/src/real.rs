@@ -187,18 +187,35 @@ impl_real!(
 ///
 /// `libm`'s `sinf`/`cosf`/`sincosf` evaluate their kernels in `f64`, which a Cortex-M4F (single
 /// precision FPU) emulates in software: about 2 000 instructions per call instead of about 40
-/// here, and the RK4 sensitivity of the double pendulum makes 8 such calls. `libm::sqrtf` is a
+/// here, and the RK4 sensitivity of the double pendulum makes 8 such calls. Arguments beyond
+/// `REDUCTION_LIMIT` are reduced exactly in integers (`reduce_large`), not by `libm` (whose
+/// `sincosf`, 7.2 KB of code with the `f64` routines it pulls in, was the firmware's only use). `libm::sqrtf` is a
 /// bitwise software loop; with the hard-float ABI the FPU's `vsqrt.f32` is used instead.
 mod f32_math {
     /// `2 / pi`.
     const FRAC_2_PI: f32 = core::f32::consts::FRAC_2_PI;
+    /// `pi / 2`.
+    const FRAC_PI_2: f32 = core::f32::consts::FRAC_PI_2;
     /// `pi / 2 = PIO2_1 + PIO2_2 + PIO2_3` (Cody-Waite): `PIO2_1` has 8 significant bits and
     /// `PIO2_2` 10, so `k * PIO2_1` and `k * PIO2_2` are exact for `|k| < 2^14`.
     const PIO2_1: f32 = 1.570_312_5;
     const PIO2_2: f32 = 4.837_513e-4;
     const PIO2_3: f32 = 7.549_79e-8;
-    /// Beyond this magnitude (`|k| > 5216`) the reduction is left to `libm`.
+    /// Beyond this magnitude (`|k| > 5216`) the reduction is [`reduce_large`]'s.
     const REDUCTION_LIMIT: f32 = 8192.0;
+    /// The bits of `2 / pi` after the binary point, 24 to a word, as far as the largest `f32`
+    /// needs ([`reduce_large`]: bit `e + 95` for `|x| = m 2^e`, `e <= 104`).
+    const TWO_OVER_PI: [u32; 9] = [
+        0xA2_F983, 0x6E_4E44, 0x15_29FC, 0x27_57D1, 0xF5_34DD, 0xC0_DB62, 0x95_993C, 0x43_9041,
+        0xFE_5163,
+    ];
+    /// Bits of a [`TWO_OVER_PI`] word.
+    const WORD_BITS: i32 = 24;
+    /// Bits of `2 / pi` multiplied with the mantissa: the product's fraction keeps at least
+    /// `WINDOW_BITS - 2` bits, its error below `2^-70` of a quarter turn.
+    const WINDOW_BITS: i32 = 96;
+    /// `2^-64`.
+    const TWO_POW_MINUS_64: f32 = 5.421_011e-20;
     /// Taylor coefficients `(-1)^n / (2n + 1)!`, n = 1..4: truncation below `2e-9` on
     /// `|r| <= pi / 4`.
     const S: [f32; 4] = [-1.0 / 6.0, 1.0 / 120.0, -1.0 / 5_040.0, 1.0 / 362_880.0];
@@ -220,17 +237,77 @@ mod f32_math {
         (s, c)
     }
 
+    /// `x = k pi / 2 + r` for a finite `|x| > REDUCTION_LIMIT`: `(k mod 4, r)`, `|r| <= pi / 4`,
+    /// by the exact product of the mantissa with the bits of `2 / pi` that matter
+    /// (Payne-Hanek, in integers: no `f64`, which the FPU does not have).
+    #[inline(always)]
+    fn reduce_large(x: f32) -> (i32, f32) {
+        const MANTISSA_BITS: i32 = 23;
+        const EXPONENT_BIAS: i32 = 127;
+        let bits = x.to_bits();
+        let mantissa = u128::from((bits & 0x7f_ffff) | 0x80_0000);
+        // |x| = mantissa 2^e.
+        let e = ((bits >> MANTISSA_BITS) & 0xff) as i32 - EXPONENT_BIAS - MANTISSA_BITS;
+        // The bits of 2 / pi from `first` (1 after the point) on: earlier ones add multiples
+        // of 4 quarter turns.
+        let first = (e - 1).max(1);
+        let word = ((first - 1) / WORD_BITS) as usize;
+        let skip = (first - 1) % WORD_BITS;
+        let mut run = 0u128;
+        for w in &TWO_OVER_PI[word..(word + 5).min(TWO_OVER_PI.len())] {
+            run = (run << WORD_BITS) | u128::from(*w);
+        }
+        // Five words (fewer at the end of the table: zeros) hold `skip + WINDOW_BITS` bits.
+        let held = WORD_BITS * (TWO_OVER_PI.len() - word).min(5) as i32;
+        run <<= 5 * WORD_BITS - held;
+        let window = (run >> (WORD_BITS - skip)) & ((1u128 << WINDOW_BITS) - 1);
+        // |x| 2 / pi mod 4 = product 2^-point.
+        let product = mantissa * window;
+        let point = (first + WINDOW_BITS - 1 - e) as u32;
+        let fraction = product & ((1u128 << point) - 1);
+        let mut k = (product >> point) as i32 & 3;
+        let (magnitude, below) = if fraction >> (point - 1) == 1 {
+            k += 1;
+            ((1u128 << point) - fraction, true)
+        } else {
+            (fraction, false)
+        };
+        let r = (magnitude >> (point - 64)) as u64 as f32 * TWO_POW_MINUS_64 * FRAC_PI_2;
+        let r = if below { -r } else { r };
+        if x < 0.0 {
+            (-k, -r)
+        } else {
+            (k, r)
+        }
+    }
+
     /// `(sin x, cos x)`.
     #[inline]
     pub fn sin_cos(x: f32) -> (f32, f32) {
         // NaN and infinities take this path too.
         if x.is_nan() || libm::fabsf(x) > REDUCTION_LIMIT {
-            return libm::sincosf(x);
+            return sin_cos_large(x);
         }
         let half = if x < 0.0 { -0.5 } else { 0.5 };
         let k = (x * FRAC_2_PI + half) as i32;
         let kf = k as f32;
-        let r = ((x - kf * PIO2_1) - kf * PIO2_2) - kf * PIO2_3;
+        quadrant(k, ((x - kf * PIO2_1) - kf * PIO2_2) - kf * PIO2_3)
+    }
+
+    /// [`sin_cos`] of a large or non-finite `x`, out of the fast path.
+    #[cold]
+    #[inline(never)]
+    fn sin_cos_large(x: f32) -> (f32, f32) {
+        if !x.is_finite() {
+            return (f32::NAN, f32::NAN);
+        }
+        let (k, r) = reduce_large(x);
+        quadrant(k, r)
+    }
+
+    /// `(sin, cos)` of `k pi / 2 + r`, `|r| <= pi / 4`.
+    #[inline(always)]
+    fn quadrant(k: i32, r: f32) -> (f32, f32) {
         let (s, c) = kernel(r);
         match k & 3 {
             0 => (s, c),
@@ -316,6 +393,28 @@ mod f32_math {
             let (s, c) = sin_cos(1e6);
             assert!((s as f64 - 1e6f64.sin()).abs() < 1e-6);
             assert!((c as f64 - 1e6f64.cos()).abs() < 1e-6);
+            // The reduction of large arguments, against f64 (exact for these: the f32 value's
+            // reduction needs more than f64's 53 bits only far beyond 2^30), every sign.
+            const STEPS: u32 = 200_000;
+            const TOLERANCE_EPS: f64 = 2.0;
+            let mut worst = 0.0f64;
+            for i in 0..STEPS {
+                let magnitude = REDUCTION_LIMIT * (1.0 + i as f32 * 1e-3);
+                for x in [magnitude, -magnitude] {
+                    let (s, c) = sin_cos(x);
+                    let xd = x as f64;
+                    let e = (s as f64 - xd.sin()).abs().max((c as f64 - xd.cos()).abs());
+                    worst = worst.max(e / f32::EPSILON as f64);
+                }
+            }
+            assert!(worst <= TOLERANCE_EPS, "worst error {worst} eps");
+            // The largest finite values: |sin|^2 + |cos|^2 = 1, and libm agrees.
+            for x in [f32::MAX, -f32::MAX, 1e30, 3.0e38, 16_777_216.0] {
+                let (s, c) = sin_cos(x);
+                let (ls, lc) = libm::sincosf(x);
+                assert!((s - ls).abs() <= 2.0 * f32::EPSILON, "{x}: {s} vs {ls}");
+                assert!((c - lc).abs() <= 2.0 * f32::EPSILON, "{x}: {c} vs {lc}");
+            }
             assert!(sin_cos(f32::NAN).0.is_nan());
             assert!(sin_cos(f32::INFINITY).1.is_nan());
             assert_eq!(sin(0.0), 0.0);
