@@ -286,11 +286,12 @@ fn report(
         result.failed_solves
     );
     out!(
-        "feedback  median {} max {} {} (steps >= 1: max {}); calls over the budget of {}: {}",
+        "feedback  median {} max {} {} (steps >= 1: max {}; first call {}); calls over the budget of {}: {}",
         fb.median,
         fb.max,
         unit,
         fb.max_after_first,
+        fb.first,
         budget,
         fb.over
     );
