@@ -536,6 +536,25 @@ mod hardware {
     pub const NLP_MAX_ITER: u32 = 4;
 }
 
+/// `Err` naming `option` with the first of `values` outside `range`. Out of line: one copy for
+/// the thirty checks of [`ControllerOptions::validate`] (they run once, when a controller is
+/// built; inlined, they were 3.8 KB of the firmware's code).
+#[inline(never)]
+fn check_range<T: Real>(
+    option: &'static str,
+    values: &[T],
+    range: Range,
+) -> Result<(), OptionError> {
+    match values.iter().find(|v| !range.contains(v.to_f64())) {
+        None => Ok(()),
+        Some(v) => Err(OptionError::OutOfRange {
+            option,
+            value: v.to_f64(),
+            range,
+        }),
+    }
+}
+
 impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// The defaults of the seed's options table, for the given actuation.
     pub fn defaults(actuation: Actuation) -> Self {
@@ -686,17 +705,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// range ([`limits`]).
     pub fn validate(&self) -> Result<(), OptionError> {
         use limits::*;
-        let check_all = |option: &'static str, values: &[T], range: Range| match values
-            .iter()
-            .find(|v| !range.contains(v.to_f64()))
-        {
-            None => Ok(()),
-            Some(v) => Err(OptionError::OutOfRange {
-                option,
-                value: v.to_f64(),
-                range,
-            }),
-        };
+        let check_all = check_range::<T>;
         let check =
             |option: &'static str, value: T, range: Range| check_all(option, &[value], range);
         check(
