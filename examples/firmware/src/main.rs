@@ -313,7 +313,7 @@ fn report(
         prep.max_after_first
     );
     out!(
-        "step      median {} max {} {} (steps >= 1: max {}); first step (warm-start SQP) {}",
+        "step      median {} max {} {} (steps >= 1: max {}); first step (warm start) {}",
         total.median,
         total.max,
         unit,

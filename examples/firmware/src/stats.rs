@@ -33,7 +33,7 @@ pub struct Summary {
     pub median: u32,
     /// Maximum.
     pub max: u32,
-    /// Maximum over all but the first sample (the first step runs the warm-start SQP).
+    /// Maximum over all but the first sample (the first step runs the warm start).
     pub max_after_first: u32,
     /// The first sample.
     pub first: u32,

@@ -47,7 +47,7 @@ const SUCCESS_TOLERANCE: [f32; NX] = [0.35, 0.35, 1.0, 1.0];
 
 /// Per-step instruction (QEMU) or cycle (board) counts of one run, as running statistics.
 pub struct Samples {
-    /// `Controller::control`: the RTI feedback phase (on the first step: the warm-start SQP).
+    /// `Controller::control`: the RTI feedback phase (on the first step: the warm start).
     pub feedback: Series,
     /// `Controller::prepare`: the RTI preparation phase for the next step.
     pub prepare: Series,
@@ -315,13 +315,15 @@ pub fn hardware_options(preset: ControllerOptions<f32, NU, N>) -> ControllerOpti
     o
 }
 
-/// What one SQP iteration (linearisation, condensing, a cold QP) costs here at most, in counts
-/// (instructions under QEMU, cycles on the board): 290 000-340 000 measured (README, "The time
-/// budget on the board's clock").
+/// What one SQP iteration costs here, in counts (instructions under QEMU, cycles on the board),
+/// rounded up: linearisation 53 000, condensing 98 000, a cold QP 117 000, and the line search
+/// (the breakdown the run prints; 290 000-340 000 in the README).
 pub const PRIOR_ITERATION: u64 = 340_000;
-/// What one RTI preparation costs, counts: median 172 000-176 000, after a jump up to 180 000.
+/// What one RTI preparation costs, counts, rounded up: median 172 000-176 000, at most 175 300
+/// (hardware runs, 2026-12-21).
 pub const PRIOR_PREPARATION: u64 = 180_000;
-/// What one RTI feedback costs, counts: median 37 900-54 300 (the EKF's run outside it).
+/// What one RTI feedback costs, counts, rounded up: the whole control call's median is 37 900,
+/// 54 300 with the EKF (which runs outside the feedback).
 pub const PRIOR_FEEDBACK: u64 = 60_000;
 
 /// The controller's forecasts before its first call (`Mpc::expect_costs`), on the board's clock:
