@@ -242,37 +242,46 @@ mod f32_math {
     /// (Payne-Hanek, in integers: no `f64`, which the FPU does not have).
     #[inline(always)]
     fn reduce_large(x: f32) -> (i32, f32) {
+        // The fields of an f32.
         const MANTISSA_BITS: i32 = 23;
+        const MANTISSA_MASK: u32 = (1 << MANTISSA_BITS) - 1;
+        const EXPONENT_MASK: u32 = 0xff;
         const EXPONENT_BIAS: i32 = 127;
+        // Words of the table read at once: 120 bits hold the 96 wanted after up to 23 skipped.
+        const WORDS_READ: usize = 5;
+        // Bits of the fraction converted to f32 (through u64).
+        const FRACTION_BITS: u32 = 64;
+        // The quarter turns that matter: `k mod 4`.
+        const QUADRANT_MASK: i32 = 3;
         let bits = x.to_bits();
-        let mantissa = u128::from((bits & 0x7f_ffff) | 0x80_0000);
+        let mantissa = u128::from((bits & MANTISSA_MASK) | (1 << MANTISSA_BITS));
         // |x| = mantissa 2^e.
-        let e = ((bits >> MANTISSA_BITS) & 0xff) as i32 - EXPONENT_BIAS - MANTISSA_BITS;
+        let e = ((bits >> MANTISSA_BITS) & EXPONENT_MASK) as i32 - EXPONENT_BIAS - MANTISSA_BITS;
         // The bits of 2 / pi from `first` (1 after the point) on: earlier ones add multiples
         // of 4 quarter turns.
         let first = (e - 1).max(1);
         let word = ((first - 1) / WORD_BITS) as usize;
         let skip = (first - 1) % WORD_BITS;
         let mut run = 0u128;
-        for w in &TWO_OVER_PI[word..(word + 5).min(TWO_OVER_PI.len())] {
+        for w in &TWO_OVER_PI[word..(word + WORDS_READ).min(TWO_OVER_PI.len())] {
             run = (run << WORD_BITS) | u128::from(*w);
         }
-        // Five words (fewer at the end of the table: zeros) hold `skip + WINDOW_BITS` bits.
-        let held = WORD_BITS * (TWO_OVER_PI.len() - word).min(5) as i32;
-        run <<= 5 * WORD_BITS - held;
+        // The words read (fewer at the end of the table: zeros) hold `skip + WINDOW_BITS` bits.
+        let held = WORD_BITS * (TWO_OVER_PI.len() - word).min(WORDS_READ) as i32;
+        run <<= WORDS_READ as i32 * WORD_BITS - held;
         let window = (run >> (WORD_BITS - skip)) & ((1u128 << WINDOW_BITS) - 1);
         // |x| 2 / pi mod 4 = product 2^-point.
         let product = mantissa * window;
         let point = (first + WINDOW_BITS - 1 - e) as u32;
         let fraction = product & ((1u128 << point) - 1);
-        let mut k = (product >> point) as i32 & 3;
+        let mut k = (product >> point) as i32 & QUADRANT_MASK;
         let (magnitude, below) = if fraction >> (point - 1) == 1 {
             k += 1;
             ((1u128 << point) - fraction, true)
         } else {
             (fraction, false)
         };
-        let r = (magnitude >> (point - 64)) as u64 as f32 * TWO_POW_MINUS_64 * FRAC_PI_2;
+        let r = (magnitude >> (point - FRACTION_BITS)) as u64 as f32 * TWO_POW_MINUS_64 * FRAC_PI_2;
         let r = if below { -r } else { r };
         if x < 0.0 {
             (-k, -r)
