@@ -11,10 +11,13 @@
 
 use crate::estimator::JOINTS;
 use crate::estimator::{DelayEstimator, Ekf, EkfSettings, InputBuffer};
-use crate::options::{ControllerOptions, Estimator, OptionError, QpSolverKind, SolverType, NX};
+use crate::options::{
+    limits, ControllerOptions, Estimator, OptionError, QpSolverKind, SolverType, NX,
+};
 use mpc_runtime::controller::{
     seconds_to_us, ControlStatus, Hooks, Mpc, MpcSettings, NlpBackend, WarmStarts,
 };
+#[cfg(feature = "ddp")]
 use mpc_runtime::nlp::ddp::{DdpSettings, DdpSolver};
 use mpc_runtime::nlp::sqp::{SqpSettings, SqpSolver};
 use mpc_runtime::nlp::{Clock, OcpDefinition, SolveStats, Trajectory};
@@ -236,12 +239,14 @@ where
                 model,
                 ocp,
                 match options.solver_type {
+                    #[cfg(feature = "ddp")]
                     SolverType::Ddp => NlpBackend::Ddp(DdpSolver::new(DdpSettings {
                         nlp_max_iter: options.nlp_max_iter,
                         max_solve_time_us: budget_us,
                         ..DdpSettings::default()
                     })),
-                    SolverType::Sqp | SolverType::SqpRti => NlpBackend::Sqp(SqpSolver::new(
+                    // Without the feature `ddp`, `validate` refused `Ddp`.
+                    _ => NlpBackend::Sqp(SqpSolver::new(
                         SqpSettings {
                             nlp_max_iter: options.nlp_max_iter,
                             levenberg_marquardt: options.levenberg_marquardt,
@@ -370,6 +375,12 @@ where
                 // Zero torque is what the plant gets now.
                 self.inputs.push(t, u);
             }
+            return [T::ZERO; 2];
+        }
+        if !is_physical(x) {
+            // Nothing to plan from: answered at once, within any budget.
+            let u = self.mpc.reject_out_of_range();
+            self.inputs.push(t, u);
             return [T::ZERO; 2];
         }
         let jumped = self.mpc.jumped(t);
@@ -611,6 +622,18 @@ where
         }
         tau
     }
+}
+
+/// Whether the measured state `x` has a physical meaning to plan from: speeds within
+/// [`limits::MAX_MEASURED_SPEED`] and raw angles that `T` still resolves to
+/// [`limits::ANGLE_RESOLUTION`].
+fn is_physical<T: Real>(x: &[T; NX]) -> bool {
+    let resolution = T::lit(limits::ANGLE_RESOLUTION);
+    let speed = T::lit(limits::MAX_MEASURED_SPEED);
+    x[..JOINTS]
+        .iter()
+        .all(|q| q.abs() * T::EPSILON <= resolution)
+        && x[JOINTS..].iter().all(|v| v.abs() <= speed)
 }
 
 /// `a` wrapped into `[-pi, pi)`.

@@ -23,7 +23,8 @@ pub enum SolverType {
     /// One SQP iteration per control step, split into preparation and feedback.
     #[default]
     SqpRti,
-    /// Differential dynamic programming to convergence at every control step.
+    /// Differential dynamic programming to convergence at every control step (a build with the
+    /// feature `ddp`, on by default; [`ControllerOptions::validate`] refuses it without).
     Ddp,
 }
 
@@ -320,6 +321,15 @@ pub mod limits {
     /// Largest velocity bound and target coordinate (rad, rad/s): over three times the
     /// hardware's 30 rad/s; a bound beyond it bounds nothing.
     pub const MAX_STATE: f64 = 100.0;
+    /// Fastest joint speed a measurement may show to be planned from, rad/s: [`MAX_STATE`]. A
+    /// faster one (a glitch of the measurement, a plant out of control) is answered with zero
+    /// torque at once (`ControlStatus::OutOfRange`), not solved for.
+    pub const MAX_MEASURED_SPEED: f64 = MAX_STATE;
+    /// Coarsest rounding of a measured raw angle that is planned from, rad: an angle `q` with
+    /// `|q| * epsilon` (of the controller's number type) beyond it has lost its trigonometry
+    /// (f32: beyond about 8 400 rad, f64: 4.5e12) and is answered like a speed beyond
+    /// [`MAX_MEASURED_SPEED`].
+    pub const ANGLE_RESOLUTION: f64 = 1e-3;
     /// Longest prediction horizon, s: many times the pendulum's swing-up time.
     pub const MAX_PREDICTION_HORIZON: f64 = 10.0;
     /// Shortest prediction horizon, s: the `N` intervals of a shorter one are shorter than a
@@ -537,6 +547,25 @@ mod hardware {
     pub const NLP_MAX_ITER: u32 = 4;
 }
 
+/// `Err` naming `option` with the first of `values` outside `range`. Out of line: one copy for
+/// the thirty checks of [`ControllerOptions::validate`] (they run once, when a controller is
+/// built; inlined, they were 3.8 KB of the firmware's code).
+#[inline(never)]
+fn check_range<T: Real>(
+    option: &'static str,
+    values: &[T],
+    range: Range,
+) -> Result<(), OptionError> {
+    match values.iter().find(|v| !range.contains(v.to_f64())) {
+        None => Ok(()),
+        Some(v) => Err(OptionError::OutOfRange {
+            option,
+            value: v.to_f64(),
+            range,
+        }),
+    }
+}
+
 impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// The defaults of the seed's options table, for the given actuation.
     pub fn defaults(actuation: Actuation) -> Self {
@@ -695,17 +724,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// range ([`limits`]).
     pub fn validate(&self) -> Result<(), OptionError> {
         use limits::*;
-        let check_all = |option: &'static str, values: &[T], range: Range| match values
-            .iter()
-            .find(|v| !range.contains(v.to_f64()))
-        {
-            None => Ok(()),
-            Some(v) => Err(OptionError::OutOfRange {
-                option,
-                value: v.to_f64(),
-                range,
-            }),
-        };
+        let check_all = check_range::<T>;
         let check =
             |option: &'static str, value: T, range: Range| check_all(option, &[value], range);
         check(
@@ -728,6 +747,10 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         )?;
         if self.friction_compensation && NU != 2 {
             return Err(OptionError::Invalid("friction_compensation"));
+        }
+        if self.solver_type == SolverType::Ddp && !cfg!(feature = "ddp") {
+            // This build has no DDP solver.
+            return Err(OptionError::Invalid("solver_type"));
         }
         check("mpc_cycle_dt", self.mpc_cycle_dt, MPC_CYCLE_DT)?;
         check("velocity_filter", self.velocity_filter, VELOCITY_FILTER)?;
@@ -1070,6 +1093,19 @@ mod tests {
         let r = Range::below(0.0, 1.0);
         assert!(r.contains(0.0) && !r.contains(1.0));
         assert!(!Range::closed(-1.0, 1.0).contains(f64::NEG_INFINITY));
+    }
+
+    /// DDP is an option only in a build that has it (feature `ddp`).
+    #[test]
+    fn ddp_is_refused_without_its_feature() {
+        let mut o = Options::pendubot();
+        o.solver_type = SolverType::Ddp;
+        let expected = if cfg!(feature = "ddp") {
+            Ok(())
+        } else {
+            Err(OptionError::Invalid("solver_type"))
+        };
+        assert_eq!(o.validate(), expected);
     }
 
     #[test]

@@ -4,6 +4,7 @@
 use core::cell::Cell;
 use core::f32::consts::{PI, TAU};
 
+use mpc_runtime::controller::Forecasts;
 use mpc_runtime::nlp::Clock;
 use mpc_runtime::qp::CondensingActiveSet;
 use mpc_runtime::{OcpModel, Real};
@@ -46,7 +47,7 @@ const SUCCESS_TOLERANCE: [f32; NX] = [0.35, 0.35, 1.0, 1.0];
 
 /// Per-step instruction (QEMU) or cycle (board) counts of one run, as running statistics.
 pub struct Samples {
-    /// `Controller::control`: the RTI feedback phase (on the first step: the warm-start SQP).
+    /// `Controller::control`: the RTI feedback phase (on the first step: the warm start).
     pub feedback: Series,
     /// `Controller::prepare`: the RTI preparation phase for the next step.
     pub prepare: Series,
@@ -312,6 +313,29 @@ pub fn hardware_options(preset: ControllerOptions<f32, NU, N>) -> ControllerOpti
         o.estimator = Estimator::None;
     }
     o
+}
+
+/// What one SQP iteration costs here, in counts (instructions under QEMU, cycles on the board),
+/// rounded up: linearisation 53 000, condensing 98 000, a cold QP 117 000, and the line search
+/// (the breakdown the run prints; 290 000-340 000 in the README).
+pub const PRIOR_ITERATION: u64 = 340_000;
+/// What one RTI preparation costs, counts, rounded up: median 172 000-176 000, at most 175 300
+/// (hardware runs, 2026-12-21).
+pub const PRIOR_PREPARATION: u64 = 180_000;
+/// What one RTI feedback costs, counts, rounded up: the whole control call's median is 37 900,
+/// 54 300 with the EKF (which runs outside the feedback).
+pub const PRIOR_FEEDBACK: u64 = 60_000;
+
+/// The controller's forecasts before its first call (`Mpc::expect_costs`), on the board's clock:
+/// without them the first call's warm start starts an SQP iteration of unknown cost, more than a
+/// 1.5 ms budget.
+pub fn prior_forecasts() -> Forecasts {
+    let us = |counts: u64| counts / board::COUNTS_PER_US;
+    Forecasts {
+        iteration_us: us(PRIOR_ITERATION),
+        preparation_us: us(PRIOR_PREPARATION),
+        feedback_us: us(PRIOR_FEEDBACK),
+    }
 }
 
 /// The seed's preset with one solve per plant step and hard velocity bounds (see [`NZ`]).
