@@ -672,8 +672,8 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     pub fn hardware_acrobot() -> Self {
         let mut o = Self::hardware(Self::tuned_acrobot());
         // No delay estimation: the stage's simulation has no delay (its scores are the same
-        // with it, seeds 0-9), and on the M4F its 7 000 instructions per call pushed a control
-        // call to 262 700, past the 1.5 ms budget and its margin (`docs/estimator.md` §2).
+        // with it, seeds 0-9), and on the M4F its 7 000 instructions per call leave the QP too
+        // little of the 1.5 ms budget (`docs/estimator.md` §2).
         o.delay_estimation = T::ZERO;
         o
     }
