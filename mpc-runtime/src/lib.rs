@@ -47,6 +47,10 @@
 //! not have ([`OcpModel::cost_terms`], [`OcpModel::stage_terms`]) is refused as
 //! `NlpStatus::InvalidInput`.
 //!
+//! The terminal cost may add a full matrix, `OcpDefinition::p_terminal`, for example the
+//! infinite-horizon LQR cost-to-go at the target that [`lqr::terminal_weight`] computes from the
+//! model (the discrete Riccati equation, [`lqr::discrete_riccati`]).
+//!
 //! Path constraints `lh_k <= h(x_k, u_k) <= uh_k` (`Ocp::constraint` in the model, hard or soft)
 //! are enforced by SQP and SQP-RTI with an `OcpDefinition<T, NX, NU, N, NC>` (`NC` rows, 0 by
 //! default) and both QP solvers' general rows; the unicycle example keeps out of an obstacle
@@ -61,6 +65,7 @@
 
 pub mod codegen;
 pub mod controller;
+pub mod lqr;
 pub mod nlp;
 pub mod problem;
 pub mod qp;

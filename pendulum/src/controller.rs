@@ -17,6 +17,8 @@ use crate::options::{
 use mpc_runtime::controller::{
     seconds_to_us, ControlStatus, Hooks, Mpc, MpcSettings, NlpBackend, WarmStarts,
 };
+#[cfg(feature = "lqr")]
+use mpc_runtime::lqr;
 #[cfg(feature = "ddp")]
 use mpc_runtime::nlp::ddp::{DdpSettings, DdpSolver};
 use mpc_runtime::nlp::sqp::{SqpSettings, SqpSolver};
@@ -206,6 +208,16 @@ where
         if options.disturbance_estimation && !model.set_disturbance(&[T::ZERO; JOINTS]) {
             // The prediction model takes no joint torques to add the estimate to.
             return Err(OptionError::Invalid("disturbance_estimation"));
+        }
+        #[cfg(feature = "lqr")]
+        let mut ocp = ocp;
+        // Without the feature `lqr`, `validate` refused the option.
+        #[cfg(feature = "lqr")]
+        if options.use_lqr_for_terminal_cost {
+            // At the upright target the cost-to-go is the same whatever turn `aim` picks: the
+            // model is periodic in the angles.
+            ocp.p_terminal = lqr::terminal_weight(&model, &ocp)
+                .map_err(|_| OptionError::Invalid("use_lqr_for_terminal_cost"))?;
         }
         Ok((model, ocp))
     }

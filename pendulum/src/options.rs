@@ -127,6 +127,11 @@ pub struct ControllerOptions<T, const NU: usize, const N: usize> {
     /// The terminal cost is the distance of the total energy to the upright energy, weighted by
     /// `q_final[0]`, instead of the state distance (`use_energy_for_terminal_cost`).
     pub use_energy_for_terminal_cost: bool,
+    /// Adds to the terminal cost the infinite-horizon LQR cost-to-go of the stage cost at the
+    /// target, from the prediction model linearised there over the last interval
+    /// (`use_lqr_for_terminal_cost`; ours, not the seed's; off in every preset, measured in
+    /// `docs/estimator.md` §5; a build with the feature `lqr`, on by default).
+    pub use_lqr_for_terminal_cost: bool,
     /// On a failed solve keep the last good solution, apply its next input and shift it
     /// (`fallback_on_solver_fail`).
     pub fallback_on_solver_fail: bool,
@@ -583,6 +588,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
             scaling: [T::ONE; N],
             nonuniform_grid: false,
             use_energy_for_terminal_cost: false,
+            use_lqr_for_terminal_cost: false,
             fallback_on_solver_fail: false,
             friction_compensation: false,
             friction_compensation_on_inactive_joint: lit(seed::FRICTION_COMPENSATION),
@@ -751,6 +757,10 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         if self.solver_type == SolverType::Ddp && !cfg!(feature = "ddp") {
             // This build has no DDP solver.
             return Err(OptionError::Invalid("solver_type"));
+        }
+        if self.use_lqr_for_terminal_cost && !cfg!(feature = "lqr") {
+            // This build has no Riccati iteration.
+            return Err(OptionError::Invalid("use_lqr_for_terminal_cost"));
         }
         check("mpc_cycle_dt", self.mpc_cycle_dt, MPC_CYCLE_DT)?;
         check("velocity_filter", self.velocity_filter, VELOCITY_FILTER)?;
@@ -1104,6 +1114,19 @@ mod tests {
             Ok(())
         } else {
             Err(OptionError::Invalid("solver_type"))
+        };
+        assert_eq!(o.validate(), expected);
+    }
+
+    /// The LQR terminal cost is an option only in a build that has it (feature `lqr`).
+    #[test]
+    fn lqr_terminal_cost_is_refused_without_its_feature() {
+        let mut o = Options::acrobot();
+        o.use_lqr_for_terminal_cost = true;
+        let expected = if cfg!(feature = "lqr") {
+            Ok(())
+        } else {
+            Err(OptionError::Invalid("use_lqr_for_terminal_cost"))
         };
         assert_eq!(o.validate(), expected);
     }

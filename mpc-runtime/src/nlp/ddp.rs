@@ -285,9 +285,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
                 );
             }
         }
-        cost += model
-            .state_cost(def.terminal_cost, &w.x_n, &def.x_ref_n, &def.q_terminal)
-            .value;
+        cost += def.terminal_quadratic(model, &w.x_n).value;
         cost += self.bound_terms(
             def,
             &w.x_n,
@@ -351,12 +349,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> DdpSolver<T, NX,
         model: &M,
         def: &OcpDefinition<T, NX, NU, N>,
     ) -> Option<(T, (T, T))> {
-        let term = model.state_cost(
-            def.terminal_cost,
-            &self.w.x_n,
-            &def.x_ref_n,
-            &def.q_terminal,
-        );
+        let term = def.terminal_quadratic(model, &self.w.x_n);
         let mut v = Quadratic {
             grad: term.grad,
             hess: term.hess,

@@ -28,7 +28,7 @@ pub mod sqp;
 
 pub use solver::NlpSolver;
 
-use crate::problem::{CostTerm, OcpModel};
+use crate::problem::{CostTerm, OcpModel, StateQuadratic};
 use crate::qp::{OcpQp, OcpQpSolution, QpStatus};
 use crate::real::Real;
 
@@ -276,6 +276,10 @@ pub struct OcpDefinition<T, const NX: usize, const NU: usize, const N: usize, co
     pub r: [T; NU],
     /// Terminal state weights (diagonal of `Q_N`).
     pub q_terminal: [T; NX],
+    /// A full terminal weight matrix `P`, symmetric positive semidefinite, whose
+    /// `1/2 (x_N - x_ref_N)' P (x_N - x_ref_N)` is added to the terminal cost term (zero by
+    /// default; the LQR cost-to-go at the target: [`crate::lqr`]).
+    pub p_terminal: [[T; NX]; NX],
     /// Per-node cost scaling `s_k`.
     pub scaling: [T; N],
     /// Input lower bounds, per stage.
@@ -320,6 +324,7 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
             q: [T::ONE; NX],
             r: [T::ONE; NU],
             q_terminal: [T::ONE; NX],
+            p_terminal: [[T::ZERO; NX]; NX],
             scaling: [T::ONE; N],
             lbu: [[-inf; NU]; N],
             ubu: [[inf; NU]; N],
@@ -364,6 +369,31 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
         self.uh = [uh; N];
     }
 
+    /// The Gauss-Newton model of the terminal cost at `x_n`: the model's term
+    /// [`terminal_cost`](Self::terminal_cost) with weights [`q_terminal`](Self::q_terminal),
+    /// plus the full weight [`p_terminal`](Self::p_terminal).
+    pub fn terminal_quadratic<M: OcpModel<T, NX, NU>>(
+        &self,
+        model: &M,
+        x_n: &[T; NX],
+    ) -> StateQuadratic<T, NX> {
+        let mut term = model.state_cost(self.terminal_cost, x_n, &self.x_ref_n, &self.q_terminal);
+        let mut e = [T::ZERO; NX];
+        for i in 0..NX {
+            e[i] = x_n[i] - self.x_ref_n[i];
+        }
+        for i in 0..NX {
+            let mut pe = T::ZERO;
+            for j in 0..NX {
+                pe += self.p_terminal[i][j] * e[j];
+                term.hess[i][j] += self.p_terminal[i][j];
+            }
+            term.grad[i] += pe;
+            term.value += T::lit(0.5) * e[i] * pe;
+        }
+        term
+    }
+
     /// True when the definition is valid and `x0` is finite: what every solve checks first.
     pub fn accepts(&self, x0: &[T; NX]) -> bool {
         x0.iter().all(|v| v.is_finite()) && self.is_valid()
@@ -388,6 +418,9 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
             && nonneg(&self.q)
             && nonneg(&self.r)
             && nonneg(&self.q_terminal)
+            && finite(self.p_terminal.as_flattened())
+            && crate::lqr::is_symmetric(&self.p_terminal)
+            && (0..NX).all(|i| self.p_terminal[i][i] >= T::ZERO)
             && nonneg(&self.scaling)
             && ordered(self.lbu.as_flattened(), self.ubu.as_flattened())
             && ordered(
@@ -666,7 +699,7 @@ where
             }
         }
     }
-    let term = model.state_cost(def.terminal_cost, &w.x_n, &def.x_ref_n, &def.q_terminal);
+    let term = def.terminal_quadratic(model, &w.x_n);
     cost += term.value;
     qp.q_mat_n = term.hess;
     qp.q_vec_n = term.grad;
@@ -830,9 +863,7 @@ where
     );
     violation += h;
     soft_penalty += p;
-    cost += model
-        .state_cost(def.terminal_cost, &w.x_n, &def.x_ref_n, &def.q_terminal)
-        .value;
+    cost += def.terminal_quadratic(model, &w.x_n).value;
     Evaluation {
         cost,
         violation,

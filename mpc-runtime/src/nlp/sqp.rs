@@ -257,7 +257,9 @@ mod tests {
         let dt = def.interval[0];
         let a = [[1.0, dt], [0.0, 1.0]];
         let b = [0.5 * dt * dt, dt];
-        let mut p = [[def.q_terminal[0], 0.0], [0.0, def.q_terminal[1]]];
+        let mut p = def.p_terminal;
+        p[0][0] += def.q_terminal[0];
+        p[1][1] += def.q_terminal[1];
         let mut gains = [[0.0; 2]; N];
         for k in (0..N).rev() {
             // K = (R + B'PB)^-1 B'PA, P = Q + A'PA - A'PB K.
@@ -311,6 +313,46 @@ mod tests {
         for k in 0..N {
             assert!((sqp.w.u[k][0] - reference[k]).abs() < 1e-9, "k = {k}");
         }
+    }
+
+    /// With the infinite-horizon cost-to-go as the terminal weight (`lqr::terminal_weight`),
+    /// the finite horizon's plan is the infinite horizon's: every input is the stationary LQR
+    /// gain's on the plan's own state, and a full terminal matrix enters as the recursion says.
+    #[test]
+    fn the_riccati_terminal_weight_makes_the_horizon_infinite() {
+        let mut def = OcpDefinition::<f64, 2, 1, N>::new(3.0);
+        def.q = [2.0, 0.5];
+        def.r = [0.1];
+        def.q_terminal = [0.0, 0.0];
+        def.p_terminal = crate::lqr::terminal_weight(&DoubleIntegrator, &def).unwrap();
+        assert!(def.p_terminal[0][1] != 0.0 && def.is_valid());
+        let x0 = [1.0, -0.5];
+        let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
+        assert_eq!(
+            sqp.solve(&DoubleIntegrator, &def, &x0, 0.0, &NoClock),
+            NlpStatus::Success
+        );
+        let reference = lqr(&def, x0);
+        let (p, dt) = (def.p_terminal, def.interval[0]);
+        let (a, b) = ([[1.0, dt], [0.0, 1.0]], [0.5 * dt * dt, dt]);
+        let pb = [
+            p[0][0] * b[0] + p[0][1] * b[1],
+            p[1][0] * b[0] + p[1][1] * b[1],
+        ];
+        let s = def.r[0] + b[0] * pb[0] + b[1] * pb[1];
+        let gain = [
+            (pb[0] * a[0][0] + pb[1] * a[1][0]) / s,
+            (pb[0] * a[0][1] + pb[1] * a[1][1]) / s,
+        ];
+        for k in 0..N {
+            let x = sqp.w.x[k];
+            let stationary = -(gain[0] * x[0] + gain[1] * x[1]);
+            assert!((sqp.w.u[k][0] - reference[k]).abs() < 1e-9, "k = {k}");
+            assert!((sqp.w.u[k][0] - stationary).abs() < 1e-8, "k = {k}");
+        }
+        // Not symmetric: refused.
+        def.p_terminal[0][1] += 1.0;
+        assert!(!def.is_valid());
     }
 
     fn pendulum_swing_up() -> OcpDefinition<f64, 2, 1, N> {
@@ -425,22 +467,33 @@ mod tests {
     #[test]
     fn sqp_converges_and_meets_ddp_at_the_same_optimum() {
         let model = Pendulum { g: 9.81 };
-        let def = pendulum_swing_up();
-        let x0 = [0.3, 0.0];
-        let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
-        assert_eq!(
-            sqp.solve(&model, &def, &x0, 0.0, &NoClock),
-            NlpStatus::Success
-        );
-        assert!(sqp.stats.kkt.max() <= 1e-8);
-        let mut ddp = DdpSolver::<f64, 2, 1, N>::new(DdpSettings::default());
-        assert_eq!(
-            ddp.solve(&model, &def, &x0, 0.0, &NoClock),
-            NlpStatus::Success
-        );
-        for k in 0..N {
-            assert!((sqp.w.u[k][0] - ddp.w.u[k][0]).abs() < 1e-6, "k = {k}");
+        // With the diagonal terminal weight, and with the LQR cost-to-go at upright added.
+        let mut with_lqr = pendulum_swing_up();
+        with_lqr.p_terminal = crate::lqr::terminal_weight(&model, &with_lqr).unwrap();
+        let mut first_inputs = [0.0; 2];
+        for (i, def) in [pendulum_swing_up(), with_lqr].into_iter().enumerate() {
+            let x0 = [0.3, 0.0];
+            let mut sqp = SqpSolver::new(SqpSettings::default(), Dense::default());
+            assert_eq!(
+                sqp.solve(&model, &def, &x0, 0.0, &NoClock),
+                NlpStatus::Success
+            );
+            assert!(sqp.stats.kkt.max() <= 1e-8);
+            let mut ddp = DdpSolver::<f64, 2, 1, N>::new(DdpSettings::default());
+            assert_eq!(
+                ddp.solve(&model, &def, &x0, 0.0, &NoClock),
+                NlpStatus::Success
+            );
+            for k in 0..N {
+                assert!((sqp.w.u[k][0] - ddp.w.u[k][0]).abs() < 1e-6, "k = {k}");
+            }
+            first_inputs[i] = sqp.w.u[0][0];
         }
+        // The terminal matrix matters.
+        assert!(
+            (first_inputs[0] - first_inputs[1]).abs() > 1e-3,
+            "{first_inputs:?}"
+        );
     }
 
     #[test]
