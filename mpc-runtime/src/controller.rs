@@ -539,14 +539,15 @@ where
         // A QP stopped by the deadline took no step: the iterate is the one prepared, kept for
         // the next preparation as after a deferred call (no roll-out: the budget is spent).
         deferred |= status == NlpStatus::QpFailure(QpStatus::Timeout);
-        let solution = *self.solver.iterate();
-        let ok = status.is_usable() && solution.is_finite() && hooks.is_plausible(&solution);
+        // (Borrowed, not copied: only a successful call stores it.)
+        let solution = self.solver.iterate();
+        let ok = status.is_usable() && solution.is_finite() && hooks.is_plausible(solution);
         let fallback =
             self.settings.fallback_on_solver_fail && self.has_stored && self.fallback_steps < N;
         if ok && !deferred {
-            self.stored = solution;
+            self.stored = *solution;
             self.has_stored = true;
-            self.u_hold = self.clip(&solution.u[0]);
+            self.u_hold = self.clip(&self.stored.u[0]);
             self.last_status = ControlStatus::Solved(status);
             self.fallback_steps = 0;
         } else if fallback {

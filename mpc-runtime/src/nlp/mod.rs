@@ -29,6 +29,7 @@ pub mod sqp;
 pub use solver::NlpSolver;
 
 use crate::problem::{CostTerm, OcpModel};
+use crate::qp::dense::{add_to, all_finite, sums_finite};
 use crate::qp::{OcpQp, OcpQpSolution, QpStatus};
 use crate::real::Real;
 
@@ -444,9 +445,9 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> Trajectory<T, NX
 
     /// True when every entry is finite.
     pub fn is_finite(&self) -> bool {
-        self.x.iter().flatten().all(|v| v.is_finite())
-            && self.x_n.iter().all(|v| v.is_finite())
-            && self.u.iter().flatten().all(|v| v.is_finite())
+        all_finite(self.x.as_flattened())
+            && all_finite(&self.x_n)
+            && all_finite(self.u.as_flattened())
     }
 
     /// Moves the trajectory `elapsed` seconds ahead on the grid `interval`: node `k` takes the
@@ -1005,6 +1006,38 @@ pub(crate) fn apply_step<
     for i in 0..NX {
         out.x_n[i] = w.x_n[i] + alpha * step.x_n[i];
     }
+}
+
+/// Whether the full step `w + step` is finite in every entry (without storing it).
+pub(crate) fn step_is_finite<
+    T: Real,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NC: usize,
+>(
+    w: &Trajectory<T, NX, NU, N>,
+    step: &OcpQpSolution<T, NX, NU, N, NC>,
+) -> bool {
+    sums_finite(w.x.as_flattened(), step.x.as_flattened())
+        && sums_finite(w.u.as_flattened(), step.u.as_flattened())
+        && sums_finite(&w.x_n, &step.x_n)
+}
+
+/// The full step in place: `w += step` (the same sums as [`apply_step`] with `alpha = 1`).
+pub(crate) fn add_step<
+    T: Real,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NC: usize,
+>(
+    w: &mut Trajectory<T, NX, NU, N>,
+    step: &OcpQpSolution<T, NX, NU, N, NC>,
+) {
+    add_to(w.x.as_flattened_mut(), step.x.as_flattened());
+    add_to(w.u.as_flattened_mut(), step.u.as_flattened());
+    add_to(&mut w.x_n, &step.x_n);
 }
 
 /// Multipliers `lam + alpha (qp - lam)`.

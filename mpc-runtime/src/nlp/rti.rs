@@ -74,14 +74,17 @@ where
         if !matches!(status, QpStatus::Solved | QpStatus::MaxIterations) {
             return NlpStatus::QpFailure(status);
         }
-        let w = self.w;
-        super::apply_step(&w, &self.step, T::ONE, &mut self.w);
-        self.lam = self.step.clone();
+        // The full step, taken only if it leaves the iterate finite (judged on the sums before
+        // any is stored: no copy of the iterate to restore).
+        let finite = super::step_is_finite(&self.w, &self.step);
+        if finite {
+            super::add_step(&mut self.w, &self.step);
+        }
+        self.lam = self.step;
         self.pi_pending = pi_pending;
-        if self.w.is_finite() {
+        if finite {
             NlpStatus::Success
         } else {
-            self.w = w;
             NlpStatus::NanDetected
         }
     }

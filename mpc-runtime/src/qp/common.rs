@@ -3,7 +3,7 @@
 // Index loops mirror the matrix formulas.
 #![allow(clippy::needless_range_loop)]
 
-use super::dense::{dot, no_nan};
+use super::dense::{all_finite, dot, no_nan};
 use super::{OcpQp, OcpQpSolution, QpStatus};
 use crate::real::Real;
 
@@ -18,9 +18,9 @@ pub(crate) fn check_data<
 >(
     qp: &OcpQp<T, NX, NU, N, NC>,
 ) -> Result<(), QpStatus> {
-    // Without short-circuiting (one pass the compiler vectorises): the data are valid in every
-    // call that matters.
-    let finite = |s: &[T]| s.iter().fold(true, |ok, x| ok & x.is_finite());
+    // (`all_finite`: a product and a sum per entry, one test per array: the data are valid in
+    // every call that matters.)
+    let finite = all_finite::<T>;
     let ok = finite(qp.a.as_flattened().as_flattened())
         && finite(qp.b.as_flattened().as_flattened())
         && finite(qp.c.as_flattened())

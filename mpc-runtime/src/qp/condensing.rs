@@ -81,7 +81,9 @@
 //!   after dual steps the multipliers and `y` are solved afresh from the working set first). The
 //!   backward sweep for the dynamics multipliers `pi` is left to a caller that asks for it
 //!   ([`OcpQpSolver::feedback_primal_until`]: the RTI feedback, whose next preparation fills
-//!   it); after a [`QpStatus::Timeout`] nothing is expanded.
+//!   it); the primal trajectory is computed into the solution's arrays (the expansion copies
+//!   nothing), so after a [`QpStatus::Timeout`] `sol.u`, `sol.x` hold the last check's dual
+//!   iterate (no answer) and nothing else is expanded.
 //!
 //! On the Cortex-M4F (`examples/firmware`, QEMU instruction counts, f32, N = 20, NX = 4, NU = 1,
 //! 2026-12-21) a warm feedback of zero iterations from a working set of 7 rows takes 16 500
@@ -99,7 +101,7 @@ use super::blocked::{
     cholesky_blocked, inverse_blocked, solve_rows_blocked, substitute_transposed,
 };
 use super::common::{check_data, expand_pi, node_bounds, simulate};
-use super::dense::{axpy, backward_solve_transposed, dot, forward_solve};
+use super::dense::{all_finite, axpy, backward_solve_transposed, dot, forward_solve};
 use super::{OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
 use crate::real::Real;
 
@@ -502,11 +504,6 @@ struct Work<T, const NX: usize, const NU: usize, const N: usize, const NZ: usize
     x0: [T; NX],
     /// `L^{-1} g(x0)` (inputs, then slacks).
     f: [T; NZ],
-    /// The primal trajectory of `y` ([`CondensingActiveSet::primal`]): the inputs, the states
-    /// `x_0..x_{N-1}` and `x_N`.
-    u: [[T; NU]; N],
-    x: [[T; NX]; N],
-    x_n: [T; NX],
     y: [T; NZ],
     z: [T; NZ],
     g: [T; NZ],
@@ -538,9 +535,6 @@ impl<
         Self {
             x0: [z; NX],
             f: [z; NZ],
-            u: [[z; NU]; N],
-            x: [[z; NX]; N],
-            x_n: [z; NX],
             y: [z; NZ],
             z: [z; NZ],
             g: [z; NZ],
@@ -931,8 +925,9 @@ impl<
     }
 
     /// The primal trajectory of `y`: `v = L^{-T} (y - f)` and the states by forward simulation
-    /// from `x0` (into `w.u`, `w.x`, `w.x_n`).
-    fn primal(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) {
+    /// from `x0`, into `sol.u`, `sol.x`, `sol.x_n` (the solution's own arrays: the expansion
+    /// copies nothing).
+    fn primal(&mut self, qp: &OcpQp<T, NX, NU, N, NC>, sol: &mut OcpQpSolution<T, NX, NU, N, NC>) {
         let d = &self.d;
         let w = &mut self.w;
         let nv = d.nv;
@@ -944,17 +939,22 @@ impl<
         backward_solve_transposed(d.l.as_flattened(), nv, NZ, &mut v[..nv]);
         for k in 0..N {
             for c in 0..NU {
-                w.u[k][c] = v[pos::<NU, N>(k, c)];
+                sol.u[k][c] = v[pos::<NU, N>(k, c)];
             }
         }
-        simulate(qp, &w.x0, &w.u, &mut w.x, &mut w.x_n);
+        simulate(qp, &w.x0, &sol.u, &mut sol.x, &mut sol.x_n);
     }
 
     /// The most violated row outside the working set (in hard mode: its slack is zero), judged
     /// on the primal trajectory of `y` (computed here): a row's `y`-space violation `m' y - b`
-    /// is its primal violation (`x_ki - ubx_ki`, ...) at `v = L^{-T} (y - f)`.
-    fn most_violated(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) -> (Entry, T) {
-        self.primal(qp);
+    /// is its primal violation (`x_ki - ubx_ki`, ...) at `v = L^{-T} (y - f)`; the trajectory is
+    /// left in `sol`.
+    fn most_violated(
+        &mut self,
+        qp: &OcpQp<T, NX, NU, N, NC>,
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
+    ) -> (Entry, T) {
+        self.primal(qp, sol);
         let d = &self.d;
         let w = &self.w;
         let y = &w.y;
@@ -979,10 +979,10 @@ impl<
                 continue;
             }
             let (k, c) = stage_of::<NU, N>(id);
-            judge(w.u[k][c], d.bu[id], d.bl[id], id);
+            judge(sol.u[k][c], d.bu[id], d.bl[id], id);
         }
         for k in 0..N {
-            let x = if k + 1 < N { &w.x[k + 1] } else { &w.x_n };
+            let x = if k + 1 < N { &sol.x[k + 1] } else { &sol.x_n };
             for i in 0..NX {
                 if !d.has_row[k][i] || w.in_s[k][i] {
                     continue;
@@ -993,7 +993,7 @@ impl<
                 if !d.has_g[k][r] || w.in_g[k][r] {
                     continue;
                 }
-                let val = dot(&qp.c_mat[k][r], &w.x[k]) + dot(&qp.d_mat[k][r], &w.u[k]);
+                let val = dot(&qp.c_mat[k][r], &sol.x[k]) + dot(&qp.d_mat[k][r], &sol.u[k]);
                 judge(val, d.gbu[k][r], d.gbl[k][r], NZ + N * NX + k * NC + r);
             }
         }
@@ -1188,10 +1188,12 @@ impl<
         false
     }
 
-    /// The dual iterations, each only if `more()` allows it.
+    /// The dual iterations, each only if `more()` allows it (the primal trajectory of each
+    /// check in `sol`).
     fn iterate(
         &mut self,
         qp: &OcpQp<T, NX, NU, N, NC>,
+        sol: &mut OcpQpSolution<T, NX, NU, N, NC>,
         more: &mut dyn FnMut() -> bool,
     ) -> (QpStatus, u32) {
         /// What ends a dual step short of the full step.
@@ -1210,7 +1212,7 @@ impl<
         let cap = self.d.cap;
         let mut iters = 0u32;
         loop {
-            let (mut e, viol) = self.most_violated(qp);
+            let (mut e, viol) = self.most_violated(qp, sol);
             // (`viol` is finite or -inf: the data were checked.)
             if viol <= tol {
                 return (QpStatus::Solved, iters);
@@ -1334,7 +1336,7 @@ impl<
             self.reset_working_set();
             self.recompute_y();
         }
-        let (mut status, iters) = self.iterate(qp, more);
+        let (mut status, iters) = self.iterate(qp, sol, more);
         sol.iterations = iters;
         if status == QpStatus::Timeout {
             // No answer (see `QpStatus::Timeout`): nothing to expand, the working set is kept.
@@ -1347,7 +1349,7 @@ impl<
             if status == QpStatus::Solved {
                 self.resolve_multipliers();
             }
-            self.primal(qp);
+            self.primal(qp, sol);
         }
         self.expand(qp, sol, with_pi);
         if status == QpStatus::Infeasible || status == QpStatus::NumericalFailure {
@@ -1361,8 +1363,7 @@ impl<
         } else {
             sol.x.as_flattened()
         };
-        let finite = sol.u.as_flattened().iter().all(|x| x.is_finite())
-            && rest.iter().all(|x| x.is_finite());
+        let finite = all_finite(sol.u.as_flattened()) && all_finite(rest);
         if !finite {
             status = QpStatus::NumericalFailure;
             self.reset_working_set();
@@ -1370,8 +1371,8 @@ impl<
         status
     }
 
-    /// The primal-dual solution from the primal trajectory ([`Self::primal`]) and the
-    /// working set's multipliers (`sol.pi` only if `with_pi`).
+    /// The primal-dual solution: the primal trajectory ([`Self::primal`]) is in `sol` already;
+    /// the working set's multipliers (`sol.pi` only if `with_pi`).
     fn expand(
         &mut self,
         qp: &OcpQp<T, NX, NU, N, NC>,
@@ -1382,9 +1383,6 @@ impl<
         let w = &mut self.w;
         let nv = d.nv;
         let z = T::ZERO;
-        sol.u = w.u;
-        sol.x = w.x;
-        sol.x_n = w.x_n;
         for k in 0..N {
             sol.lam_u[k] = [z; NU];
             sol.lam_x[k] = [z; NX];
@@ -1511,26 +1509,27 @@ mod tests {
         let mut s = CondensingActiveSet::<f64, 2, 1, 5, 10, 1>::new(QpSettings::default());
         assert!(s.prepare(&qp).is_ok());
         s.embed(&[0.3, -0.2]);
+        let mut sol = OcpQpSolution::new();
         let mut checked = 0;
         for trial in 0..3 {
             for r in 0..s.d.nv {
                 s.w.y[r] = 0.3 * (r as f64 + trial as f64).sin();
             }
-            s.primal(&qp);
+            s.primal(&qp, &mut sol);
             let mut rows = [(0, 0.0, 0.0, 0.0); 5 * (1 + 2 + 1)];
             let mut n = 0;
             for k in 0..5 {
                 // Input `u_k`, the state rows of node `k + 1`, the general row of stage `k`.
                 let id = pos::<1, 5>(k, 0);
-                rows[n] = (id, s.w.u[k][0], qp.lbu[k][0], qp.ubu[k][0]);
+                rows[n] = (id, sol.u[k][0], qp.lbu[k][0], qp.ubu[k][0]);
                 n += 1;
                 let (lb, ub) = node_bounds(&qp, k + 1);
-                let x = if k + 1 < 5 { s.w.x[k + 1] } else { s.w.x_n };
+                let x = if k + 1 < 5 { sol.x[k + 1] } else { sol.x_n };
                 for i in 0..2 {
                     rows[n] = (10 + k * 2 + i, x[i], lb[i], ub[i]);
                     n += 1;
                 }
-                let g = dot(&qp.c_mat[k][0], &s.w.x[k]) + qp.d_mat[k][0][0] * s.w.u[k][0];
+                let g = dot(&qp.c_mat[k][0], &sol.x[k]) + qp.d_mat[k][0][0] * sol.u[k][0];
                 rows[n] = (10 + 5 * 2 + k, g, qp.lg[k][0], qp.ug[k][0]);
                 n += 1;
             }

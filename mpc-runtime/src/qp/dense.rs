@@ -20,9 +20,35 @@ pub fn axpy<T: Real>(alpha: T, x: &[T], y: &mut [T]) {
     }
 }
 
-/// True when every entry is finite.
+/// True when every entry is finite. (`x * 0` is zero for a finite `x` and NaN otherwise: a
+/// product and a sum per entry and one test at the end, instead of a test and a branch each.)
+/// Out of line, like [`sums_finite`] and [`add_to`]: one rolled loop for every length, where an
+/// inlined copy is unrolled at each of its callers (kilobytes of flash on the Cortex-M4).
+#[inline(never)]
 pub fn all_finite<T: Real>(a: &[T]) -> bool {
-    a.iter().all(|x| x.is_finite())
+    let mut acc = T::ZERO;
+    for x in a {
+        acc += *x * T::ZERO;
+    }
+    acc == T::ZERO
+}
+
+/// True when every sum `a[i] + b[i]` is finite (without storing them; see [`all_finite`]).
+#[inline(never)]
+pub(crate) fn sums_finite<T: Real>(a: &[T], b: &[T]) -> bool {
+    let mut acc = T::ZERO;
+    for (x, y) in a.iter().zip(b) {
+        acc += (*x + *y) * T::ZERO;
+    }
+    acc == T::ZERO
+}
+
+/// `a += b` (see [`all_finite`] for why out of line).
+#[inline(never)]
+pub(crate) fn add_to<T: Real>(a: &mut [T], b: &[T]) {
+    for (x, y) in a.iter_mut().zip(b) {
+        *x += *y;
+    }
 }
 
 /// True when no entry is NaN (infinite entries are allowed: absent bounds).

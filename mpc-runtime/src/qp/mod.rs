@@ -184,8 +184,9 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
     }
 }
 
-/// A primal-dual solution of an [`OcpQp`].
-#[derive(Clone, Debug)]
+/// A primal-dual solution of an [`OcpQp`] (`Copy`: one block copy, not a field-by-field clone
+/// through temporaries).
+#[derive(Clone, Copy, Debug)]
 pub struct OcpQpSolution<T, const NX: usize, const NU: usize, const N: usize, const NC: usize = 0> {
     /// States `x_0..x_{N-1}`.
     pub x: [[T; NX]; N],
