@@ -48,7 +48,7 @@ fn multipliers_satisfy_kkt_in_our_sign_convention() {
         let kkt = kkt_residual(&qp, &sol);
         assert!(kkt < ORACLE_KKT, "case {case} {kind:?}: KKT {kkt}");
         // Flipping the sign convention must break stationarity (the check can fail).
-        let mut flipped = sol.clone();
+        let mut flipped = sol;
         for l in flipped.lam_u.as_flattened_mut() {
             *l = -*l;
         }
