@@ -452,7 +452,7 @@ fn unicycle_sqp_keeps_the_obstacle_with_both_qp_solvers() {
         }
         // The constraint is active somewhere (else this would prove little).
         assert!(
-            active_set.lam.lam_g.iter().any(|l| l[0].abs() > 1e-6),
+            active_set.lam().lam_g.iter().any(|l| l[0].abs() > 1e-6),
             "{tag}"
         );
         let diff =

@@ -66,21 +66,23 @@ where
             self.qp.x0[i] = x0[i] - self.w.x[0][i];
         }
         // The multipliers `pi` are not needed before the next preparation, which fills them.
+        let s = self.step_at();
         let (status, pi_pending) =
             self.qp_solver
-                .feedback_primal_until(&self.qp, &self.qp.x0, &mut self.step, more);
+                .feedback_primal_until(&self.qp, &self.qp.x0, &mut self.sols[s], more);
         self.stats.iterations = 1;
-        self.stats.qp_iterations = self.step.iterations;
+        self.stats.qp_iterations = self.sols[s].iterations;
         if !matches!(status, QpStatus::Solved | QpStatus::MaxIterations) {
             return NlpStatus::QpFailure(status);
         }
         // The full step, taken only if it leaves the iterate finite (judged on the sums before
         // any is stored: no copy of the iterate to restore).
-        let finite = super::step_is_finite(&self.w, &self.step);
+        let finite = super::step_is_finite(&self.w, self.step());
         if finite {
-            super::add_step(&mut self.w, &self.step);
+            super::add_step(&mut self.w, &self.sols[s]);
         }
-        self.lam = self.step;
+        // `lam = step`, by roles.
+        self.take_step_as_multipliers();
         self.pi_pending = pi_pending;
         if finite {
             NlpStatus::Success

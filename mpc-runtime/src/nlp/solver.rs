@@ -392,7 +392,7 @@ mod tests {
         );
         assert!(!rti.pi_pending);
         let worst = rti
-            .lam
+            .lam()
             .pi
             .iter()
             .flatten()
@@ -414,7 +414,7 @@ mod tests {
         );
         let w = *sqp.iterate();
         NlpSolver::reset(&mut sqp);
-        assert!(sqp.lam.lam_u.iter().flatten().all(|&l| l == 0.0));
+        assert!(sqp.lam().lam_u.iter().flatten().all(|&l| l == 0.0));
         assert_eq!(sqp.iterate().u, w.u);
         assert_eq!(
             sqp.solve(&DoubleIntegrator, &def, &x0, 0.0, &NoClock),

@@ -53,14 +53,15 @@ pub struct SqpSolver<T, S, const NX: usize, const NU: usize, const N: usize, con
     pub qp_solver: S,
     /// The current iterate (the solution after a solve).
     pub w: Trajectory<T, NX, NU, N>,
-    /// The NLP multipliers (dynamics and bounds) at `w`. After an RTI feedback the dynamics
-    /// multipliers `lam.pi` are filled only by the next preparation or solve (the feedback needs
-    /// none of them: [`OcpQpSolver::feedback_primal_until`]).
-    pub lam: OcpQpSolution<T, NX, NU, N, NC>,
+    /// The NLP multipliers (dynamics and bounds) at `w` ([`Self::lam`]) and the QP's step:
+    /// `sols[lam_at]` and the other one. An RTI feedback's step, taken in full, becomes the
+    /// multipliers by swapping the roles (no copy of the solution).
+    pub(super) sols: [OcpQpSolution<T, NX, NU, N, NC>; 2],
+    /// Which of `sols` holds the multipliers (0 or 1).
+    lam_at: usize,
     /// Statistics of the last solve.
     pub stats: SolveStats<T>,
     pub(super) qp: OcpQp<T, NX, NU, N, NC>,
-    pub(super) step: OcpQpSolution<T, NX, NU, N, NC>,
     trial: Trajectory<T, NX, NU, N>,
     merit_penalty: T,
     /// The forecast of one QP iteration of an RTI feedback from earlier calls, us (`0`: none;
@@ -83,10 +84,10 @@ where
             settings,
             qp_solver,
             w: Trajectory::constant(&zero),
-            lam: OcpQpSolution::new(),
+            sols: [OcpQpSolution::new(); 2],
+            lam_at: 0,
             stats: SolveStats::default(),
             qp: OcpQp::new(),
-            step: OcpQpSolution::new(),
             trial: Trajectory::constant(&zero),
             merit_penalty: T::ZERO,
             qp_iteration_us: 0,
@@ -94,10 +95,33 @@ where
         }
     }
 
+    /// The NLP multipliers (dynamics and bounds) at the iterate. After an RTI feedback the
+    /// dynamics multipliers `pi` are filled only by the next preparation or solve (the feedback
+    /// needs none of them: [`OcpQpSolver::feedback_primal_until`]).
+    pub fn lam(&self) -> &OcpQpSolution<T, NX, NU, N, NC> {
+        &self.sols[self.lam_at]
+    }
+
+    /// Index in `sols` of the QP's step (the one that is not the multipliers).
+    pub(super) fn step_at(&self) -> usize {
+        1 - self.lam_at
+    }
+
+    /// The QP's step of the last solve or feedback.
+    pub(super) fn step(&self) -> &OcpQpSolution<T, NX, NU, N, NC> {
+        &self.sols[self.step_at()]
+    }
+
+    /// The step's buffer becomes the multipliers (after a full step: `lam = step`, without
+    /// copying it); the old multipliers' buffer is the next step's.
+    pub(super) fn take_step_as_multipliers(&mut self) {
+        self.lam_at = self.step_at();
+    }
+
     /// Sets the initial guess and clears the multipliers.
     pub(super) fn set_guess(&mut self, w: &Trajectory<T, NX, NU, N>) {
         self.w = *w;
-        self.lam = OcpQpSolution::new();
+        self.sols[self.lam_at] = OcpQpSolution::new();
         self.pi_pending = false;
         self.merit_penalty = T::ZERO;
     }
@@ -105,7 +129,7 @@ where
     /// Fills `lam.pi` if an RTI feedback left it (before `qp` is linearised anew).
     pub(super) fn complete_multipliers(&mut self) {
         if self.pi_pending {
-            self.lam.fill_pi(&self.qp);
+            self.sols[self.lam_at].fill_pi(&self.qp);
             self.pi_pending = false;
         }
     }
@@ -140,7 +164,7 @@ where
         }
         if !self.w.is_finite() {
             self.w = Trajectory::constant(x0);
-            self.lam = OcpQpSolution::new();
+            self.sols[self.lam_at] = OcpQpSolution::new();
             self.pi_pending = false;
         }
         let mut current: Option<Evaluation<T>> = None;
@@ -159,7 +183,7 @@ where
             for i in 0..NX {
                 self.qp.x0[i] = x0[i] - self.w.x[0][i];
             }
-            self.stats.kkt = kkt_residual(&self.qp, def, &self.w, x0, &self.lam);
+            self.stats.kkt = kkt_residual(&self.qp, def, &self.w, x0, self.lam());
             if self.stats.kkt.max() <= self.settings.kkt_tolerance {
                 return NlpStatus::Success;
             }
@@ -173,13 +197,15 @@ where
             // a caller after the solve, an RTI step after a warm start, counts on); on a
             // modelled clock, which does not advance inside the QP, it is never cut.
             let mut qp_deadline = deadline.nested(clock, deadline.forecast());
+            let s = self.step_at();
             let status = self
                 .qp_solver
-                .solve_until(&self.qp, &mut self.step, &mut || qp_deadline.allows(clock));
-            self.stats.qp_iterations += self.step.iterations;
-            clock.charge(
-                cost::QP_SOLVE_US + cost::QP_ITERATION_US * u64::from(self.step.iterations),
-            );
+                .solve_until(&self.qp, &mut self.sols[s], &mut || {
+                    qp_deadline.allows(clock)
+                });
+            let qp_iterations = self.sols[s].iterations;
+            self.stats.qp_iterations += qp_iterations;
+            clock.charge(cost::QP_SOLVE_US + cost::QP_ITERATION_US * u64::from(qp_iterations));
             if status == QpStatus::Timeout {
                 // The budget ran out inside the QP: the iterate (the best so far) stays, and the
                 // caller's forecast of an iteration learns that this one did not fit.
@@ -196,7 +222,9 @@ where
             match self.line_search(model, def, x0, &here, clock) {
                 Some((alpha, e)) => {
                     core::mem::swap(&mut self.w, &mut self.trial);
-                    blend_multipliers(&mut self.lam, &self.step, alpha);
+                    let [a, b] = &mut self.sols;
+                    let (lam, step) = if self.lam_at == 0 { (a, &*b) } else { (b, &*a) };
+                    blend_multipliers(lam, step, alpha);
                     current = Some(e);
                 }
                 None => return NlpStatus::MinStep,
@@ -217,17 +245,17 @@ where
         clock: &C,
     ) -> Option<(T, Evaluation<T>)> {
         // The penalty must exceed the multipliers for the QP step to descend the merit.
-        let needed = T::lit(1.1) * max_multiplier(&self.step);
+        let needed = T::lit(1.1) * max_multiplier(self.step());
         self.merit_penalty = self.merit_penalty.max(needed);
         let mu = self.merit_penalty;
         let merit = |e: &Evaluation<T>| e.cost + e.soft_penalty + mu * e.violation;
         let merit0 = merit(here);
-        let slope = (cost_slope(&self.qp, &self.step) - mu * here.violation).min(T::ZERO);
+        let slope = (cost_slope(&self.qp, self.step()) - mu * here.violation).min(T::ZERO);
         // Near convergence the merit changes by less than its rounding error.
         let rounding = T::lit(ROUNDING_EPSILONS) * T::EPSILON * merit0.abs();
         let mut alpha = T::ONE;
         while alpha >= self.settings.min_step {
-            apply_step(&self.w, &self.step, alpha, &mut self.trial);
+            apply_step(&self.w, &self.sols[1 - self.lam_at], alpha, &mut self.trial);
             clock.charge(cost::EVALUATION_US);
             let e = evaluate(model, def, &self.trial, x0);
             let m = merit(&e);

@@ -88,7 +88,7 @@
 //! On the Cortex-M4F (`examples/firmware`, QEMU instruction counts, f32, N = 20, NX = 4, NU = 1,
 //! 2026-12-21) a warm feedback of zero iterations from a working set of 7 rows takes 16 156
 //! instructions (`solver.feedback`, with `pi`; 44 500 before the feedback judged rows on the
-//! primal trajectory), and the controller's RTI feedback call 13 311 (median of the seed
+//! primal trajectory), and the controller's RTI feedback call 12 287 (median of the seed
 //! presets' closed loops; 37 900 before that, 15 615 before its copies went).
 //!
 //! [`OcpQpSolver::feedback_until`] asks its caller before each iteration (a deadline) and stops
