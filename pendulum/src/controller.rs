@@ -409,14 +409,19 @@ where
             self.pid_integral = T::ZERO;
         }
         // Soft bounds may be exceeded a little, a diverged iterate exceeds them many times over.
+        // A plan from a state already faster than the bounds (a spin after a reset) is judged
+        // against that state's speed: otherwise every plan from it is refused and the
+        // pendulum, given zero torque, spins on.
         const DIVERGENCE_FACTOR: f64 = 2.0;
+        let fastest = x[JOINTS..].iter().fold(
+            self.options
+                .velocity_max
+                .max(self.options.velocity_max_final),
+            |m, v| m.max(v.abs()),
+        );
         let hooks = PendulumHooks {
             unstick: self.unstick,
-            divergence_limit: T::lit(DIVERGENCE_FACTOR)
-                * self
-                    .options
-                    .velocity_max
-                    .max(self.options.velocity_max_final),
+            divergence_limit: T::lit(DIVERGENCE_FACTOR) * fastest,
         };
         let held = self.mpc.step_since(&x, t, jumped, clock, &hooks, start_us);
         if self.mpc.last_status() != ControlStatus::Held {

@@ -103,3 +103,21 @@ fn pendubot_recovers_the_real_robot_model_from_random_states() {
 fn acrobot_recovers_the_real_robot_model_from_random_states() {
     recovers(Robot::Acrobot, Stage::Hardware, 45);
 }
+
+/// A state a simulation-stage reset left the pendubot in (competition seed 4 with the embedding
+/// cost, 2026-12-21): spinning at up to 90 rad/s on the elbow, beyond twice the 30 rad/s soft
+/// bound, so every plan from it was refused as diverged and the frictionless plant, given zero
+/// torque, spun until the next reset.
+const SPIN: [f64; 4] = [2.126, 10.33, 29.4, -50.7];
+
+#[test]
+fn pendubot_recovers_from_a_spin() {
+    let mut c = controller(Robot::Pendubot, Stage::Sim);
+    let run = swingup_stage(c.as_mut(), Robot::Pendubot, Stage::Sim, SPIN, SWINGUP_RUN);
+    let from = run.held_up_from();
+    assert!(
+        from.is_some_and(|t| t <= SWINGUP_DEADLINE),
+        "held from {from:?}"
+    );
+    assert!(run.max_passive_torque == 0.0);
+}
