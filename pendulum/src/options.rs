@@ -515,14 +515,46 @@ mod tuned {
     /// precise angles' change and the noisy measured velocity weighs little (see
     /// [`PROCESS_NOISE`]).
     pub const MEASUREMENT_NOISE: [f64; 4] = [1e-6, 1e-6, 1.0, 1.0];
-    /// The pendubot's `delay_compensation`, s: with the noise model above, on the robustness
-    /// benchmark (seed 0, full grid) 0.884 -> 0.960 overall (time delay 57.1 % -> 100 %, model
-    /// inaccuracy 78.1 % -> 80.5 %; with 20 ms 0.944), and its competition score (seeds 0-9)
-    /// 0.7448 -> 0.7484 (20 ms: 0.7451). The acrobot's competition score fell to 0.6834 with
-    /// 20 ms (0.7369 without), so the acrobot has none: 8 ms or more would take its time delay
-    /// criterion from 15 to 19 of 21 levels, but any of it costs the competition
-    /// (`docs/estimator.md` §5).
-    pub const PENDUBOT_DELAY_COMPENSATION: f64 = 0.025;
+    /// The pendubot's `delay_compensation`, s. With the linear cost (before
+    /// [`PENDUBOT_WRAP_ANGLE`]), 25 ms: with the noise model above, on the robustness benchmark
+    /// (seed 0, full grid) 0.884 -> 0.960 overall (time delay 57.1 % -> 100 %, model inaccuracy
+    /// 78.1 % -> 80.5 %; with 20 ms 0.944), and its competition score (seeds 0-9) 0.7448 ->
+    /// 0.7484 (20 ms: 0.7451). With the embedding cost, the soft bound of
+    /// [`PENDUBOT_VELOCITY_MAX`] and the delay estimated online
+    /// ([`PENDUBOT_DELAY_ESTIMATION`]), measured 2026-12-21 (competition seeds 0-9 / 10-19;
+    /// robustness seed 0, full grid, model inaccuracy): 0 ms 0.8103 / 0.8073, 79.5 % (167 of
+    /// 210, under 80 %); 5 ms 0.8066 / 0.8002, 80.5 %; 10 ms 0.7913 / 0.7908, 81.4 %; 15 ms
+    /// 0.7787 / 0.7801; 25 ms (without the estimation) 0.7730 / 0.7429. The acrobot's
+    /// competition score fell to 0.6834 with 20 ms (0.7369 without), so the acrobot has none: 8
+    /// ms or more would take its time delay criterion from 15 to 19 of 21 levels, but any of it
+    /// costs the competition (`docs/estimator.md` §5).
+    pub const PENDUBOT_DELAY_COMPENSATION: f64 = 0.005;
+    /// The pendubot's `delay_estimation`, s: as the acrobot's
+    /// ([`ACROBOT_DELAY_ESTIMATION`]); with 0 ms of compensation it took the time delay
+    /// criterion (seed 0, full grid) from 57.1 % to 100 %, and the competition scores (seeds
+    /// 0-9 and 10-19) stayed the same to the last digit (2026-12-21).
+    pub const PENDUBOT_DELAY_ESTIMATION: f64 = ACROBOT_DELAY_ESTIMATION;
+    /// The pendubot's `wrap_angle`: the embedding cost `(sin q, cos q)`, whose pull saturates
+    /// away from upright, swings up faster after a reset (competition seeds 0-9, the 150 resets:
+    /// time below the line after a reset median 0.54 s, mean 0.64 s, against 0.88 s and 0.88 s
+    /// with the linear cost). Measured 2026-12-21, competition (seeds 0-9 / 10-19): the tuned
+    /// preset of then (linear cost, 25 ms of delay compensation, 30 rad/s soft bound) 0.7484 /
+    /// 0.7423; with the embedding cost 0.7690 / 0.7614 (0.7592 on seeds 0-9 before the
+    /// controller judged divergence against the measured speed: seed 4 lost 6 s spinning,
+    /// unpowered, after three resets), with full SQP (`nlp_max_iter` 40) as well 0.7899 /
+    /// 0.7888, without the delay compensation 0.8054 / 0.8093 (full SQP: 0.7999 / 0.8092 with
+    /// the 50 rad/s bound, against 0.8103 / 0.8073 for SQP-RTI); see
+    /// [`PENDUBOT_DELAY_COMPENSATION`] and [`PENDUBOT_VELOCITY_MAX`] for the rest.
+    pub const PENDUBOT_WRAP_ANGLE: bool = true;
+    /// The pendubot's soft speed bound, rad/s (`velocity_max` and `velocity_max_final`), with
+    /// the embedding cost. Measured 2026-12-21, competition (seeds 0-9 / 10-19): without delay
+    /// compensation 30 against 50 rad/s 0.8054 / 0.8093 against 0.8103 / 0.8073 (40 rad/s:
+    /// 0.7992, seeds 0-9, before the divergence change); with 10 ms of compensation and the
+    /// delay estimation 0.7998 / 0.7899 against 0.7913 / 0.7908, robustness model inaccuracy
+    /// (seed 0, full grid) 80.5 % against 81.4 %; with 25 ms of compensation, before the
+    /// divergence change (seeds 0-9), 15 / 20 / 25 / 30 / 40 / 50 rad/s 0.558 / 0.697 / 0.761 /
+    /// 0.759 / 0.741 / 0.765.
+    pub const PENDUBOT_VELOCITY_MAX: f64 = 50.0;
     /// The acrobot's `delay_estimation`, s: the robustness benchmark's longest delay
     /// (`docs/protocols.md` §4). Robustness (seed 0, full grid): time delay 71.4 % -> 100 %,
     /// overall 0.901 -> 0.948, the other criteria unchanged; both competition stages' scores
@@ -649,18 +681,24 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         o
     }
 
-    /// Our pendubot tuning: the submission with a solve every simulator step (500 Hz), lighter
-    /// velocity weights, a heavier terminal cost, measured angles taken near the target, the EKF
-    /// (`tuned::ESTIMATOR`, `docs/estimator.md`) and 25 ms of delay compensation
-    /// (`tuned::PENDUBOT_DELAY_COMPENSATION`).
+    /// Our pendubot tuning: the submission with a solve every simulator step (500 Hz), the
+    /// embedding cost (`tuned::PENDUBOT_WRAP_ANGLE`), lighter velocity weights, a heavier
+    /// terminal cost, a 50 rad/s soft speed bound (`tuned::PENDUBOT_VELOCITY_MAX`), the EKF
+    /// (`tuned::ESTIMATOR`, `docs/estimator.md`), 5 ms of delay compensation
+    /// (`tuned::PENDUBOT_DELAY_COMPENSATION`) and the delay estimated online
+    /// (`tuned::PENDUBOT_DELAY_ESTIMATION`).
     pub fn tuned_pendubot() -> Self {
         let mut o = Self::pendubot();
         o.tuned_estimator();
         o.mpc_cycle_dt = T::lit(tuned::MPC_CYCLE_DT);
+        o.wrap_angle = tuned::PENDUBOT_WRAP_ANGLE;
         o.wrap_measurement = true;
         o.q = tuned::Q.map(T::lit);
         o.q_final = tuned::PENDUBOT_Q_FINAL.map(T::lit);
+        o.velocity_max = T::lit(tuned::PENDUBOT_VELOCITY_MAX);
+        o.velocity_max_final = T::lit(tuned::PENDUBOT_VELOCITY_MAX);
         o.delay_compensation = T::lit(tuned::PENDUBOT_DELAY_COMPENSATION);
+        o.delay_estimation = T::lit(tuned::PENDUBOT_DELAY_ESTIMATION);
         o
     }
 
@@ -683,11 +721,15 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     pub fn hardware_pendubot() -> Self {
         let mut o = Self::hardware(Self::tuned_pendubot());
         // The default noise model: with the tuned presets' the real-system stage scored 0.7340
-        // against 0.7362 (seeds 0-9). No delay compensation: the stage's simulation has no
-        // delay, and it was not measured there.
+        // against 0.7362 (seeds 0-9). No delay compensation or estimation: the stage's
+        // simulation has no delay, and it was not measured there. The linear cost: the angle
+        // window's target turns (`angle_limit`) act through it, the embedding cost ignores
+        // turns.
         o.process_noise = noise::diagonal(noise::PROCESS);
         o.measurement_noise = noise::diagonal(noise::MEASUREMENT);
         o.delay_compensation = T::ZERO;
+        o.delay_estimation = T::ZERO;
+        o.wrap_angle = false;
         o
     }
 

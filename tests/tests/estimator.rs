@@ -6,7 +6,9 @@ use generated::PendulumParams;
 use mpc_runtime::nlp::NoClock;
 use mpc_runtime::{OcpModel, Real};
 use pendulum_controller::estimator::{cholesky, Disturbed, Ekf, EkfSettings};
-use pendulum_controller::{Controller, ControllerOptions, Estimator, OptionError, QpBackend, NX};
+use pendulum_controller::{
+    wrap_pi, Controller, ControllerOptions, Estimator, OptionError, QpBackend, NX,
+};
 use rand::{Rng, SeedableRng};
 use std::f64::consts::PI;
 
@@ -105,7 +107,9 @@ fn the_ekf_cuts_the_velocity_noise_to_a_third() {
             filtered <= RMS_RATIO * raw,
             "{name}: EKF {filtered} against raw {raw} rad/s"
         );
-        let up = (x[0] - std::f64::consts::PI).abs() < 0.3 && x[1].abs() < 0.3;
+        // Upright at any whole turn: the tuned pendubot's embedding cost (`wrap_angle`) may
+        // swing up either way.
+        let up = wrap_pi(x[0] - std::f64::consts::PI).abs() < 0.3 && wrap_pi(x[1]).abs() < 0.3;
         assert!(up, "{name}: not upright after the run: {x:?}");
     }
 }

@@ -69,9 +69,11 @@ pub fn run(solver: &mut QpSolver, model: &Robot, options: &ControllerOptions<f32
         black_box(ekf.predict(model, &w.u[0], EKF_STEP, &settings));
         black_box(ekf.update(black_box(&measured), &settings));
     });
-    // The delay compensation of the tuned pendubot (its 25 ms): the state predicted over the
-    // window with the torques applied in it, one 2 ms piece each.
-    let delay = ControllerOptions::<f32, NU, N>::tuned_pendubot().delay_compensation;
+    // A delay compensation of 25 ms (the tuned pendubot's until 2026-12-21, now 5 ms; kept so
+    // that the count compares with the earlier ones): the state predicted over the window with
+    // the torques applied in it, one 2 ms piece each.
+    const PROFILED_DELAY: f32 = 0.025;
+    let delay = PROFILED_DELAY;
     let mut applied = InputBuffer::<f32, NU>::new();
     // Whole pieces (12.5 -> 13: the oldest one covers the window's start).
     let pieces = (delay / EKF_STEP + 0.5) as usize;

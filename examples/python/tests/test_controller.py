@@ -171,7 +171,7 @@ def test_non_finite_time_and_wrong_types():
 
 def test_prediction_stats_and_reset():
     # Without delay compensation the prediction starts at the measurement itself (the tuned
-    # pendubot's own 25 ms of it start the prediction that far ahead: checked at the end).
+    # pendubot's own 5 ms of it start the prediction that far ahead: checked at the end).
     c = pm.Controller("pendubot", config={"delay_compensation": 0.0})
     assert c.prediction() is None and c.stats is None
     x = [0.2, 0.0, 0.0, 0.0]
@@ -202,10 +202,10 @@ def test_prediction_stats_and_reset():
     assert c.control(x, 0.5).tolist() == first
     assert first == pm.Controller("pendubot", config=unbound).control(x, 0.5).tolist()
     assert "SQP-RTI" in c.settings and c.robot == "pendubot" and "pendubot" in repr(c)
-    # The preset's delay compensation: the solver starts from the measurement predicted 25 ms
+    # The preset's delay compensation: the solver starts from the measurement predicted 5 ms
     # ahead, which gravity has moved (the velocities most), not from the measurement.
     ahead = pm.Controller("pendubot")
-    assert ahead.options["delay_compensation"] == pytest.approx(0.025)
+    assert ahead.options["delay_compensation"] == pytest.approx(0.005)
     ahead.control(x, 0.5)
     x0 = np.asarray(ahead.prediction()["x"][0])
     assert abs(x0[0] - x[0]) < 0.01 and np.max(np.abs(x0 - np.asarray(x))) > 1e-3
