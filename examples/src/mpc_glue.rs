@@ -289,6 +289,9 @@ fn estimation_settings<const NU: usize>(o: &ControllerOptions<f64, NU, SHOOTING_
         }
         text.push(')');
     }
+    if o.parameter_estimation {
+        text.push_str(", parameters identified online");
+    }
     if o.delay_compensation > 0.0 {
         text.push_str(&format!(
             ", delay compensation {} ms",
@@ -487,6 +490,7 @@ pub fn build_mpc_with(
     let flag = |key: &str| table.get(key).and_then(|v| v.as_bool()).unwrap_or(false);
     let two_inputs = flag("friction_compensation");
     let disturbed = flag("disturbance_estimation");
+    let identified = flag("parameter_estimation");
     let params = prediction_model.params();
     let invalid = |e: toml::de::Error| format!("invalid MPC config: {e}");
     if two_inputs {
@@ -518,6 +522,14 @@ pub fn build_mpc_with(
         }
         let (o, c, m) = (options, clock, prediction_model);
         match (robot, prediction_model) {
+            // The identification changes the damping and the motor inertia, which the `*_sim`
+            // modules fold: it predicts with the modules that take them at run time.
+            (Robot::Acrobot, PredictionModel::Model11) if identified => {
+                boxed::<_, 1, DENSE_VARIABLES_1>(o, generated::acrobot::Model { p: params }, c, m)
+            }
+            (Robot::Pendubot, PredictionModel::Model11) if identified => {
+                boxed::<_, 1, DENSE_VARIABLES_1>(o, generated::pendubot::Model { p: params }, c, m)
+            }
             // Model 1.1's zero friction and motor inertia are folded into the `*_sim` modules.
             (Robot::Acrobot, PredictionModel::Model11) => boxed::<_, 1, DENSE_VARIABLES_1>(
                 o,

@@ -1118,6 +1118,23 @@ impl OcpModule {
                 }
                 #stage_term
                 #path_constraint
+                fn parameters<const N: usize>(&self) -> Option<[T; N]> {
+                    if N != NP {
+                        return None;
+                    }
+                    let mut p = [T::ZERO; N];
+                    p.copy_from_slice(&self.p);
+                    Some(p)
+                }
+                fn set_parameters<const N: usize>(&mut self, p: &[T; N]) -> bool {
+                    // The folded entries are constants in the code above: only their own
+                    // values are accepted.
+                    let fits = N == NP && FOLDED_PARAMS.iter().all(|&(i, v)| p[i] == T::lit(v));
+                    if fits {
+                        self.p.copy_from_slice(p);
+                    }
+                    fits
+                }
             }
         }
     }

@@ -175,4 +175,17 @@ pub trait OcpModel<T: Real, const NX: usize, const NU: usize> {
     fn set_disturbance<const ND: usize>(&mut self, _d: &[T; ND]) -> bool {
         false
     }
+
+    /// The model's runtime parameter vector when it has `NP` of them (`mpc-codegen` emits this
+    /// for every model); `None` (the default) otherwise.
+    fn parameters<const NP: usize>(&self) -> Option<[T; NP]> {
+        None
+    }
+
+    /// Replaces the parameter vector for every later evaluation (online identification);
+    /// `false`, changing nothing, when the model has not `NP` parameters or cannot take these:
+    /// a module with parameters folded at build time refuses other values for them.
+    fn set_parameters<const NP: usize>(&mut self, _p: &[T; NP]) -> bool {
+        false
+    }
 }

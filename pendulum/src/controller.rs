@@ -11,9 +11,11 @@
 
 use crate::estimator::JOINTS;
 use crate::estimator::{DelayEstimator, Ekf, EkfSettings, InputBuffer};
+use crate::identification::{self, ParameterEstimator};
 use crate::options::{
-    limits, ControllerOptions, Estimator, OptionError, QpSolverKind, SolverType, NX,
+    limits, Actuation, ControllerOptions, Estimator, OptionError, QpSolverKind, SolverType, NX,
 };
+use generated::{PendulumParams, NP};
 use mpc_runtime::controller::{
     seconds_to_us, ControlStatus, Hooks, Mpc, MpcSettings, NlpBackend, WarmStarts,
 };
@@ -79,6 +81,10 @@ pub struct Controller<T, M, S, const NU: usize, const N: usize> {
     /// The delay the state was predicted over at the last call, s (the filter's time line
     /// lags the call's by it).
     delay_used: T,
+    /// The online identification of the model's parameters (`parameter_estimation`), and the
+    /// time line of its last sample (the filter's).
+    identification: ParameterEstimator<T>,
+    identified_at: Option<T>,
 }
 
 impl<T, M, const NU: usize, const N: usize, const NZ: usize>
@@ -209,6 +215,12 @@ where
             // The prediction model takes no joint torques to add the estimate to.
             return Err(OptionError::Invalid("disturbance_estimation"));
         }
+        if cfg!(feature = "identification")
+            && options.parameter_estimation
+            && !takes_parameters(&mut model)
+        {
+            return Err(OptionError::Invalid("parameter_estimation"));
+        }
         #[cfg(feature = "lqr")]
         let mut ocp = ocp;
         // Without the feature `lqr`, `validate` refused the option.
@@ -231,6 +243,8 @@ where
         qp_solver: impl FnOnce() -> S,
     ) -> Self {
         let budget_us = seconds_to_us(options.max_solve_time);
+        // Any model will do when the option is off: the estimator is then never used.
+        let nominal = model.parameters::<NP>().unwrap_or([T::ZERO; NP]);
         // Several missed cycles mean the plant was driven by someone else meanwhile (at least
         // as many 2 ms simulator steps, `docs/protocols.md`).
         const MISSED_CYCLES: f64 = 5.0;
@@ -279,6 +293,8 @@ where
             ekf_settings: options.ekf_settings(),
             delay: DelayEstimator::new(),
             delay_used: options.delay_compensation,
+            identification: ParameterEstimator::new(&nominal),
+            identified_at: None,
             options,
         }
     }
@@ -338,6 +354,12 @@ where
         self.inputs.clear();
         self.ekf.reset();
         self.delay = DelayEstimator::new();
+        if cfg!(feature = "identification") && self.options.parameter_estimation {
+            let nominal = self.identification.nominal();
+            self.mpc.model_mut().set_parameters(&nominal);
+            self.identification = ParameterEstimator::new(&nominal);
+            self.identified_at = None;
+        }
         if self.options.disturbance_estimation {
             self.mpc.model_mut().set_disturbance(&[T::ZERO; JOINTS]);
         }
@@ -484,10 +506,50 @@ where
                     .set_disturbance(&self.ekf.disturbance());
             }
         }
+        // Without the feature `identification`, `validate` refused the option (and this code
+        // is left out of the build).
+        if cfg!(feature = "identification") && self.options.parameter_estimation {
+            // The measured angles, on the filter's time line.
+            self.identify(&[z[0], z[1]], t - delay, jumped);
+        }
         if delay > T::ZERO {
             x = self.inputs.predict(self.mpc.model(), &x, t - delay, t);
         }
         x
+    }
+
+    /// One sample of the online identification (`parameter_estimation`): the filtered state
+    /// `x` at time `at` (the filter's time line) with the mean torques applied since the last
+    /// sample; the prediction model then follows the estimate.
+    fn identify(&mut self, q: &[T; 2], at: T, jumped: bool) {
+        let since = self.identified_at.replace(at);
+        let mut impulse = [T::ZERO; 2];
+        let mut covered = T::ZERO;
+        match since {
+            Some(from) if !jumped && at > from => {
+                let actuation = self.options.actuation;
+                self.inputs.for_each_piece(from, at, |u, dt| {
+                    for (j, tau) in torques_of(actuation, u).iter().enumerate() {
+                        impulse[j] += *tau * dt;
+                    }
+                    covered += dt;
+                });
+            }
+            _ => self.identification.restart(),
+        }
+        // The input buffer must know the inputs over (nearly) the whole step.
+        const KNOWN_INPUTS: f64 = 0.99;
+        let dt = at - since.unwrap_or(at);
+        if covered > T::ZERO && covered >= T::lit(KNOWN_INPUTS) * dt {
+            self.identification
+                .update(q, &impulse.map(|i| i / covered), dt);
+        } else {
+            // Starts the sample history at `q`.
+            self.identification.restart();
+            self.identification.update(q, &[T::ZERO; 2], T::ONE);
+        }
+        let p = self.identification.parameters();
+        self.mpc.model_mut().set_parameters(&p);
     }
 
     /// SQP-RTI: the preparation phase for the next feedback. Call it after the torque of
@@ -629,16 +691,32 @@ where
 
     /// The joint torques of an input.
     fn torques(&self, u: &[T; NU]) -> [T; 2] {
-        let mut tau = [T::ZERO; 2];
-        if NU == 1 {
-            tau[self.options.actuation.active_joint()] = u[0];
-        } else {
-            for (i, t) in tau.iter_mut().enumerate().take(NU.min(2)) {
-                *t = u[i];
-            }
-        }
-        tau
+        torques_of(self.options.actuation, u)
     }
+}
+
+/// The joint torques of the inputs `u` (one input: the active joint's).
+fn torques_of<T: Real, const NU: usize>(actuation: Actuation, u: &[T; NU]) -> [T; 2] {
+    let mut tau = [T::ZERO; 2];
+    if NU == 1 {
+        tau[actuation.active_joint()] = u[0];
+    } else {
+        for (i, t) in tau.iter_mut().enumerate().take(NU.min(2)) {
+            *t = u[i];
+        }
+    }
+    tau
+}
+
+/// Whether `model` takes new values of the parameters the identification changes (a module
+/// with them folded at build time does not); it is left at its own parameters.
+fn takes_parameters<T: Real, M: OcpModel<T, NX, NU>, const NU: usize>(model: &mut M) -> bool {
+    let Some(nominal) = model.parameters::<NP>() else {
+        return false;
+    };
+    let mut probe = PendulumParams::from_array(&nominal);
+    probe.b1 += T::lit(identification::DAMPING_PRIOR);
+    model.set_parameters(&probe.to_array()) && model.set_parameters(&nominal)
 }
 
 /// Whether the measured state `x` has a physical meaning to plan from: speeds within

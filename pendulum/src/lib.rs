@@ -8,6 +8,8 @@
 //! - [`controller`]: the [`Controller`]: joint angles and turns and the target choice, the
 //!   torques on the two joints (exactly zero on the passive one), the stall push, PID tracking,
 //!   friction compensation, on the generic controller.
+//! - [`identification`]: online identification of the prediction model's parameters
+//!   (`docs/estimator.md` §6).
 //! - [`estimator`]: the input buffer and delay compensation, the EKF and the offset-free
 //!   [`estimator::Disturbed`] wrapper (`docs/estimator.md`).
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
@@ -17,6 +19,7 @@
 
 pub mod controller;
 pub mod estimator;
+pub mod identification;
 pub mod options;
 #[cfg(feature = "serde")]
 mod serde_array;

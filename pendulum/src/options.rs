@@ -206,6 +206,12 @@ pub struct ControllerOptions<T, const NU: usize, const N: usize> {
     /// prediction model adds (offset-free MPC, `docs/estimator.md` §3). Needs `estimator = ekf`
     /// and a prediction model that takes joint torques.
     pub disturbance_estimation: bool,
+    /// The prediction model's inertial parameters, motor inertia and damping are identified
+    /// online from the measured motion and the applied torques, and the model follows the
+    /// estimate (`parameter_estimation`, `docs/estimator.md` §6). Needs a prediction model
+    /// whose parameters are runtime values (not one with them folded at build time); a build
+    /// with the feature `identification`, on by default.
+    pub parameter_estimation: bool,
     /// Covariance of the EKF's process noise per second, state order (symmetric positive
     /// definite).
     pub process_noise: [[T; NX]; NX],
@@ -649,6 +655,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
             delay_estimation: T::ZERO,
             estimator: Estimator::None,
             disturbance_estimation: false,
+            parameter_estimation: false,
             process_noise: noise::diagonal(noise::PROCESS),
             measurement_noise: noise::diagonal(noise::MEASUREMENT),
             disturbance_noise: noise::diagonal(noise::DISTURBANCE),
@@ -799,6 +806,10 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         if self.solver_type == SolverType::Ddp && !cfg!(feature = "ddp") {
             // This build has no DDP solver.
             return Err(OptionError::Invalid("solver_type"));
+        }
+        if self.parameter_estimation && !cfg!(feature = "identification") {
+            // This build has no online identification.
+            return Err(OptionError::Invalid("parameter_estimation"));
         }
         if self.use_lqr_for_terminal_cost && !cfg!(feature = "lqr") {
             // This build has no Riccati iteration.

@@ -519,3 +519,19 @@ fn the_f32_filter_stays_positive_definite_on_the_robots_model() {
     );
     assert!(worst <= F32_TOLERANCE, "{worst}");
 }
+
+/// `parameter_estimation` needs a prediction model that takes new parameters at run time: the
+/// module with model 1.1's friction and motor inertia folded (`acrobot_sim`) is refused with
+/// the option's name, the runtime one (`acrobot`) is taken and starts at its own parameters.
+#[test]
+fn parameter_estimation_needs_runtime_parameters() {
+    let mut o = ControllerOptions::<f64, 1, N>::tuned_acrobot();
+    o.parameter_estimation = true;
+    let folded = Mpc::with_options(o.clone(), generated::acrobot_sim::Model::new(params()));
+    assert_eq!(
+        folded.err(),
+        Some(OptionError::Invalid("parameter_estimation"))
+    );
+    let c = build(o, generated::acrobot::Model::new(params()));
+    assert_eq!(c.model().p, params());
+}
