@@ -11,8 +11,8 @@
 //! so no acceleration is needed: over one step, `(W1_k - W1_{k-1}) / dt - (W2_k + W2_{k-1}) / 2`
 //! times `theta` is the torque applied over the step (trapezoid rule; exact to the plant's
 //! integration error). A first-order low-pass of both sides tames measurement noise, and
-//! recursive least squares from the nominal parameters, with a Huber bound on each residual
-//! (torque pulses the model does not have), gives the estimate. It maps back to the model's
+//! recursive least squares from the nominal parameters, leaving out samples with outlying
+//! residuals (torque pulses the model does not have), gives the estimate. It maps back to the model's
 //! parameters with the masses and lengths kept: `I2`, `r2 = (m2 r2) / m2`,
 //! `I1 = (I1 + m2 l1^2) - m2 l1^2`, `r1 = (m1 r1 + m2 l1 - m2 l1) / m1`, `Ir`, `b1`, `b2`, each
 //! kept within [`RELATIVE_RANGE`] of the nominal value (the physical ones) or its own range.
@@ -33,9 +33,11 @@ pub const FILTER_RATE: f64 = 20.0;
 /// to 38 % and 57 %; 0.5 keeps them.
 pub const TORQUE_ERROR: f64 = 0.5;
 
-/// Residuals beyond this many predicted standard deviations count as that many (a torque
-/// pulse, a collision: not the parameters).
-pub const HUBER_BOUND: f64 = 3.0;
+/// Samples whose residual is beyond this many predicted standard deviations are left out (a
+/// torque pulse, a collision: not the parameters). Clipping them to the bound instead (Huber)
+/// let the robustness benchmark's perturbations pass 6 of 10 quick-grid runs, against 10 of 10
+/// (`docs/estimator.md` §6).
+pub const OUTLIER_BOUND: f64 = 3.0;
 
 /// Prior standard deviation of the four inertial parameters, relative to the nominal value.
 pub const INERTIAL_PRIOR: f64 = 0.3;
@@ -206,8 +208,12 @@ impl<T: Real> ParameterEstimator<T> {
         }
         let error = T::lit(TORQUE_ERROR);
         let s = error * error + dot(phi, &p_phi);
-        let bound = T::lit(HUBER_BOUND) * s.sqrt();
-        let e = (y - dot(phi, &self.theta)).clamp(-bound, bound);
+        let bound = T::lit(OUTLIER_BOUND) * s.sqrt();
+        let e = y - dot(phi, &self.theta);
+        if !(e.abs() <= bound) {
+            // An outlier: a torque that did not come from the model's terms.
+            return;
+        }
         for i in 0..LUMPED {
             self.theta[i] += p_phi[i] / s * e;
             for j in 0..LUMPED {

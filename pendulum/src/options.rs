@@ -572,6 +572,11 @@ mod tuned {
     /// (seeds 0-9) unchanged to the last digit, since without a delay the estimate stays zero
     /// (`docs/estimator.md` §2).
     pub const ACROBOT_DELAY_ESTIMATION: f64 = 0.04;
+    /// The acrobot's `parameter_estimation` (`docs/estimator.md` §6). Robustness (seed 0, full
+    /// grid, 2026-12-21): model inaccuracy 155 -> 187 of 210 (73.8 -> 89.0 %), velocity noise
+    /// and torque noise 100 %, torque response 95.2 %, time delay 100 -> 95.2 %, perturbation
+    /// 100 -> 88 %, overall 0.948 -> 0.946; competition (seeds 0-9) 0.75158 -> 0.75080.
+    pub const ACROBOT_PARAMETER_ESTIMATION: bool = true;
 }
 
 /// The real robot's limits as the hardware presets keep to them (`docs/protocols.md` §5).
@@ -680,8 +685,9 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// reset: competition score 0.62 against 0.73) with a solve every simulator step (500 Hz), a
     /// longer horizon, which the elbow needs to swing the arm up from rest (with 0.5 s it stalls
     /// hanging down), lighter velocity weights, measured angles taken near the target, and the
-    /// EKF (`tuned::ESTIMATOR`, `docs/estimator.md`) and the delay estimated online
-    /// (`tuned::ACROBOT_DELAY_ESTIMATION`).
+    /// EKF (`tuned::ESTIMATOR`, `docs/estimator.md`), the delay estimated online
+    /// (`tuned::ACROBOT_DELAY_ESTIMATION`) and the model's parameters identified online
+    /// (`tuned::ACROBOT_PARAMETER_ESTIMATION`).
     pub fn tuned_acrobot() -> Self {
         let mut o = Self::acrobot();
         o.tuned_estimator();
@@ -691,6 +697,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         o.wrap_measurement = true;
         o.q = tuned::Q.map(T::lit);
         o.delay_estimation = T::lit(tuned::ACROBOT_DELAY_ESTIMATION);
+        o.parameter_estimation = tuned::ACROBOT_PARAMETER_ESTIMATION;
         o
     }
 
@@ -726,6 +733,9 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         // with it, seeds 0-9), and on the M4F its 7 000 instructions per call leave the QP too
         // little of the 1.5 ms budget (`docs/estimator.md` §2).
         o.delay_estimation = T::ZERO;
+        // No online identification: it was not measured on the real-system stage, whose
+        // prediction model already is the robot's, and the firmware is built without it.
+        o.parameter_estimation = false;
         o
     }
 
