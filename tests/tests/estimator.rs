@@ -27,6 +27,15 @@ fn build<T: Real, M: OcpModel<T, NX, 1>>(
     Box::new(Mpc::with_options(o, model).expect("valid options"))
 }
 
+/// The tuned acrobot without its online identification, which needs a prediction model with
+/// runtime parameters: these tests are about the filter and the delay, and predict with the
+/// folded and the disturbed modules (`parameter_estimation_needs_runtime_parameters` below).
+fn filter_acrobot() -> ControllerOptions<f64, 1, N> {
+    let mut o = ControllerOptions::tuned_acrobot();
+    o.parameter_estimation = false;
+    o
+}
+
 fn params() -> [f64; generated::NP] {
     PendulumParams::<f64>::model_1_1().to_array()
 }
@@ -59,11 +68,7 @@ fn the_ekf_cuts_the_velocity_noise_to_a_third() {
             ControllerOptions::<f64, 1, N>::tuned_pendubot(),
             0,
         ),
-        (
-            "acrobot",
-            ControllerOptions::<f64, 1, N>::tuned_acrobot(),
-            1,
-        ),
+        ("acrobot", filter_acrobot(), 1),
     ] {
         let mut o = options;
         o.estimator = Estimator::Ekf;
@@ -133,7 +138,7 @@ fn the_ekf_follows_a_plant_its_model_gets_wrong() {
     let plant = plant.to_array();
     for (name, o) in [
         ("pendubot", ControllerOptions::<f64, 1, N>::tuned_pendubot()),
-        ("acrobot", ControllerOptions::<f64, 1, N>::tuned_acrobot()),
+        ("acrobot", filter_acrobot()),
     ] {
         assert_eq!(o.estimator, Estimator::Ekf, "{name}");
         // The filter alone (see `the_ekf_cuts_the_velocity_noise_to_a_third`).
@@ -181,11 +186,7 @@ fn a_constant_torque_on_either_joint_is_estimated_within_a_second() {
             ControllerOptions::<f64, 1, N>::tuned_pendubot(),
             0,
         ),
-        (
-            "acrobot",
-            ControllerOptions::<f64, 1, N>::tuned_acrobot(),
-            1,
-        ),
+        ("acrobot", filter_acrobot(), 1),
     ] {
         for joint in 0..2 {
             let mut o = options.clone();
@@ -241,7 +242,7 @@ const DELAY_TOLERANCE: f64 = 1e-9;
 fn delay_compensation_is_exact_with_the_plant_as_model() {
     for (name, options) in [
         ("pendubot", ControllerOptions::<f64, 1, N>::tuned_pendubot()),
-        ("acrobot", ControllerOptions::<f64, 1, N>::tuned_acrobot()),
+        ("acrobot", filter_acrobot()),
     ] {
         let p = params();
         let model = generated::two_input::Model { p };
@@ -289,7 +290,7 @@ const DELAY_SETTLING: f64 = 1.0;
 fn delay_estimation_finds_a_pure_delay_with_the_plant_as_model() {
     for (name, options) in [
         ("pendubot", ControllerOptions::<f64, 1, N>::tuned_pendubot()),
-        ("acrobot", ControllerOptions::<f64, 1, N>::tuned_acrobot()),
+        ("acrobot", filter_acrobot()),
     ] {
         for steps in [0, 6, 10, 14, 20] {
             let p = params();
