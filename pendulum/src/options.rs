@@ -573,9 +573,10 @@ mod tuned {
     /// (`docs/estimator.md` §2).
     pub const ACROBOT_DELAY_ESTIMATION: f64 = 0.04;
     /// The acrobot's `parameter_estimation` (`docs/estimator.md` §6). Robustness (seed 0, full
-    /// grid, 2026-12-21): model inaccuracy 155 -> 187 of 210 (73.8 -> 89.0 %), velocity noise
-    /// and torque noise 100 %, torque response 95.2 %, time delay 100 -> 95.2 %, perturbation
-    /// 100 -> 88 %, overall 0.948 -> 0.946; competition (seeds 0-9) 0.75158 -> 0.75080.
+    /// grid, 2026-12-21): model inaccuracy 155 -> 185 of 210 (73.8 -> 88.1 %), velocity noise
+    /// and torque noise 100 %, torque response 95.2 -> 90.5 %, time delay 100 -> 95.2 %,
+    /// perturbation 100 -> 88 %, overall 0.948 -> 0.936; competition (seeds 0-9) 0.75158 ->
+    /// 0.75080.
     pub const ACROBOT_PARAMETER_ESTIMATION: bool = true;
 }
 
