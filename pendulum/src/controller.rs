@@ -10,8 +10,10 @@
 //! torques on the two joints.
 
 use crate::estimator::JOINTS;
-use crate::estimator::{DelayEstimator, Ekf, EkfSettings, InputBuffer};
-use crate::identification::{self, ParameterEstimator};
+use crate::estimator::{DelayEstimator, Ekf, EkfSettings, InputBuffer, PreparedUpdate};
+use crate::identification;
+#[cfg(feature = "identification")]
+use crate::identification::ParameterEstimator;
 use crate::options::{
     limits, Actuation, ControllerOptions, Estimator, OptionError, QpSolverKind, SolverType, NX,
 };
@@ -76,6 +78,11 @@ pub struct Controller<T, M, S, const NU: usize, const N: usize> {
     /// The state estimator (`estimator = ekf`) and its noise model.
     ekf: Ekf<T>,
     ekf_settings: EkfSettings<T>,
+    /// The time of the last call that ran the filter and the time since the call before it
+    /// (the step the next call is predicted at), `None` after a jump or a rejected call.
+    filter_step: Option<(T, T)>,
+    /// The filter's next step made in [`prepare`](Self::prepare), once the torque is out.
+    filter_ahead: Option<FilterAhead<T>>,
     /// The online delay estimate (`delay_estimation`).
     delay: DelayEstimator<T>,
     /// The delay the state was predicted over at the last call, s (the filter's time line
@@ -83,7 +90,11 @@ pub struct Controller<T, M, S, const NU: usize, const N: usize> {
     delay_used: T,
     /// The online identification of the model's parameters (`parameter_estimation`), and the
     /// time line of its last sample (the filter's).
+    /// (Left out of the build without the feature `identification`: 388 B of the
+    /// firmware's static RAM.)
+    #[cfg(feature = "identification")]
     identification: ParameterEstimator<T>,
+    #[cfg(feature = "identification")]
     identified_at: Option<T>,
 }
 
@@ -100,6 +111,31 @@ where
     ) -> Result<Self, OptionError> {
         let qp = qp_backend(&options);
         Self::new(options, model, qp)
+    }
+}
+
+/// The filter's step for the next call, made ahead (the RTI split of `docs/estimator.md` §3):
+/// the time update from the call at `from_call` to the one predicted at `t`, on the filter's
+/// time line `delay` behind, and the part of the measurement update that needs no measurement.
+#[derive(Clone, Copy, Debug)]
+struct FilterAhead<T> {
+    from_call: T,
+    t: T,
+    delay: T,
+    update: PreparedUpdate<T>,
+}
+
+/// A call is the one a step was prepared for if its time is the predicted one to within this
+/// many units of `T`'s rounding of the times (`4 eps |t|`, the rounding of the times the
+/// step is the difference of; any other step is predicted again from scratch).
+const STEP_ROUNDING: f64 = 4.0;
+
+impl<T: Real> FilterAhead<T> {
+    /// Whether the call at `t`, the last one at `last`, with the delay `delay` is the one this
+    /// step was made for.
+    fn holds(&self, last: T, t: T, delay: T) -> bool {
+        let slack = T::lit(STEP_ROUNDING) * T::EPSILON * t.abs();
+        self.from_call == last && self.delay == delay && (t - self.t).abs() <= slack
     }
 }
 
@@ -244,6 +280,7 @@ where
     ) -> Self {
         let budget_us = seconds_to_us(options.max_solve_time);
         // Any model will do when the option is off: the estimator is then never used.
+        #[cfg(feature = "identification")]
         let nominal = model.parameters::<NP>().unwrap_or([T::ZERO; NP]);
         // Several missed cycles mean the plant was driven by someone else meanwhile (at least
         // as many 2 ms simulator steps, `docs/protocols.md`).
@@ -291,9 +328,13 @@ where
             inputs: InputBuffer::new(),
             ekf: Ekf::new(),
             ekf_settings: options.ekf_settings(),
+            filter_step: None,
+            filter_ahead: None,
             delay: DelayEstimator::new(),
             delay_used: options.delay_compensation,
+            #[cfg(feature = "identification")]
             identification: ParameterEstimator::new(&nominal),
+            #[cfg(feature = "identification")]
             identified_at: None,
             options,
         }
@@ -311,11 +352,14 @@ where
 
     /// The generic controller underneath, to be changed in place (its solver's settings, say).
     pub fn mpc_mut(&mut self) -> &mut PendulumMpc<T, M, S, NU, N> {
+        // The model may change: the filter's step made ahead predicted with this one.
+        self.filter_ahead = None;
         &mut self.mpc
     }
 
     /// The model (its parameters may be changed in place between calls).
     pub fn model_mut(&mut self) -> &mut M {
+        self.filter_ahead = None;
         self.mpc.model_mut()
     }
 
@@ -353,8 +397,11 @@ where
         self.mpc.ocp_mut().set_x_ref(&self.options.x_target);
         self.inputs.clear();
         self.ekf.reset();
+        self.filter_step = None;
+        self.filter_ahead = None;
         self.delay = DelayEstimator::new();
-        if cfg!(feature = "identification") && self.options.parameter_estimation {
+        #[cfg(feature = "identification")]
+        if self.options.parameter_estimation {
             let nominal = self.identification.nominal();
             self.mpc.model_mut().set_parameters(&nominal);
             self.identification = ParameterEstimator::new(&nominal);
@@ -404,6 +451,7 @@ where
         // The budget counts from here: the estimate below is part of the call.
         let start_us = clock.micros();
         if !x.iter().all(|v| v.is_finite()) || !t.is_finite() {
+            self.forget_filter_step();
             let u = self.mpc.reject_measurement();
             if t.is_finite() {
                 // Zero torque is what the plant gets now.
@@ -413,6 +461,7 @@ where
         }
         if !is_physical(x) {
             // Nothing to plan from: answered at once, within any budget.
+            self.forget_filter_step();
             let u = self.mpc.reject_out_of_range();
             self.inputs.push(t, u);
             return [T::ZERO; 2];
@@ -484,21 +533,36 @@ where
         let mut x = *z;
         if self.options.estimator == Estimator::Ekf {
             let settings = self.ekf_settings;
-            let ok = match self.mpc.last_call() {
-                Some(last) if !jumped && self.ekf.started() => {
-                    let (ekf, model) = (&mut self.ekf, self.mpc.model());
-                    let mut ok = true;
-                    self.inputs
-                        .for_each_piece(last - delay_before, t - delay, |u, dt| {
-                            ok = ok && ekf.predict(model, u, dt, &settings);
-                        });
-                    ok && self.ekf.update(z, &settings)
+            let last = self.mpc.last_call().filter(|_| !jumped);
+            let ok = match last {
+                Some(last) if self.ekf.started() => {
+                    // (Borrowed: the step made ahead is not copied.)
+                    match self
+                        .filter_ahead
+                        .as_ref()
+                        .filter(|a| a.holds(last, t, delay))
+                    {
+                        // Made in `prepare`: only the mean's correction is left.
+                        Some(ahead) => self.ekf.finish_update(&ahead.update, z),
+                        None => {
+                            let (ekf, model) = (&mut self.ekf, self.mpc.model());
+                            let mut ok = true;
+                            self.inputs
+                                .for_each_piece(last - delay_before, t - delay, |u, dt| {
+                                    ok = ok && ekf.predict(model, u, dt, &settings);
+                                });
+                            ok && self.ekf.update(z, &settings)
+                        }
+                    }
                 }
                 _ => false,
             };
+            self.filter_ahead = None;
             if !ok {
                 self.ekf.restart(z, &settings);
             }
+            // The next call is expected one such step later.
+            self.filter_step = last.map(|last| (t, t - last));
             x = self.ekf.state();
             if self.options.disturbance_estimation {
                 self.mpc
@@ -508,7 +572,8 @@ where
         }
         // Without the feature `identification`, `validate` refused the option (and this code
         // is left out of the build).
-        if cfg!(feature = "identification") && self.options.parameter_estimation {
+        #[cfg(feature = "identification")]
+        if self.options.parameter_estimation {
             // The measured angles, on the filter's time line.
             self.identify(&[z[0], z[1]], t - delay, jumped);
         }
@@ -521,6 +586,7 @@ where
     /// One sample of the online identification (`parameter_estimation`): the filtered state
     /// `x` at time `at` (the filter's time line) with the mean torques applied since the last
     /// sample; the prediction model then follows the estimate.
+    #[cfg(feature = "identification")]
     fn identify(&mut self, q: &[T; 2], at: T, jumped: bool) {
         let since = self.identified_at.replace(at);
         let mut impulse = [T::ZERO; 2];
@@ -557,8 +623,52 @@ where
     /// before its feedback.
     /// `clock` is the one `control` gets: the preparation is timed on it, so that a later call
     /// knows whether a preparation still fits its budget.
+    /// With the filter (`estimator = ekf`) it also makes the filter's next step but for the
+    /// measurement's correction (the time update to the next call, predicted one step like the
+    /// last later, the gain and the covariance): the next call then only corrects the mean with
+    /// its measurement, unless it comes at another time or after a jump, a rejected
+    /// measurement or a change of the model, where it filters from scratch.
     pub fn prepare<C: Clock>(&mut self, clock: &C) {
         self.mpc.prepare(clock);
+        self.prepare_filter();
+    }
+
+    /// The filter's step for the next call, made ahead (see [`prepare`](Self::prepare)).
+    fn prepare_filter(&mut self) {
+        self.filter_ahead = None;
+        let Some((from_call, step)) = self.filter_step else {
+            return;
+        };
+        if self.options.estimator != Estimator::Ekf
+            || !self.ekf.started()
+            || self.mpc.last_call() != Some(from_call)
+        {
+            return;
+        }
+        let settings = self.ekf_settings;
+        let delay = self.delay_used;
+        let t = next_call(from_call, step, self.options.mpc_cycle_dt);
+        let mut ekf = self.ekf;
+        let model = self.mpc.model();
+        let mut ok = true;
+        self.inputs
+            .for_each_piece(from_call - delay, t - delay, |u, dt| {
+                ok = ok && ekf.predict(model, u, dt, &settings);
+            });
+        if ok {
+            self.filter_ahead = ekf.prepare_update(&settings).map(|update| FilterAhead {
+                from_call,
+                t,
+                delay,
+                update,
+            });
+        }
+    }
+
+    /// A call without the filter's step: the inputs change under the step made ahead.
+    fn forget_filter_step(&mut self) {
+        self.filter_step = None;
+        self.filter_ahead = None;
     }
 
     /// The measurement as the solver sees it: with `wrap_angle` or `wrap_measurement`, each
@@ -695,6 +805,21 @@ where
     }
 }
 
+/// The time of the call after the one at `t`, `step` after the one before: one step on, or the
+/// next multiple of the cycle `cycle` where that is the same time to rounding (a caller that
+/// takes its times as `k dt`, as the simulation and the firmware do, rounds them so: the filter's
+/// step made ahead is then the one the call would make, to the last bit).
+fn next_call<T: Real>(t: T, step: T, cycle: T) -> T {
+    let next = t + step;
+    if cycle > T::ZERO {
+        let on_cycle = ((t / cycle + T::lit(0.5)).floor() + T::ONE) * cycle;
+        if (on_cycle - next).abs() <= T::lit(STEP_ROUNDING) * T::EPSILON * next.abs() {
+            return on_cycle;
+        }
+    }
+    next
+}
+
 /// The joint torques of the inputs `u` (one input: the active joint's).
 fn torques_of<T: Real, const NU: usize>(actuation: Actuation, u: &[T; NU]) -> [T; 2] {
     let mut tau = [T::ZERO; 2];
@@ -749,6 +874,66 @@ pub fn wrap_pi<T: Real>(a: T) -> T {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The filter's step made in `prepare` and finished by the next call gives the estimates
+    /// of the whole step in the call, to the last bit, with and without delay compensation; it
+    /// is used at every ordinary step, and a call at another time or after a rejected
+    /// measurement filters from scratch.
+    #[test]
+    fn the_filter_step_made_ahead_is_the_whole_step() {
+        use mpc_runtime::nlp::NoClock;
+        const N: usize = 20;
+        const NZ: usize = N + 2 * N;
+        // A step that is exact in binary, and the simulator's, whose multiples round.
+        const STEPS_DT: [f64; 2] = [1.0 / 512.0, 0.002];
+        const STEPS: usize = 400;
+        type C =
+            Controller<f64, generated::acrobot_robot::Model<f64>, QpBackend<f64, 1, N, NZ>, 1, N>;
+        let p = PendulumParams::<f64>::model_1_0().to_array();
+        let mut delayed = ControllerOptions::<f64, 1, N>::hardware_acrobot();
+        delayed.delay_compensation = 0.005;
+        for (mut o, dt) in [ControllerOptions::hardware_acrobot(), delayed]
+            .into_iter()
+            .flat_map(|o| STEPS_DT.map(|dt| (o.clone(), dt)))
+        {
+            o.solver_type = SolverType::SqpRti;
+            o.mpc_cycle_dt = dt;
+            let build = || C::with_options(o.clone(), generated::acrobot_robot::Model { p });
+            let (mut ahead, mut whole) = (build().unwrap(), build().unwrap());
+            let mut x = [0.0; NX];
+            let mut used = 0;
+            for k in 0..STEPS {
+                // One call late, and one rejected measurement.
+                let t = if k > 200 { k + 1 } else { k } as f64 * dt;
+                let z = if k == 300 { [f64::NAN; NX] } else { x };
+                whole.filter_ahead = None;
+                let last = ahead.mpc.last_call();
+                let h = ahead
+                    .filter_ahead
+                    .is_some_and(|a| z[0].is_finite() && a.holds(last.unwrap(), t, ahead.delay()));
+                used += usize::from(h);
+                let tau = ahead.control(&z, t, &NoClock);
+                assert_eq!(tau, whole.control(&z, t, &NoClock), "step {k}");
+                assert_eq!(ahead.solver_state(), whole.solver_state(), "step {k}");
+                assert_eq!(
+                    ahead.estimator().covariance(),
+                    whole.estimator().covariance(),
+                    "step {k}"
+                );
+                ahead.prepare(&NoClock);
+                whole.prepare(&NoClock);
+                let a = ahead.mpc.model().continuous(&x, &[tau[1]]);
+                for i in 0..NX {
+                    x[i] += dt * a[i];
+                }
+            }
+            // Not at the first two calls (no step to predict from), the late one and the next
+            // (predicted a step as long as the late one's), the rejected one and the two after
+            // it (the first filters from the call before the rejected one, the next is
+            // predicted two steps on).
+            assert_eq!(used, STEPS - 7);
+        }
+    }
 
     #[test]
     fn wrap_pi_maps_into_the_half_open_interval() {

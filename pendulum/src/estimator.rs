@@ -450,12 +450,23 @@ impl<T: Real> Ekf<T> {
     /// The measurement update with the measured state `z` (all four states measured, angles on
     /// any branch: the estimate's angles are moved to the measurement's branch first), in
     /// Joseph form. Returns `false` (and leaves the filter unchanged) if the innovation
-    /// covariance is not positive definite or the result is not finite.
+    /// covariance is not positive definite or the result is not finite. The same as
+    /// [`prepare_update`](Self::prepare_update) followed by
+    /// [`finish_update`](Self::finish_update).
     pub fn update(&mut self, z: &[T; NX], settings: &EkfSettings<T>) -> bool {
-        let mut x = self.x;
-        for i in 0..2 {
-            x[i] = z[i] - wrap_pi(z[i] - x[i]);
+        match self.prepare_update(settings) {
+            Some(prepared) => self.finish_update(&prepared, z),
+            None => false,
         }
+    }
+
+    /// The part of the measurement update that does not depend on the measurement: the gain
+    /// and the updated covariance (`None` if the innovation covariance is not positive definite
+    /// or the updated covariance is not finite: the update would fail whatever the
+    /// measurement). Made after the filter's time update, it lets the call that has the
+    /// measurement do only the mean's correction ([`finish_update`](Self::finish_update): the
+    /// RTI split of `docs/estimator.md` §3).
+    pub fn prepare_update(&self, settings: &EkfSettings<T>) -> Option<PreparedUpdate<T>> {
         // S = H P H^T + R with H = [I 0].
         let mut s = [[T::ZERO; NX]; NX];
         for i in 0..NX {
@@ -463,9 +474,7 @@ impl<T: Real> Ekf<T> {
                 s[i][j] = self.p[i][j] + settings.measurement_noise[i][j];
             }
         }
-        let Some(l) = cholesky(&s) else {
-            return false;
-        };
+        let l = cholesky(&s)?;
         // K^T = S^-1 H P, one column of P's first NX rows at a time.
         let mut kt = [[T::ZERO; NE]; NX];
         for c in 0..NE {
@@ -477,13 +486,6 @@ impl<T: Real> Ekf<T> {
             for r in 0..NX {
                 kt[r][c] = y[r];
             }
-        }
-        for i in 0..NE {
-            let mut dx = T::ZERO;
-            for r in 0..NX {
-                dx += kt[r][i] * (z[r] - x[r]);
-            }
-            x[i] += dx;
         }
         // Joseph form: P = (I - K H) P (I - K H)^T + K R K^T.
         let mut ikh = [[T::ZERO; NE]; NE];
@@ -506,13 +508,48 @@ impl<T: Real> Ekf<T> {
             }
         }
         symmetrize(&mut p);
-        if !x.iter().all(|v| v.is_finite()) || !all_finite(&p) {
+        if !all_finite(&p) {
+            return None;
+        }
+        Some(PreparedUpdate { x: self.x, kt, p })
+    }
+
+    /// The measurement update with the measured state `z` from its part made beforehand by
+    /// [`prepare_update`](Self::prepare_update) (on this filter or a copy of it after the same
+    /// time update): `x = x_pred + K (z - H x_pred)`, the covariance the prepared one. Returns
+    /// `false` (and leaves the filter unchanged) if the result is not finite.
+    pub fn finish_update(&mut self, prepared: &PreparedUpdate<T>, z: &[T; NX]) -> bool {
+        let mut x = prepared.x;
+        for i in 0..2 {
+            x[i] = z[i] - wrap_pi(z[i] - x[i]);
+        }
+        let kt = &prepared.kt;
+        for i in 0..NE {
+            let mut dx = T::ZERO;
+            for r in 0..NX {
+                dx += kt[r][i] * (z[r] - x[r]);
+            }
+            x[i] += dx;
+        }
+        if !x.iter().all(|v| v.is_finite()) {
             return false;
         }
         self.x = x;
-        self.p = p;
+        self.p = prepared.p;
         true
     }
+}
+
+/// What [`Ekf::prepare_update`] made of the measurement update before the measurement: the
+/// predicted state, the gain and the updated covariance.
+#[derive(Clone, Copy, Debug)]
+pub struct PreparedUpdate<T> {
+    /// The predicted state `(x, d)`.
+    x: [T; NE],
+    /// The gain, transposed: `K^T`, one row per measured state.
+    kt: [[T; NE]; NX],
+    /// The covariance after the update.
+    p: [[T; NE]; NE],
 }
 
 /// `a b` for square matrices.
@@ -932,6 +969,54 @@ mod tests {
             assert!(ekf.update(&x, &plain));
         }
         assert_eq!(ekf.disturbance(), [0.0, 0.0]);
+    }
+
+    /// The update made in two parts, before and after the measurement (the RTI split), is the
+    /// whole update to the last bit, on the same filter or on a copy predicted alike; a prepared
+    /// part that cannot be made is an update that fails.
+    #[test]
+    fn the_split_update_is_the_whole_update() {
+        let model = Disturbed::<f64, _>::new(Integrators, Actuation::Elbow);
+        let settings = EkfSettings {
+            process_noise: diag4([1e-6, 2e-6, 1e-3, 3e-3]),
+            measurement_noise: diag4([1e-5, 1e-5, 1e-3, 2e-3]),
+            disturbance_noise: [[1e-2, 0.0], [0.0, 2e-2]],
+            disturbance: true,
+        };
+        let mut whole = Ekf::new();
+        whole.restart(&[0.1, -0.2, 0.3, 0.4], &settings);
+        let mut split = whole;
+        for k in 0..50 {
+            let u = [libm::cos(k as f64 * 0.1)];
+            // Angles on another branch than the estimate's, speeds off the prediction.
+            let z = [
+                0.1 + k as f64 * 0.01 + core::f64::consts::TAU,
+                -0.2 - k as f64 * 0.02,
+                0.3 + libm::sin(k as f64),
+                0.4 - libm::sin(k as f64),
+            ];
+            assert!(whole.predict(&model, &u, 0.002, &settings));
+            assert!(whole.update(&z, &settings));
+            // The split one prepares on a copy predicted ahead, then corrects with `z`.
+            let mut ahead = split;
+            assert!(ahead.predict(&model, &u, 0.002, &settings));
+            let prepared = ahead.prepare_update(&settings).unwrap();
+            assert!(split.finish_update(&prepared, &z));
+            assert_eq!(split.x, whole.x, "step {k}");
+            assert_eq!(split.p, whole.p, "step {k}");
+        }
+        // A measurement that is not finite leaves the filter as it was.
+        let prepared = split.prepare_update(&settings).unwrap();
+        let before = split.x;
+        assert!(!split.finish_update(&prepared, &[f64::NAN, 0.0, 0.0, 0.0]));
+        assert_eq!(split.x, before);
+        // An innovation covariance that is not positive definite: nothing to prepare.
+        let bad = EkfSettings {
+            measurement_noise: diag4([-1.0, 1e-5, 1e-3, 1e-3]),
+            ..settings
+        };
+        assert!(split.prepare_update(&bad).is_none());
+        assert!(!split.update(&[0.0; NX], &bad));
     }
 
     pub(crate) fn diag4(v: [f64; 4]) -> [[f64; 4]; 4] {
