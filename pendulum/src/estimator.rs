@@ -102,7 +102,13 @@ impl<T: Real, const NU: usize> InputBuffer<T, NU> {
         if first > from {
             step(&zero, first - from);
         }
-        for i in 0..self.len {
+        // The entries before the newest one that begins by `from` end by then: the scan starts
+        // there, back from the newest entry (the window is mostly the last few).
+        let mut start = self.len;
+        while start > 0 && self.entry(start - 1).0 > from {
+            start -= 1;
+        }
+        for i in start.saturating_sub(1)..self.len {
             let (begin, u) = self.entry(i);
             let end = if i + 1 < self.len {
                 self.entry(i + 1).0.min(to)
