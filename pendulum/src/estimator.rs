@@ -312,6 +312,19 @@ pub struct EkfSettings<T> {
     pub disturbance: bool,
 }
 
+impl<T> EkfSettings<T> {
+    /// How many of the filter's states are estimated: all [`NE`], or without the disturbance
+    /// the pendulum's [`NX`] (the disturbance's covariance rows are zero then and stay so: the
+    /// products leave them out, with the same sums in the rest, since their terms are zeros).
+    fn estimated(&self) -> usize {
+        if self.disturbance {
+            NE
+        } else {
+            NX
+        }
+    }
+}
+
 /// Standard deviation of the disturbance torque before any measurement, N m: the size of the
 /// Coulomb friction and the torque errors the robustness benchmark sweeps (`docs/estimator.md`
 /// §3).
@@ -430,8 +443,9 @@ impl<T: Real> Ekf<T> {
         for i in NX..NE {
             f[i][i] = T::ONE;
         }
-        let fp = mul(&f, &self.p);
-        let mut p = mul_transposed(&fp, &f);
+        let n = settings.estimated();
+        let fp = mul(&f, &self.p, n);
+        let mut p = mul_transposed(&fp, &f, n);
         for i in 0..NX {
             for j in 0..NX {
                 p[i][j] += settings.process_noise[i][j] * dt;
@@ -444,7 +458,7 @@ impl<T: Real> Ekf<T> {
                 }
             }
         }
-        symmetrize(&mut p);
+        symmetrize(&mut p, n);
         if !s.x_next.iter().all(|v| v.is_finite()) || !all_finite(&p) {
             return false;
         }
@@ -482,8 +496,9 @@ impl<T: Real> Ekf<T> {
         }
         let l = cholesky(&s)?;
         // K^T = S^-1 H P, one column of P's first NX rows at a time.
+        let n = settings.estimated();
         let mut kt = [[T::ZERO; NE]; NX];
-        for c in 0..NE {
+        for c in 0..n {
             let mut col = [T::ZERO; NX];
             for r in 0..NX {
                 col[r] = self.p[r][c];
@@ -497,13 +512,15 @@ impl<T: Real> Ekf<T> {
         let mut ikh = [[T::ZERO; NE]; NE];
         for i in 0..NE {
             ikh[i][i] = T::ONE;
+        }
+        for i in 0..n {
             for r in 0..NX {
                 ikh[i][r] -= kt[r][i];
             }
         }
-        let mut p = mul_transposed(&mul(&ikh, &self.p), &ikh);
-        for i in 0..NE {
-            for j in 0..NE {
+        let mut p = mul_transposed(&mul(&ikh, &self.p, n), &ikh, n);
+        for i in 0..n {
+            for j in 0..n {
                 let mut krk = T::ZERO;
                 for a in 0..NX {
                     for b in 0..NX {
@@ -513,7 +530,7 @@ impl<T: Real> Ekf<T> {
                 p[i][j] += krk;
             }
         }
-        symmetrize(&mut p);
+        symmetrize(&mut p, n);
         if !all_finite(&p) {
             return None;
         }
@@ -558,14 +575,16 @@ pub struct PreparedUpdate<T> {
     p: [[T; NE]; NE],
 }
 
-/// `a b` for square matrices.
-fn mul<T: Real, const K: usize>(a: &[[T; K]; K], b: &[[T; K]; K]) -> [[T; K]; K] {
+/// `a b` for square matrices, only its leading `n x n` block computed (the rest zero): exact
+/// where the terms beyond `n` are zeros, as they are with a covariance zero beyond its
+/// leading `n x n` block.
+fn mul<T: Real, const K: usize>(a: &[[T; K]; K], b: &[[T; K]; K], n: usize) -> [[T; K]; K] {
     let mut c = [[T::ZERO; K]; K];
-    for i in 0..K {
-        for k in 0..K {
+    for i in 0..n {
+        for k in 0..n {
             let aik = a[i][k];
             if aik != T::ZERO {
-                for j in 0..K {
+                for j in 0..n {
                     c[i][j] += aik * b[k][j];
                 }
             }
@@ -574,13 +593,17 @@ fn mul<T: Real, const K: usize>(a: &[[T; K]; K], b: &[[T; K]; K]) -> [[T; K]; K]
     c
 }
 
-/// `a b^T` for square matrices.
-fn mul_transposed<T: Real, const K: usize>(a: &[[T; K]; K], b: &[[T; K]; K]) -> [[T; K]; K] {
+/// `a b^T` for square matrices zero outside the leading `n x n` block (see [`mul`]).
+fn mul_transposed<T: Real, const K: usize>(
+    a: &[[T; K]; K],
+    b: &[[T; K]; K],
+    n: usize,
+) -> [[T; K]; K] {
     let mut c = [[T::ZERO; K]; K];
-    for i in 0..K {
-        for j in 0..K {
+    for i in 0..n {
+        for j in 0..n {
             let mut s = T::ZERO;
-            for k in 0..K {
+            for k in 0..n {
                 s += a[i][k] * b[j][k];
             }
             c[i][j] = s;
@@ -589,10 +612,11 @@ fn mul_transposed<T: Real, const K: usize>(a: &[[T; K]; K], b: &[[T; K]; K]) -> 
     c
 }
 
-fn symmetrize<T: Real, const K: usize>(p: &mut [[T; K]; K]) {
+/// The leading `n x n` block of `p` made symmetric.
+fn symmetrize<T: Real, const K: usize>(p: &mut [[T; K]; K], n: usize) {
     let half = T::lit(0.5);
-    for i in 0..K {
-        for j in i + 1..K {
+    for i in 0..n {
+        for j in i + 1..n {
             let v = half * (p[i][j] + p[j][i]);
             p[i][j] = v;
             p[j][i] = v;
