@@ -577,7 +577,8 @@ pub struct PreparedUpdate<T> {
 
 /// `a b` for square matrices, only its leading `n x n` block computed (the rest zero): exact
 /// where the terms beyond `n` are zeros, as they are with a covariance zero beyond its
-/// leading `n x n` block.
+/// leading `n x n` block. (Out of line: one copy for the time and the measurement update.)
+#[inline(never)]
 fn mul<T: Real, const K: usize>(a: &[[T; K]; K], b: &[[T; K]; K], n: usize) -> [[T; K]; K] {
     let mut c = [[T::ZERO; K]; K];
     for i in 0..n {
@@ -594,6 +595,7 @@ fn mul<T: Real, const K: usize>(a: &[[T; K]; K], b: &[[T; K]; K], n: usize) -> [
 }
 
 /// `a b^T` for square matrices zero outside the leading `n x n` block (see [`mul`]).
+#[inline(never)]
 fn mul_transposed<T: Real, const K: usize>(
     a: &[[T; K]; K],
     b: &[[T; K]; K],
