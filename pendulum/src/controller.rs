@@ -90,7 +90,7 @@ pub struct Controller<T, M, S, const NU: usize, const N: usize> {
     delay_used: T,
     /// The online identification of the model's parameters (`parameter_estimation`), and the
     /// time line of its last sample (the filter's).
-    /// (Left out of the build without the feature `identification`: 388 B of the
+    /// (Left out of the build without the feature `identification`: 384 B of the
     /// firmware's static RAM.)
     #[cfg(feature = "identification")]
     identification: ParameterEstimator<T>,

@@ -322,7 +322,8 @@ pub fn acrobot_options() -> ControllerOptions<f32, NU, N> {
 /// four iterations: one SQP iteration costs about 340 000 instructions here (linearisation,
 /// condensing and a cold QP), more than the 1.5 ms budget of 252 000 at 168 MHz, so the call
 /// does only the RTI feedback and the preparation follows once the torque is out. The acrobot
-/// runs the preset's EKF (its feedback median 54 300 instructions against 36 900 without). The
+/// runs the preset's EKF, whose step but the state's correction `Controller::prepare` makes
+/// (feedback median 13 311 instructions, 29 695 with the whole step in the call). The
 /// pendubot runs without it: this loop (SQP-RTI, hard speed bounds, the plant's steep Coulomb
 /// friction against the model's smoothed one) balances it only while the velocities are exact.
 /// Velocity noise of 0.005 rad/s (f32) or 0.02 rad/s (f64) without any filter already leaves it
@@ -345,8 +346,8 @@ pub const PRIOR_ITERATION: u64 = 340_000;
 /// What one RTI preparation costs, counts, rounded up: median 172 000-176 000, at most 175 300
 /// (hardware runs, 2026-12-21).
 pub const PRIOR_PREPARATION: u64 = 180_000;
-/// What one RTI feedback costs, counts, rounded up: the whole control call's median is 37 900,
-/// 54 300 with the EKF (which runs outside the feedback).
+/// What one RTI feedback costs, counts, rounded up: the whole control call's median was 37 900,
+/// 54 300 with the EKF's whole step in it (2026-12-15); kept as the conservative prior.
 pub const PRIOR_FEEDBACK: u64 = 60_000;
 
 /// The controller's forecasts before its first call (`Mpc::expect_costs`), on the board's clock:
