@@ -102,7 +102,13 @@ impl<T: Real, const NU: usize> InputBuffer<T, NU> {
         if first > from {
             step(&zero, first - from);
         }
-        for i in 0..self.len {
+        // The entries before the newest one that begins by `from` end by then: the scan starts
+        // there, back from the newest entry (the window is mostly the last few).
+        let mut start = self.len;
+        while start > 0 && self.entry(start - 1).0 > from {
+            start -= 1;
+        }
+        for i in start.saturating_sub(1)..self.len {
             let (begin, u) = self.entry(i);
             let end = if i + 1 < self.len {
                 self.entry(i + 1).0.min(to)
@@ -306,6 +312,19 @@ pub struct EkfSettings<T> {
     pub disturbance: bool,
 }
 
+impl<T> EkfSettings<T> {
+    /// How many of the filter's states are estimated: all [`NE`], or without the disturbance
+    /// the pendulum's [`NX`] (the disturbance's covariance rows are zero then and stay so: the
+    /// products leave them out, with the same sums in the rest, since their terms are zeros).
+    fn estimated(&self) -> usize {
+        if self.disturbance {
+            NE
+        } else {
+            NX
+        }
+    }
+}
+
 /// Standard deviation of the disturbance torque before any measurement, N m: the size of the
 /// Coulomb friction and the torque errors the robustness benchmark sweeps (`docs/estimator.md`
 /// §3).
@@ -424,8 +443,9 @@ impl<T: Real> Ekf<T> {
         for i in NX..NE {
             f[i][i] = T::ONE;
         }
-        let fp = mul(&f, &self.p);
-        let mut p = mul_transposed(&fp, &f);
+        let n = settings.estimated();
+        let fp = mul(&f, &self.p, n);
+        let mut p = mul_transposed(&fp, &f, n);
         for i in 0..NX {
             for j in 0..NX {
                 p[i][j] += settings.process_noise[i][j] * dt;
@@ -438,7 +458,7 @@ impl<T: Real> Ekf<T> {
                 }
             }
         }
-        symmetrize(&mut p);
+        symmetrize(&mut p, n);
         if !s.x_next.iter().all(|v| v.is_finite()) || !all_finite(&p) {
             return false;
         }
@@ -450,12 +470,23 @@ impl<T: Real> Ekf<T> {
     /// The measurement update with the measured state `z` (all four states measured, angles on
     /// any branch: the estimate's angles are moved to the measurement's branch first), in
     /// Joseph form. Returns `false` (and leaves the filter unchanged) if the innovation
-    /// covariance is not positive definite or the result is not finite.
+    /// covariance is not positive definite or the result is not finite. The same as
+    /// [`prepare_update`](Self::prepare_update) followed by
+    /// [`finish_update`](Self::finish_update).
     pub fn update(&mut self, z: &[T; NX], settings: &EkfSettings<T>) -> bool {
-        let mut x = self.x;
-        for i in 0..2 {
-            x[i] = z[i] - wrap_pi(z[i] - x[i]);
+        match self.prepare_update(settings) {
+            Some(prepared) => self.finish_update(&prepared, z),
+            None => false,
         }
+    }
+
+    /// The part of the measurement update that does not depend on the measurement: the gain
+    /// and the updated covariance (`None` if the innovation covariance is not positive definite
+    /// or the updated covariance is not finite: the update would fail whatever the
+    /// measurement). Made after the filter's time update, it lets the call that has the
+    /// measurement do only the mean's correction ([`finish_update`](Self::finish_update): the
+    /// RTI split of `docs/estimator.md` §3).
+    pub fn prepare_update(&self, settings: &EkfSettings<T>) -> Option<PreparedUpdate<T>> {
         // S = H P H^T + R with H = [I 0].
         let mut s = [[T::ZERO; NX]; NX];
         for i in 0..NX {
@@ -463,12 +494,11 @@ impl<T: Real> Ekf<T> {
                 s[i][j] = self.p[i][j] + settings.measurement_noise[i][j];
             }
         }
-        let Some(l) = cholesky(&s) else {
-            return false;
-        };
+        let l = cholesky(&s)?;
         // K^T = S^-1 H P, one column of P's first NX rows at a time.
+        let n = settings.estimated();
         let mut kt = [[T::ZERO; NE]; NX];
-        for c in 0..NE {
+        for c in 0..n {
             let mut col = [T::ZERO; NX];
             for r in 0..NX {
                 col[r] = self.p[r][c];
@@ -478,24 +508,19 @@ impl<T: Real> Ekf<T> {
                 kt[r][c] = y[r];
             }
         }
-        for i in 0..NE {
-            let mut dx = T::ZERO;
-            for r in 0..NX {
-                dx += kt[r][i] * (z[r] - x[r]);
-            }
-            x[i] += dx;
-        }
         // Joseph form: P = (I - K H) P (I - K H)^T + K R K^T.
         let mut ikh = [[T::ZERO; NE]; NE];
         for i in 0..NE {
             ikh[i][i] = T::ONE;
+        }
+        for i in 0..n {
             for r in 0..NX {
                 ikh[i][r] -= kt[r][i];
             }
         }
-        let mut p = mul_transposed(&mul(&ikh, &self.p), &ikh);
-        for i in 0..NE {
-            for j in 0..NE {
+        let mut p = mul_transposed(&mul(&ikh, &self.p, n), &ikh, n);
+        for i in 0..n {
+            for j in 0..n {
                 let mut krk = T::ZERO;
                 for a in 0..NX {
                     for b in 0..NX {
@@ -505,24 +530,62 @@ impl<T: Real> Ekf<T> {
                 p[i][j] += krk;
             }
         }
-        symmetrize(&mut p);
-        if !x.iter().all(|v| v.is_finite()) || !all_finite(&p) {
+        symmetrize(&mut p, n);
+        if !all_finite(&p) {
+            return None;
+        }
+        Some(PreparedUpdate { x: self.x, kt, p })
+    }
+
+    /// The measurement update with the measured state `z` from its part made beforehand by
+    /// [`prepare_update`](Self::prepare_update) (on this filter or a copy of it after the same
+    /// time update): `x = x_pred + K (z - H x_pred)`, the covariance the prepared one. Returns
+    /// `false` (and leaves the filter unchanged) if the result is not finite.
+    pub fn finish_update(&mut self, prepared: &PreparedUpdate<T>, z: &[T; NX]) -> bool {
+        let mut x = prepared.x;
+        for i in 0..2 {
+            x[i] = z[i] - wrap_pi(z[i] - x[i]);
+        }
+        let kt = &prepared.kt;
+        for i in 0..NE {
+            let mut dx = T::ZERO;
+            for r in 0..NX {
+                dx += kt[r][i] * (z[r] - x[r]);
+            }
+            x[i] += dx;
+        }
+        if !x.iter().all(|v| v.is_finite()) {
             return false;
         }
         self.x = x;
-        self.p = p;
+        self.p = prepared.p;
         true
     }
 }
 
-/// `a b` for square matrices.
-fn mul<T: Real, const K: usize>(a: &[[T; K]; K], b: &[[T; K]; K]) -> [[T; K]; K] {
+/// What [`Ekf::prepare_update`] made of the measurement update before the measurement: the
+/// predicted state, the gain and the updated covariance.
+#[derive(Clone, Copy, Debug)]
+pub struct PreparedUpdate<T> {
+    /// The predicted state `(x, d)`.
+    x: [T; NE],
+    /// The gain, transposed: `K^T`, one row per measured state.
+    kt: [[T; NE]; NX],
+    /// The covariance after the update.
+    p: [[T; NE]; NE],
+}
+
+/// `a b` for square matrices, only its leading `n x n` block computed (the rest zero): exact
+/// where the terms beyond `n` are zeros, as they are with a covariance zero beyond its
+/// leading `n x n` block. (Out of line: one copy for the time and the measurement update.)
+#[inline(never)]
+fn mul<T: Real, const K: usize>(a: &[[T; K]; K], b: &[[T; K]; K], n: usize) -> [[T; K]; K] {
     let mut c = [[T::ZERO; K]; K];
-    for i in 0..K {
-        for k in 0..K {
+    for i in 0..n {
+        for k in 0..n {
             let aik = a[i][k];
             if aik != T::ZERO {
-                for j in 0..K {
+                for j in 0..n {
                     c[i][j] += aik * b[k][j];
                 }
             }
@@ -531,13 +594,18 @@ fn mul<T: Real, const K: usize>(a: &[[T; K]; K], b: &[[T; K]; K]) -> [[T; K]; K]
     c
 }
 
-/// `a b^T` for square matrices.
-fn mul_transposed<T: Real, const K: usize>(a: &[[T; K]; K], b: &[[T; K]; K]) -> [[T; K]; K] {
+/// `a b^T` for square matrices zero outside the leading `n x n` block (see [`mul`]).
+#[inline(never)]
+fn mul_transposed<T: Real, const K: usize>(
+    a: &[[T; K]; K],
+    b: &[[T; K]; K],
+    n: usize,
+) -> [[T; K]; K] {
     let mut c = [[T::ZERO; K]; K];
-    for i in 0..K {
-        for j in 0..K {
+    for i in 0..n {
+        for j in 0..n {
             let mut s = T::ZERO;
-            for k in 0..K {
+            for k in 0..n {
                 s += a[i][k] * b[j][k];
             }
             c[i][j] = s;
@@ -546,10 +614,11 @@ fn mul_transposed<T: Real, const K: usize>(a: &[[T; K]; K], b: &[[T; K]; K]) -> 
     c
 }
 
-fn symmetrize<T: Real, const K: usize>(p: &mut [[T; K]; K]) {
+/// The leading `n x n` block of `p` made symmetric.
+fn symmetrize<T: Real, const K: usize>(p: &mut [[T; K]; K], n: usize) {
     let half = T::lit(0.5);
-    for i in 0..K {
-        for j in i + 1..K {
+    for i in 0..n {
+        for j in i + 1..n {
             let v = half * (p[i][j] + p[j][i]);
             p[i][j] = v;
             p[j][i] = v;
@@ -932,6 +1001,54 @@ mod tests {
             assert!(ekf.update(&x, &plain));
         }
         assert_eq!(ekf.disturbance(), [0.0, 0.0]);
+    }
+
+    /// The update made in two parts, before and after the measurement (the RTI split), is the
+    /// whole update to the last bit, on the same filter or on a copy predicted alike; a prepared
+    /// part that cannot be made is an update that fails.
+    #[test]
+    fn the_split_update_is_the_whole_update() {
+        let model = Disturbed::<f64, _>::new(Integrators, Actuation::Elbow);
+        let settings = EkfSettings {
+            process_noise: diag4([1e-6, 2e-6, 1e-3, 3e-3]),
+            measurement_noise: diag4([1e-5, 1e-5, 1e-3, 2e-3]),
+            disturbance_noise: [[1e-2, 0.0], [0.0, 2e-2]],
+            disturbance: true,
+        };
+        let mut whole = Ekf::new();
+        whole.restart(&[0.1, -0.2, 0.3, 0.4], &settings);
+        let mut split = whole;
+        for k in 0..50 {
+            let u = [libm::cos(k as f64 * 0.1)];
+            // Angles on another branch than the estimate's, speeds off the prediction.
+            let z = [
+                0.1 + k as f64 * 0.01 + core::f64::consts::TAU,
+                -0.2 - k as f64 * 0.02,
+                0.3 + libm::sin(k as f64),
+                0.4 - libm::sin(k as f64),
+            ];
+            assert!(whole.predict(&model, &u, 0.002, &settings));
+            assert!(whole.update(&z, &settings));
+            // The split one prepares on a copy predicted ahead, then corrects with `z`.
+            let mut ahead = split;
+            assert!(ahead.predict(&model, &u, 0.002, &settings));
+            let prepared = ahead.prepare_update(&settings).unwrap();
+            assert!(split.finish_update(&prepared, &z));
+            assert_eq!(split.x, whole.x, "step {k}");
+            assert_eq!(split.p, whole.p, "step {k}");
+        }
+        // A measurement that is not finite leaves the filter as it was.
+        let prepared = split.prepare_update(&settings).unwrap();
+        let before = split.x;
+        assert!(!split.finish_update(&prepared, &[f64::NAN, 0.0, 0.0, 0.0]));
+        assert_eq!(split.x, before);
+        // An innovation covariance that is not positive definite: nothing to prepare.
+        let bad = EkfSettings {
+            measurement_noise: diag4([-1.0, 1e-5, 1e-3, 1e-3]),
+            ..settings
+        };
+        assert!(split.prepare_update(&bad).is_none());
+        assert!(!split.update(&[0.0; NX], &bad));
     }
 
     pub(crate) fn diag4(v: [f64; 4]) -> [[f64; 4]; 4] {
