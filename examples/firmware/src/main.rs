@@ -1,6 +1,6 @@
 //! The swing-up NMPC on a Cortex-M4F.
 //!
-//! Runs the pendubot and the acrobot swing-up in closed loop on the target (5 s simulated each,
+//! Runs the pendubot and the acrobot swing-up in closed loop on the target (10 s simulated each,
 //! SQP-RTI at 500 Hz, f32 throughout): first the seed's presets on the simulation's model 1.1,
 //! then the hardware presets on the robot's model 1.0 (friction and motor inertia in the plant
 //! and in the prediction), each followed by jumps in time and state. Prints per run the median
@@ -268,8 +268,9 @@ fn report(
     let x = result.x;
     let success = swing_up::is_success(&x);
     out!(
-        "== {}: 5 s closed loop, SQP-RTI, N = {}, 500 Hz ==",
+        "== {}: {} s closed loop, SQP-RTI, N = {}, 500 Hz ==",
         name,
+        swing_up::DURATION as u32,
         swing_up::N
     );
     out!(

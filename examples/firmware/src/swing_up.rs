@@ -28,10 +28,12 @@ pub const NX: usize = 4;
 pub const NZ: usize = N * NU;
 /// Plant and control step, s (RealAIGym's simulator step; one control per step: 500 Hz).
 pub const DT: f32 = 0.002;
-/// Simulated time per robot, s.
-pub const DURATION: f32 = 5.0;
+/// Simulated time per robot, s: the robustness benchmark's run, whose final state is judged
+/// (`docs/protocols.md` §4). (It was 5 s until 2026-12-21; the hardware acrobot's swing-up on
+/// the board's clock then ended upright or not by a few hundred instructions of timing.)
+pub const DURATION: f32 = 10.0;
 /// Plant steps per run.
-pub const STEPS: usize = 2500;
+pub const STEPS: usize = 5000;
 const _: () = assert!((STEPS as f32 * DT - DURATION) * (STEPS as f32 * DT - DURATION) < 1e-12);
 
 /// The QP solver: full condensing and the dense dual active-set method.

@@ -128,9 +128,20 @@ pub(crate) fn solve_rows_blocked<T: Real, const NZ: usize, const R: usize, const
     // The rest one by one, each from its own start.
     for &id in &idx[..m] {
         if let Some(row) = flat.get_mut(id) {
-            solve_rows_in::<T, NZ, 1, true>(l, &mut [row], lo(id / R.max(1)), hi);
+            solve_row(l, row, lo(id / R.max(1)), hi);
         }
     }
+}
+
+/// One row `v` solved with `L` in place from its start `lo` (zero before it) to `hi`: rounded
+/// as [`solve_rows_blocked`] rounds it among others.
+pub(crate) fn solve_row<T: Real, const NZ: usize>(
+    l: &[[T; NZ]; NZ],
+    v: &mut [T; NZ],
+    lo: usize,
+    hi: usize,
+) {
+    solve_rows_in::<T, NZ, 1, true>(l, &mut [v], lo, hi);
 }
 
 /// Columns `c0..c0 + M` of `L^{-1}` (rows `c0..n`) into `linv[c]`, solved in place in the

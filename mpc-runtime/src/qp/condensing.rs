@@ -99,7 +99,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::blocked::{
-    cholesky_blocked, inverse_blocked, solve_rows_blocked, substitute_transposed,
+    cholesky_blocked, inverse_blocked, solve_row, solve_rows_blocked, substitute_transposed,
 };
 use super::common::{check_data, expand_pi, node_bounds, simulate};
 use super::dense::{all_finite, axpy, backward_solve_transposed, dot, forward_solve};
@@ -218,11 +218,15 @@ struct Condensed<
     f0: [T; NZ],
     /// `L^{-1} G` (`G` the x0-sensitivity of the gradient).
     fx: [[T; NX]; NZ],
-    /// `L^{-1} Gamma_{k+1}[i, :]`, nonzero in entries `row_start(k)..nv` (the inputs
-    /// `u_0..u_k`; see [`pos`]).
+    /// `L^{-1} Gamma_{k+1}[i, :]` once `projected[k][i]`, `Gamma_{k+1}[i, :]` before; nonzero
+    /// in entries `row_start(k)..nv` (the inputs `u_0..u_k`; see [`pos`]).
     srow: [[[T; NZ]; NX]; N],
     /// Whether row `(k + 1, i)` has a finite bound.
     has_row: [[bool; NX]; N],
+    /// Whether `srow[k][i]` holds its `L^{-1}` form: a bounded state row is solved with `L`
+    /// only when it enters a working set ([`Self::project_row`]), since violations are judged
+    /// on the primal trajectory and most rows never enter.
+    projected: [[bool; NX]; N],
     /// Slack index (a coordinate of `y`) of row `(k + 1, i)`, or [`NO_SLACK`].
     slack: [[usize; NX]; N],
     /// `1 / sqrt(soft_quadratic)`: the slack coordinate of an elastic row.
@@ -324,6 +328,7 @@ impl<
             fx: [[z; NX]; NZ],
             srow: [[[z; NZ]; NX]; N],
             has_row: [[false; NX]; N],
+            projected: [[false; NX]; N],
             slack: [[NO_SLACK; NX]; N],
             inv_sqrt_q: z,
             l_over_q: z,
@@ -351,8 +356,30 @@ impl<
         }
     }
 
+    /// Solves a bounded state row with `L` (`L^{-1} Gamma_{k+1}[i, :]`) if that is not done yet
+    /// for this preparation: before any use of the row in `y`-space ([`Self::row`],
+    /// [`Self::bound`]), i.e. when it enters or re-enters a working set. Rounded as the rows
+    /// solved together in `prepare` were ([`solve_row`]).
+    fn project_row(&mut self, e: Entry) {
+        if e.id < NZ {
+            return;
+        }
+        if let Located::State(k, i) = locate::<NX, N, NZ, NC>(e.id) {
+            if self.has_row[k][i] && !self.projected[k][i] {
+                solve_row(
+                    &self.l,
+                    &mut self.srow[k][i],
+                    row_start::<NU, N>(k),
+                    self.nv,
+                );
+                self.projected[k][i] = true;
+            }
+        }
+    }
+
     /// The unsigned `v`-part of a row (as a slice starting at coordinate `lo`) and its slack
-    /// coordinate ([`NO_SLACK`] unless the row is elastic).
+    /// coordinate ([`NO_SLACK`] unless the row is elastic; a state row must be projected,
+    /// [`Self::project_row`]).
     #[inline(always)]
     fn row(&self, e: Entry) -> (&[T], usize, usize) {
         if e.id < self.nv {
@@ -867,7 +894,8 @@ impl<
             }
         }
         solve_rows_blocked(&d.l, &mut d.grow, &d.has_g, row_start::<NU, N>, nv);
-        // State rows: which exist, slacks, and L^{-1} Gamma.
+        // State rows: which exist and their slacks (`L^{-1} Gamma` when a row enters a working
+        // set: `Condensed::project_row`).
         for k in 0..N {
             let (lb, ub) = node_bounds(qp, k + 1);
             for i in 0..NX {
@@ -882,7 +910,7 @@ impl<
                 }
             }
         }
-        solve_rows_blocked(&d.l, &mut d.srow, &d.has_row, row_start::<NU, N>, nv);
+        d.projected = [[false; NX]; N];
         d.ns = ns;
         if ns > 0 && qp.soft_linear < T::ZERO {
             // A negative L1 penalty has no hard mode (see the module documentation).
@@ -1140,6 +1168,7 @@ impl<
             if !self.d.has_bound(e) {
                 continue;
             }
+            self.d.project_row(e);
             let (dd, ee) = self.project(e);
             if self.w.nw < self.space_dimension(e) && dd > dep * ee {
                 self.append(e, dd, T::ZERO);
@@ -1218,6 +1247,7 @@ impl<
             if viol <= tol {
                 return (QpStatus::Solved, iters);
             }
+            self.d.project_row(e);
             let mut lam_e = T::ZERO;
             loop {
                 iters += 1;
@@ -1501,6 +1531,33 @@ mod tests {
         qp
     }
 
+    /// A state row solved when it enters (`project_row`) is the row `prepare` would have solved
+    /// with all the others in blocks, bit for bit.
+    #[test]
+    fn rows_projected_on_entry_equal_the_blocked_solve() {
+        let qp = small_qp();
+        let mut s = CondensingActiveSet::<f64, 2, 1, 5, 10, 1>::new(QpSettings::default());
+        assert!(s.prepare(&qp).is_ok());
+        let mut all = s.d.srow;
+        solve_rows_blocked(&s.d.l, &mut all, &s.d.has_row, row_start::<1, 5>, s.d.nv);
+        let mut compared = 0;
+        for k in 0..5 {
+            for i in 0..2 {
+                if !s.d.has_row[k][i] {
+                    continue;
+                }
+                assert!(!s.d.projected[k][i]);
+                s.d.project_row(Entry::hard(10 + k * 2 + i, true));
+                assert!(s.d.projected[k][i]);
+                for (a, b) in s.d.srow[k][i].iter().zip(&all[k][i]) {
+                    assert_eq!(a.to_bits(), b.to_bits(), "row ({k}, {i})");
+                }
+                compared += 1;
+            }
+        }
+        assert!(compared >= 5, "only {compared} rows bounded");
+    }
+
     /// The primal-space check judges what the `y`-space rows say: for every row with a finite
     /// side and any `y`, `m' y - b(x0)` equals the row's primal value at `v = L^{-T} (y - f)`
     /// minus its bound (to rounding).
@@ -1540,6 +1597,7 @@ mod tests {
                         continue;
                     }
                     let e = Entry::hard(id, upper);
+                    s.d.project_row(e);
                     let y_space = s.d.row_dot(e, &s.w.y) - s.d.bound(e, &s.w.f, &s.w.x0);
                     let primal = if upper { val - bound } else { bound - val };
                     assert!(
