@@ -6,7 +6,7 @@
 mod pendulum;
 
 use mpc_codegen::Builder;
-use pendulum::{model_1_1_folded, Actuation, Pendulum};
+use pendulum::{model_1_1_folded, model_1_1_unidentified_folded, Actuation, Pendulum};
 
 /// RK4 substeps per shooting interval of the controller modules. One RK4 step per 25 ms interval
 /// is accurate to well below the model error (see `tests/tests/codegen_rk4_accuracy.rs`).
@@ -58,6 +58,17 @@ fn main() {
         .module(model_1_1_folded(
             Pendulum::new(Actuation::Pendubot)
                 .module("pendubot_sim")
+                .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
+        ))
+        // Only the Coulomb friction folded: what the online identification predicts with.
+        .module(model_1_1_unidentified_folded(
+            Pendulum::new(Actuation::Acrobot)
+                .module("acrobot_sim_identified")
+                .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
+        ))
+        .module(model_1_1_unidentified_folded(
+            Pendulum::new(Actuation::Pendubot)
+                .module("pendubot_sim_identified")
                 .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
         ))
         .module(

@@ -523,12 +523,22 @@ pub fn build_mpc_with(
         let (o, c, m) = (options, clock, prediction_model);
         match (robot, prediction_model) {
             // The identification changes the damping and the motor inertia, which the `*_sim`
-            // modules fold: it predicts with the modules that take them at run time.
+            // modules fold: it predicts with the modules that fold only the Coulomb friction.
             (Robot::Acrobot, PredictionModel::Model11) if identified => {
-                boxed::<_, 1, DENSE_VARIABLES_1>(o, generated::acrobot::Model { p: params }, c, m)
+                boxed::<_, 1, DENSE_VARIABLES_1>(
+                    o,
+                    generated::acrobot_sim_identified::Model { p: params },
+                    c,
+                    m,
+                )
             }
             (Robot::Pendubot, PredictionModel::Model11) if identified => {
-                boxed::<_, 1, DENSE_VARIABLES_1>(o, generated::pendubot::Model { p: params }, c, m)
+                boxed::<_, 1, DENSE_VARIABLES_1>(
+                    o,
+                    generated::pendubot_sim_identified::Model { p: params },
+                    c,
+                    m,
+                )
             }
             // Model 1.1's zero friction and motor inertia are folded into the `*_sim` modules.
             (Robot::Acrobot, PredictionModel::Model11) => boxed::<_, 1, DENSE_VARIABLES_1>(

@@ -7,7 +7,9 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use generated::{acrobot, acrobot_sim, pendubot, pendubot_sim, OpCount, PendulumParams};
+use generated::{
+    acrobot, acrobot_sim, acrobot_sim_identified, pendubot, pendubot_sim, OpCount, PendulumParams,
+};
 use mpc_runtime::Real;
 
 /// Batches per figure (the median is reported).
@@ -141,6 +143,7 @@ fn main() {
     for _ in 0..ROUNDS_1_1 {
         bench_robot!(acrobot, f64, model_1_1);
         bench_robot!(acrobot_sim, f64, model_1_1);
+        bench_robot!(acrobot_sim_identified, f64, model_1_1);
         bench_robot!(pendubot, f64, model_1_1);
         bench_robot!(pendubot_sim, f64, model_1_1);
     }
@@ -148,6 +151,10 @@ fn main() {
     bench_robot!(pendubot_sim, f32, model_1_1);
     print_ops("acrobot", &acrobot::OP_COUNTS);
     print_ops("acrobot_sim (model 1.1 folded)", &acrobot_sim::OP_COUNTS);
+    print_ops(
+        "acrobot_sim_identified (model 1.1's Coulomb friction folded)",
+        &acrobot_sim_identified::OP_COUNTS,
+    );
     print_ops("pendubot", &pendubot::OP_COUNTS);
     print_ops("pendubot_sim (model 1.1 folded)", &pendubot_sim::OP_COUNTS);
 }

@@ -43,6 +43,20 @@ pub fn model_1_1_folded(module: OcpModule) -> OcpModule {
         .fold(module, |m, name| m.fold_param(name, 0.0))
 }
 
+/// The parameters that are zero in model 1.1 and that the online identification does not
+/// estimate (`pendulum/src/identification.rs` estimates the inertial ones, the motor inertia and
+/// the viscous damping): the Coulomb friction coefficients.
+pub const MODEL_1_1_UNIDENTIFIED_ZEROS: [&str; 2] = ["cf1", "cf2"];
+
+/// `module` with the Coulomb friction coefficients, zero in model 1.1, folded at build time (the
+/// `*_sim_identified` modules): their friction terms (an `atan` each) vanish, the parameters the
+/// online identification changes stay runtime values.
+pub fn model_1_1_unidentified_folded(module: OcpModule) -> OcpModule {
+    MODEL_1_1_UNIDENTIFIED_ZEROS
+        .iter()
+        .fold(module, |m, name| m.fold_param(name, 0.0))
+}
+
 /// Which joints are driven.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Actuation {

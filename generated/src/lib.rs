@@ -4,7 +4,8 @@
 //! The modules share one interface (state `x = (q1, q2, dq1, dq2)`, parameters
 //! `p = PendulumParams::to_array()`): [`acrobot`] (elbow driven), [`pendubot`] (shoulder driven),
 //! their variants for the real robot ([`acrobot_robot`], [`pendubot_robot`]) and for model 1.1
-//! with its zero parameters folded ([`acrobot_sim`], [`pendubot_sim`]), and [`two_input`] (both
+//! with its zero parameters folded ([`acrobot_sim`], [`pendubot_sim`]) or only its zero Coulomb
+//! friction ([`acrobot_sim_identified`], [`pendubot_sim_identified`]), and [`two_input`] (both
 //! driven, `B = I`). Each has free functions generic over
 //! `T: mpc_runtime::Real` (`dynamics`, `dynamics_jacobian`, `mass_matrix`, `rk4`,
 //! `rk4_sensitivity`, `energy`, `end_effector`, `state_cost_linear`, `state_cost_embedding`,
@@ -51,6 +52,20 @@ pub mod pendubot_sim {
     mpc_runtime::include_model!("pendubot_sim");
 }
 
+/// The acrobot with only model 1.1's zero Coulomb friction folded in at build time (no `atan`):
+/// the prediction model of the online identification (`parameter_estimation`), which changes the
+/// inertial parameters, the motor inertia and the damping at run time; exact for parameter
+/// vectors with `cf1 = cf2 = 0` (`FOLDED_PARAMS`).
+pub mod acrobot_sim_identified {
+    mpc_runtime::include_model!("acrobot_sim_identified");
+}
+
+/// The pendubot with only model 1.1's zero Coulomb friction folded in (see
+/// [`acrobot_sim_identified`]).
+pub mod pendubot_sim_identified {
+    mpc_runtime::include_model!("pendubot_sim_identified");
+}
+
 /// Both joints driven (`B = I`): friction compensation on the passive joint, and the test vectors.
 pub mod two_input {
     mpc_runtime::include_model!("two_input");
@@ -87,6 +102,8 @@ const _: () = {
         pendubot_robot,
         acrobot_sim,
         pendubot_sim,
+        acrobot_sim_identified,
+        pendubot_sim_identified,
         two_input,
         two_input_robot
     );
@@ -106,6 +123,12 @@ pub mod source {
     pub const ACROBOT_SIM: &str = include_str!(concat!(env!("OUT_DIR"), "/acrobot_sim.rs"));
     /// `pendubot_sim.rs`.
     pub const PENDUBOT_SIM: &str = include_str!(concat!(env!("OUT_DIR"), "/pendubot_sim.rs"));
+    /// `acrobot_sim_identified.rs`.
+    pub const ACROBOT_SIM_IDENTIFIED: &str =
+        include_str!(concat!(env!("OUT_DIR"), "/acrobot_sim_identified.rs"));
+    /// `pendubot_sim_identified.rs`.
+    pub const PENDUBOT_SIM_IDENTIFIED: &str =
+        include_str!(concat!(env!("OUT_DIR"), "/pendubot_sim_identified.rs"));
     /// `two_input.rs`.
     pub const TWO_INPUT: &str = include_str!(concat!(env!("OUT_DIR"), "/two_input.rs"));
     /// `two_input_robot.rs`.

@@ -1,8 +1,13 @@
 //! Build-time parameter folding (`OcpModule::fold_param`): the `*_sim` modules, with model
 //! 1.1's zero friction and motor inertia folded, compute what the runtime-parameter modules compute
-//! with model 1.1, ignore the folded entries of `p`, and do less work.
+//! with model 1.1, ignore the folded entries of `p`, and do less work; so do the
+//! `*_sim_identified` modules, with only the Coulomb friction folded, for any values of the
+//! parameters the online identification changes.
 
-use generated::{acrobot, acrobot_sim, pendubot, pendubot_sim, PendulumParams};
+use generated::{
+    acrobot, acrobot_sim, acrobot_sim_identified, pendubot, pendubot_sim, pendubot_sim_identified,
+    PendulumParams,
+};
 use mpc_codegen::CodegenError;
 
 #[allow(dead_code)]
@@ -46,11 +51,31 @@ fn folded_entries_are_model_1_1_zeros() {
         }
     }
     assert!(acrobot::FOLDED_PARAMS.is_empty() && pendubot::FOLDED_PARAMS.is_empty());
+    for folded in [
+        acrobot_sim_identified::FOLDED_PARAMS,
+        pendubot_sim_identified::FOLDED_PARAMS,
+    ] {
+        assert_eq!(folded, [(10, 0.0), (11, 0.0)], "cf1, cf2");
+    }
+}
+
+/// Model 1.1 with what the online identification changes moved off its nominal values
+/// (inertial parameters, motor inertia, damping), as `pendulum/src/identification.rs` maps them.
+fn identified_model_1_1() -> [f64; generated::NP] {
+    let mut p = PendulumParams::<f64>::model_1_1();
+    p.i1 *= 0.9;
+    p.i2 *= 1.1;
+    p.r1 *= 0.95;
+    p.r2 *= 1.2;
+    p.ir = 2e-4;
+    p.b1 = 0.05;
+    p.b2 = -0.02;
+    p.to_array()
 }
 
 macro_rules! agree {
-    ($full:ident, $sim:ident) => {{
-        let p = PendulumParams::<f64>::model_1_1().to_array();
+    ($full:ident, $sim:ident, $p:expr) => {{
+        let p = $p;
         // Model 1.0's friction and motor inertia: the folded module must ignore them.
         let mut q = p;
         let p10 = PendulumParams::<f64>::model_1_0().to_array();
@@ -110,8 +135,36 @@ macro_rules! agree {
 
 #[test]
 fn folded_modules_agree_with_runtime_parameters() {
-    agree!(acrobot, acrobot_sim);
-    agree!(pendubot, pendubot_sim);
+    let model_1_1 = PendulumParams::<f64>::model_1_1().to_array();
+    agree!(acrobot, acrobot_sim, model_1_1);
+    agree!(pendubot, pendubot_sim, model_1_1);
+    agree!(acrobot, acrobot_sim_identified, model_1_1);
+    agree!(pendubot, pendubot_sim_identified, model_1_1);
+    agree!(acrobot, acrobot_sim_identified, identified_model_1_1());
+    agree!(pendubot, pendubot_sim_identified, identified_model_1_1());
+}
+
+/// Folding only the Coulomb friction drops terms that are exactly zero (`0 * atan(..)`) and
+/// reorders nothing else: the identified modules' steps and sensitivities are those of the
+/// runtime-parameter modules to the bit (so the identified acrobot's scores are unchanged).
+#[test]
+fn identified_modules_match_the_runtime_modules_exactly() {
+    let p = identified_model_1_1();
+    macro_rules! exact {
+        ($full:ident, $folded:ident) => {
+            for x in &STATES {
+                let a = $folded::rk4_sensitivity(x, &U, &p, DT);
+                let b = $full::rk4_sensitivity(x, &U, &p, DT);
+                assert_eq!(a.x_next, b.x_next, "{} x_next", stringify!($folded));
+                assert_eq!(a.a, b.a, "{} A", stringify!($folded));
+                assert_eq!(a.b, b.b, "{} B", stringify!($folded));
+                assert_eq!($folded::rk4(x, &U, &p, DT), $full::rk4(x, &U, &p, DT));
+                assert_eq!($folded::dynamics(x, &U, &p), $full::dynamics(x, &U, &p));
+            }
+        };
+    }
+    exact!(acrobot, acrobot_sim_identified);
+    exact!(pendubot, pendubot_sim_identified);
 }
 
 #[test]

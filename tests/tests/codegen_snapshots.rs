@@ -10,7 +10,9 @@ mod pendulum;
 
 use mpc_codegen::emit::HEADER;
 use mpc_codegen::{Builder, CodegenError, DiffMode, OcpModule};
-use pendulum::{model_1_1_folded, Actuation, AngleSum, Pendulum, FRICTION_SLOPE};
+use pendulum::{
+    model_1_1_folded, model_1_1_unidentified_folded, Actuation, AngleSum, Pendulum, FRICTION_SLOPE,
+};
 
 fn emit(m: OcpModule) -> String {
     m.emit().expect("emission succeeds").source
@@ -34,6 +36,22 @@ fn snapshot_acrobot_sim() {
 #[test]
 fn snapshot_pendubot_sim() {
     insta::assert_snapshot!("pendubot_sim", generated::source::PENDUBOT_SIM);
+}
+
+#[test]
+fn snapshot_acrobot_sim_identified() {
+    insta::assert_snapshot!(
+        "acrobot_sim_identified",
+        generated::source::ACROBOT_SIM_IDENTIFIED
+    );
+}
+
+#[test]
+fn snapshot_pendubot_sim_identified() {
+    insta::assert_snapshot!(
+        "pendubot_sim_identified",
+        generated::source::PENDUBOT_SIM_IDENTIFIED
+    );
 }
 
 #[test]
@@ -78,6 +96,22 @@ fn compiled_source_is_the_api_output() {
         ),
     ] {
         let m = model_1_1_folded(Pendulum::new(a).module(name).rk4_substeps(sub));
+        assert_eq!(emit(m), src, "{name}");
+    }
+    // The `*_sim_identified` modules fold only its zero Coulomb friction.
+    for (name, a, src) in [
+        (
+            "acrobot_sim_identified",
+            Actuation::Acrobot,
+            generated::source::ACROBOT_SIM_IDENTIFIED,
+        ),
+        (
+            "pendubot_sim_identified",
+            Actuation::Pendubot,
+            generated::source::PENDUBOT_SIM_IDENTIFIED,
+        ),
+    ] {
+        let m = model_1_1_unidentified_folded(Pendulum::new(a).module(name).rk4_substeps(sub));
         assert_eq!(emit(m), src, "{name}");
     }
 }
