@@ -160,7 +160,7 @@ impl_real!(
     f64,
     libm::sin,
     libm::cos,
-    libm::sincos,
+    f64_math::sin_cos,
     libm::atan,
     libm::atan2,
     libm::tanh,
@@ -182,6 +182,289 @@ impl_real!(
     libm::fabsf,
     libm::floorf
 );
+
+/// `f64` `sin_cos`: `libm::sincos` (FreeBSD msun's `s_sin.c`, `e_rem_pio2.c`, `k_sin.c`,
+/// `k_cos.c`), the same operations in the same order, so bit for bit its results, with the
+/// argument reduction for `|x| < 2^20 pi / 2` inlined into the caller (the double pendulum's
+/// angles; larger, tiny and non-finite arguments go to `libm::sincos` itself). On the host
+/// `libm::sincos` was 91 instructions a call on the controller's arguments, about half of them
+/// the reduction's call, branches and tuple returns (`pendulum-mpc bench`, callgrind).
+///
+/// The constants and kernels are those of msun:
+///
+/// Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.
+///
+/// Developed at SunPro, a Sun Microsystems, Inc. business. Permission to use, copy, modify, and
+/// distribute this software is freely granted, provided that this notice is preserved.
+mod f64_math {
+    /// Nearest-integer rounding constant `1.5 / EPSILON` of the reduction.
+    const TO_INT: f64 = 1.5 / f64::EPSILON;
+    /// `2 / pi` (53 bits).
+    const INV_PIO2: f64 = f64::from_bits(0x3fe45f30_6dc9c883);
+    /// The first 33 bits of `pi / 2`.
+    const PIO2_1: f64 = f64::from_bits(0x3ff921fb_54400000);
+    /// `pi / 2 - PIO2_1`.
+    const PIO2_1T: f64 = f64::from_bits(0x3dd0b461_1a626331);
+    /// The second 33 bits of `pi / 2`.
+    const PIO2_2: f64 = f64::from_bits(0x3dd0b461_1a600000);
+    /// `pi / 2 - (PIO2_1 + PIO2_2)`.
+    const PIO2_2T: f64 = f64::from_bits(0x3ba3198a_2e037073);
+    /// The third 33 bits of `pi / 2`.
+    const PIO2_3: f64 = f64::from_bits(0x3ba3198a_2e000000);
+    /// `pi / 2 - (PIO2_1 + PIO2_2 + PIO2_3)`.
+    const PIO2_3T: f64 = f64::from_bits(0x397b839a_252049c1);
+    /// The sine kernel's coefficients on `[-pi/4, pi/4]`.
+    const S: [f64; 6] = [
+        f64::from_bits(0xbfc55555_55555549),
+        f64::from_bits(0x3f811111_1110f8a6),
+        f64::from_bits(0xbf2a01a0_19c161d5),
+        f64::from_bits(0x3ec71de3_57b1fe7d),
+        f64::from_bits(0xbe5ae5e6_8a2b9ceb),
+        f64::from_bits(0x3de5d93a_5acfd57c),
+    ];
+    /// The cosine kernel's coefficients on `[-pi/4, pi/4]`.
+    const C: [f64; 6] = [
+        f64::from_bits(0x3fa55555_5555554c),
+        f64::from_bits(0xbf56c16c_16c15177),
+        f64::from_bits(0x3efa01a0_19cb1590),
+        f64::from_bits(0xbe927e4f_809c52ad),
+        f64::from_bits(0x3e21ee9e_bdb4b1c4),
+        f64::from_bits(0xbda8fae9_be8838d4),
+    ];
+    /// High word (sign cleared) of `pi/4`: up to it no reduction.
+    const PIO4: u32 = 0x3fe9_21fb;
+    /// High word of `2^-27 sqrt 2`: below it `sin x = x`, `cos x = 1` (left to `libm`).
+    const TINY: u32 = 0x3e46_a09e;
+    /// High word of `3pi/4`: up to it one quarter turn is taken off.
+    const PIO4_X3: u32 = 0x4002_d97c;
+    /// High word of `5pi/4`: up to it two quarter turns.
+    const PIO4_X5: u32 = 0x400f_6a7a;
+    /// High word of `7pi/4`: up to it three quarter turns.
+    const PIO4_X7: u32 = 0x4015_fdbc;
+    /// High word of `9pi/4`: up to it four quarter turns.
+    const PIO4_X9: u32 = 0x401c_463b;
+    /// High word of `2^20 pi/2`: from it on `libm`'s reduction for large arguments.
+    const MEDIUM: u32 = 0x4139_21fb;
+    /// Mantissa bits of the high word of `pi/2` and `pi`, where one step would cancel.
+    const NEAR_PIO2_MANTISSA: u32 = 0x921fb;
+    /// High word of `3pi/2`, where one step would cancel.
+    const NEAR_3PIO2: u32 = 0x4012_d97c;
+    /// High word of `2pi`, where one step would cancel.
+    const NEAR_2PI: u32 = 0x4019_21fb;
+    /// Mask of the high word's mantissa bits.
+    const HIGH_MANTISSA: u32 = 0xfffff;
+    /// Exponent bits lost to cancellation after which a second (`PIO2_2`) and a third
+    /// (`PIO2_3`) step of the reduction follow.
+    const CANCELLED_BITS: [i32; 2] = [16, 49];
+    /// Position of the exponent in an `f64` (`EXPONENT_SHIFT - 32` in its high word).
+    const EXPONENT_SHIFT: u32 = 52;
+    /// Mask of the exponent's bits after the shift.
+    const EXPONENT_MASK: u64 = 0x7ff;
+
+    /// `sin(x + y)` for `|x + y| <= pi/4`, `y` the tail of `x` (`k_sin` with `iy = 1`).
+    #[inline(always)]
+    fn k_sin(x: f64, y: f64) -> f64 {
+        let z = x * x;
+        let w = z * z;
+        let r = S[1] + z * (S[2] + z * S[3]) + z * w * (S[4] + z * S[5]);
+        let v = z * x;
+        x - ((z * (0.5 * y - v * r) - y) - v * S[0])
+    }
+
+    /// `sin(x)` for `|x| <= pi/4` (`k_sin` with `iy = 0`).
+    #[inline(always)]
+    fn k_sin_exact(x: f64) -> f64 {
+        let z = x * x;
+        let w = z * z;
+        let r = S[1] + z * (S[2] + z * S[3]) + z * w * (S[4] + z * S[5]);
+        let v = z * x;
+        x + v * (S[0] + z * r)
+    }
+
+    /// `cos(x + y)` for `|x + y| <= pi/4`.
+    #[inline(always)]
+    fn k_cos(x: f64, y: f64) -> f64 {
+        let z = x * x;
+        let w = z * z;
+        let r = z * (C[0] + z * (C[1] + z * C[2])) + w * w * (C[3] + z * (C[4] + z * C[5]));
+        let hz = 0.5 * z;
+        let w = 1.0 - hz;
+        w + (((1.0 - w) - hz) + (z * r - x * y))
+    }
+
+    /// `x - n pi/2` as `y0 + y1` with `n` the nearest integer to `x / (pi/2)`, for `|x| < 2^20
+    /// pi/2` with high word `ix` (`rem_pio2`'s medium case).
+    #[inline(always)]
+    fn medium(x: f64, ix: u32) -> (i32, f64, f64) {
+        let f_n = x * INV_PIO2 + TO_INT - TO_INT;
+        let n = f_n as i32;
+        let mut r = x - f_n * PIO2_1;
+        let mut w = f_n * PIO2_1T;
+        let mut y0 = r - w;
+        let exponent = |v: f64| ((v.to_bits() >> EXPONENT_SHIFT) & EXPONENT_MASK) as i32;
+        let ex = (ix >> (EXPONENT_SHIFT - 32)) as i32;
+        if ex - exponent(y0) > CANCELLED_BITS[0] {
+            let t = r;
+            w = f_n * PIO2_2;
+            r = t - w;
+            w = f_n * PIO2_2T - ((t - r) - w);
+            y0 = r - w;
+            if ex - exponent(y0) > CANCELLED_BITS[1] {
+                let t = r;
+                w = f_n * PIO2_3;
+                r = t - w;
+                w = f_n * PIO2_3T - ((t - r) - w);
+                y0 = r - w;
+            }
+        }
+        let y1 = (r - y0) - w;
+        (n, y0, y1)
+    }
+
+    /// `x - k pi/2` as `y0 + y1` in one step, `k = +-1..4` (`rem_pio2`'s cases up to `9pi/4`).
+    #[inline(always)]
+    fn small(x: f64, k: i32) -> (i32, f64, f64) {
+        let kf = k as f64;
+        let z = x - kf * PIO2_1;
+        let y0 = z - kf * PIO2_1T;
+        let y1 = (z - y0) - kf * PIO2_1T;
+        (k, y0, y1)
+    }
+
+    /// `rem_pio2` for `pi/4 ~< |x| < 2^20 pi/2` with high word `ix` (sign cleared).
+    #[inline(always)]
+    fn reduce(x: f64, ix: u32) -> (i32, f64, f64) {
+        let k = if ix <= PIO4_X5 {
+            if ix & HIGH_MANTISSA == NEAR_PIO2_MANTISSA {
+                return medium(x, ix);
+            }
+            if ix <= PIO4_X3 {
+                1
+            } else {
+                2
+            }
+        } else if ix <= PIO4_X9 {
+            if ix <= PIO4_X7 {
+                if ix == NEAR_3PIO2 {
+                    return medium(x, ix);
+                }
+                3
+            } else {
+                if ix == NEAR_2PI {
+                    return medium(x, ix);
+                }
+                4
+            }
+        } else {
+            return medium(x, ix);
+        };
+        small(x, if x.is_sign_negative() { -k } else { k })
+    }
+
+    /// `(sin x, cos x)`, bit for bit `libm::sincos(x)`.
+    #[inline(always)]
+    pub fn sin_cos(x: f64) -> (f64, f64) {
+        let ix = (x.to_bits() >> 32) as u32 & !(1 << 31);
+        if ix <= PIO4 {
+            if ix < TINY {
+                return libm::sincos(x);
+            }
+            return (k_sin_exact(x), k_cos(x, 0.0));
+        }
+        if ix >= MEDIUM {
+            return libm::sincos(x);
+        }
+        let (n, y0, y1) = reduce(x, ix);
+        let (s, c) = (k_sin(y0, y1), k_cos(y0, y1));
+        match n & 3 {
+            0 => (s, c),
+            1 => (c, -s),
+            2 => (-s, -c),
+            _ => (-c, s),
+        }
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+
+        /// Bit for bit `libm::sincos`: both results' bits, or both NaN.
+        fn check(x: f64) {
+            let (s, c) = sin_cos(x);
+            let (ls, lc) = libm::sincos(x);
+            let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+            assert!(
+                same(s, ls) && same(c, lc),
+                "{x:e}: ({s:e}, {c:e}) against ({ls:e}, {lc:e})"
+            );
+        }
+
+        /// The argument `ulps` units in the last place from `x` (same sign).
+        fn step(x: f64, ulps: i64) -> f64 {
+            f64::from_bits((x.to_bits() as i64 + ulps) as u64)
+        }
+
+        /// A dense grid over the angles a controller sees, pseudo-random arguments over the
+        /// inlined range, the arguments a few units in the last place around every multiple
+        /// of `pi/4` up to `64 pi` (where the reduction cancels) and around every range edge
+        /// of the reduction, and the values handed to `libm`.
+        #[test]
+        fn sin_cos_is_libm_sincos_bit_for_bit() {
+            const POINTS: i32 = 1_000_000;
+            const RANGE: f64 = 100.0;
+            for i in -POINTS..=POINTS {
+                check(RANGE * i as f64 / POINTS as f64);
+            }
+            // A 64-bit linear congruential generator (Knuth's MMIX constants).
+            const SAMPLES: u32 = 1_000_000;
+            let mut state: u64 = 1;
+            for _ in 0..SAMPLES {
+                state = state
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1_442_695_040_888_963_407);
+                // Exponents from 2^-30 to 2^21 (biased by 1023) and every mantissa and sign.
+                const LOWEST: u64 = 1023 - 30;
+                const EXPONENTS: u64 = 52;
+                let exponent = LOWEST + (state >> 58) % EXPONENTS;
+                let bits = (exponent << 52) | (state & ((1 << 52) - 1)) | (state >> 63 << 63);
+                check(f64::from_bits(bits));
+            }
+            const NEAR: i64 = 64;
+            for k in -256..=256 {
+                let centre = k as f64 * core::f64::consts::FRAC_PI_4;
+                for d in -NEAR..=NEAR {
+                    check(step(centre, d));
+                }
+            }
+            for high in [
+                PIO4, TINY, PIO4_X3, PIO4_X5, PIO4_X7, PIO4_X9, MEDIUM, NEAR_3PIO2, NEAR_2PI,
+            ] {
+                for low in [0, 1, u32::MAX - 1, u32::MAX] {
+                    let x = f64::from_bits((u64::from(high) << 32) | u64::from(low));
+                    for d in -NEAR..=NEAR {
+                        check(step(x, d));
+                        check(-step(x, d));
+                    }
+                }
+            }
+            for x in [
+                0.0,
+                -0.0,
+                1e-300,
+                f64::MIN_POSITIVE,
+                1e7,
+                1e300,
+                f64::MAX,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NAN,
+            ] {
+                check(x);
+                check(-x);
+            }
+        }
+    }
+}
 
 /// `f32` sine, cosine and square root computed in `f32` only.
 ///
