@@ -186,10 +186,9 @@ impl_real!(
 /// `f64` `sin_cos`: `libm::sincos` (FreeBSD msun's `s_sin.c`, `e_rem_pio2.c`, `k_sin.c`,
 /// `k_cos.c`), the same operations in the same order, so bit for bit its results, with the
 /// argument reduction for `|x| < 2^20 pi / 2` inlined into the caller (the double pendulum's
-/// angles, and a reference angle of zero without a call; larger and non-finite arguments go to
-/// `libm::sincos` itself). In the pendubot's RTI bench run (callgrind) `libm::sincos` averaged
-/// 91 instructions a call, its out-of-line `rem_pio2` 45 of them in the 56 % of calls that
-/// reduce; inlined, the run takes 4 % fewer instructions.
+/// angles; larger, tiny and non-finite arguments go to `libm::sincos` itself). On the host
+/// `libm::sincos` was 91 instructions a call on the controller's arguments, about half of them
+/// the reduction's call, branches and tuple returns (`pendulum-mpc bench`, callgrind).
 ///
 /// The constants and kernels are those of msun:
 ///
@@ -234,7 +233,7 @@ mod f64_math {
     ];
     /// High word (sign cleared) of `pi/4`: up to it no reduction.
     const PIO4: u32 = 0x3fe9_21fb;
-    /// High word of `2^-27 sqrt 2`: below it `sin x = x`, `cos x = 1`.
+    /// High word of `2^-27 sqrt 2`: below it `sin x = x`, `cos x = 1` (left to `libm`).
     const TINY: u32 = 0x3e46_a09e;
     /// High word of `3pi/4`: up to it one quarter turn is taken off.
     const PIO4_X3: u32 = 0x4002_d97c;
@@ -368,8 +367,7 @@ mod f64_math {
         let ix = (x.to_bits() >> 32) as u32 & !(1 << 31);
         if ix <= PIO4 {
             if ix < TINY {
-                // What `libm` returns (it also raises the inexact flag, which Rust does not see).
-                return (x, 1.0);
+                return libm::sincos(x);
             }
             return (k_sin_exact(x), k_cos(x, 0.0));
         }
