@@ -4,28 +4,16 @@
 
 use generated::PendulumParams;
 use mpc_runtime::nlp::NoClock;
-use mpc_runtime::{OcpModel, Real};
+use mpc_runtime::OcpModel;
 use pendulum_controller::estimator::{cholesky, Disturbed, Ekf, EkfSettings};
-use pendulum_controller::{
-    wrap_pi, Controller, ControllerOptions, Estimator, OptionError, QpBackend, NX,
-};
+use pendulum_controller::{wrap_pi, ControllerOptions, Estimator, OptionError, NX};
 use rand::{Rng, SeedableRng};
 use std::f64::consts::PI;
 
-const N: usize = 20;
-/// Dense-QP capacity: one input per node plus one slack per soft velocity-bound row.
-const NZ: usize = N + 2 * N;
+mod common;
+use common::{build, Mpc, N};
 /// Plant and control step, s (the simulator's, `docs/protocols.md` §1).
 const DT: f64 = 0.002;
-
-type Mpc<T, M> = Controller<T, M, QpBackend<T, 1, N, NZ>, 1, N>;
-
-fn build<T: Real, M: OcpModel<T, NX, 1>>(
-    o: ControllerOptions<T, 1, N>,
-    model: M,
-) -> Box<Mpc<T, M>> {
-    Box::new(Mpc::with_options(o, model).expect("valid options"))
-}
 
 /// The tuned acrobot without its online identification, which needs a prediction model with
 /// runtime parameters: these tests are about the filter and the delay, and predict with the

@@ -3,21 +3,11 @@
 
 use generated::{acrobot, PendulumParams};
 use mpc_runtime::lqr::riccati_step;
-use mpc_runtime::{OcpModel, Real};
-use pendulum_controller::{Controller, ControllerOptions, QpBackend, NX};
+use mpc_runtime::OcpModel;
+use pendulum_controller::{ControllerOptions, NX};
 
-const N: usize = 20;
-/// Dense-QP capacity: one input per node plus one slack per soft velocity-bound row.
-const NZ: usize = N + 2 * N;
-
-type Mpc<T, M> = Controller<T, M, QpBackend<T, 1, N, NZ>, 1, N>;
-
-fn build<T: Real, M: OcpModel<T, NX, 1>>(
-    o: ControllerOptions<T, 1, N>,
-    model: M,
-) -> Box<Mpc<T, M>> {
-    Box::new(Mpc::with_options(o, model).expect("valid options"))
-}
+mod common;
+use common::{build, N};
 
 #[test]
 fn the_terminal_weight_is_the_riccati_fixed_point_at_upright() {
