@@ -8,9 +8,11 @@
 //! Hessian `H` block row by block row from one backward cost-to-go recursion
 //! `W_k = Q_k + A_k' W_{k+1} A_k` (`H[k, j] = B_k' W_{k+1} Gamma_{k+1}[:, j] + S_k Gamma_k[:, j]`,
 //! `O(N^2 NU^2 NX + N NX^3)` after the `O(N^2 NU NX^2)` forward pass), its Cholesky factor `L`, the
-//! gradient `g(x0) = g0 + G x0` and the state-bound rows `Gamma_k[i, :]`, all pre-multiplied by
-//! `L^{-1}`. [`OcpQpSolver::feedback`] only forms `f = L^{-1} g(x0)` (a matrix-vector
-//! product), iterates, and expands the primal-dual solution (see [The feedback](#the-feedback)).
+//! gradient `g(x0) = g0 + G x0` pre-multiplied by `L^{-1}`, and the state-bound rows
+//! `Gamma_k[i, :]`, each pre-multiplied by `L^{-1}` only when it first enters a working set
+//! (violations are judged on the primal trajectory, so most rows never need it).
+//! [`OcpQpSolver::feedback`] only forms `f = L^{-1} g(x0)` (a matrix-vector product), iterates,
+//! and expands the primal-dual solution (see [The feedback](#the-feedback)).
 //!
 //! A general row `lg <= C_k x_k + D_k u_k <= ug` condenses like a state-bound row: its dense row
 //! is `C_k Gamma_k + D_k E_k` (pre-multiplied by `L^{-1}`, nonzero on the inputs `u_0..u_k`) and
