@@ -33,8 +33,8 @@ const FINITE_LANES: usize = 1;
 
 /// True when every entry is finite. (`x * 0` is zero for a finite `x` and NaN otherwise: a
 /// product and a sum per entry and one test at the end, instead of a test and a branch each;
-/// [`FINITE_LANES`] partial sums.)
-/// Out of line, like [`sums_finite`] and [`add_to`]: one loop for every length, where an
+/// `FINITE_LANES` partial sums.)
+/// Out of line, like `sums_finite` and `add_to`: one loop for every length, where an
 /// inlined copy is unrolled at each of its callers (kilobytes of flash on the Cortex-M4).
 #[inline(never)]
 pub fn all_finite<T: Real>(a: &[T]) -> bool {
