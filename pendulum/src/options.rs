@@ -592,8 +592,18 @@ mod hardware {
     pub const MAX_SOLVE_TIME: f64 = 0.0015;
     /// SQP iterations per call: on the real-system stage 4 scored as 8 and 40 did (acrobot
     /// 0.672, 0.670, 0.667; pendubot 0.724, 0.726 with 4 and 8, seeds 0-3), at a tenth of the
-    /// work; SQP-RTI scored 0.522 and 0.709.
+    /// work; SQP-RTI scored 0.522 and 0.709 (undamped, see [`LEVENBERG_MARQUARDT`]).
     pub const NLP_MAX_ITER: u32 = 4;
+    /// The acrobot's Levenberg-Marquardt regularisation of the Hessian's diagonal: it damps the
+    /// Gauss-Newton steps of a swing-up (the tuned input weight `r` is only `1e-6`), above all
+    /// the full steps of SQP-RTI, which the firmware runs. Real-system stage, seeds 0-9,
+    /// 2026-12-21: SQP-RTI 0.5272 undamped, 0.6664 / 0.6884 / 0.6986 / 0.6964 / 0.6980 / 0.6961
+    /// / 0.6960 / 0.6956 with 0.3 / 1 / 1.5 / 2 / 3 / 5 / 10 / 30; the SQP of
+    /// [`NLP_MAX_ITER`] iterations 0.6955 undamped, 0.6974 with 3. From 400 random states
+    /// (`tests/tests/closed_loop.rs`' recoveries) the damped SQP-RTI crossed the stage's limits
+    /// in 8 runs (5 with 5), the SQP in none, damped or not: the host keeps SQP. The pendubot
+    /// stays undamped (see [`super::ControllerOptions::hardware_pendubot`]).
+    pub const LEVENBERG_MARQUARDT: f64 = 3.0;
 }
 
 /// `Err` naming `option` with the first of `values` outside `range`. Out of line: one copy for
@@ -726,10 +736,11 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// What we would run on the real robot (`docs/protocols.md` §5), for the acrobot: the tuned
     /// acrobot with the robot's limits kept with margin (raw angles inside the `3.5 pi` window,
     /// soft speed bounds below the 20 rad/s check), in bounded time (SQP of at most
-    /// `hardware::NLP_MAX_ITER` iterations within a 1.5 ms budget). The host predicts with
-    /// model 1.0.
+    /// `hardware::NLP_MAX_ITER` iterations within a 1.5 ms budget), its steps damped by
+    /// `hardware::LEVENBERG_MARQUARDT`. The host predicts with model 1.0.
     pub fn hardware_acrobot() -> Self {
         let mut o = Self::hardware(Self::tuned_acrobot());
+        o.levenberg_marquardt = T::lit(hardware::LEVENBERG_MARQUARDT);
         // No delay estimation: the stage's simulation has no delay (its scores are the same
         // with it, seeds 0-9), and on the M4F its 7 000 instructions per call leave the QP too
         // little of the 1.5 ms budget (`docs/estimator.md` §2).
@@ -741,7 +752,11 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     }
 
     /// What we would run on the real robot, for the pendubot (see
-    /// [`hardware_acrobot`](Self::hardware_acrobot)).
+    /// [`hardware_acrobot`](Self::hardware_acrobot)), with SQP of at most
+    /// `hardware::NLP_MAX_ITER` iterations within the budget (the firmware runs it as SQP-RTI).
+    /// Undamped: with the acrobot's `hardware::LEVENBERG_MARQUARDT` its stage scored more
+    /// (0.7432 against 0.7362; SQP-RTI 0.7348 against 0.7095) but it no longer came to rest
+    /// upright: it circled about it by 0.1-0.35 rad, on the host and on the firmware.
     pub fn hardware_pendubot() -> Self {
         let mut o = Self::hardware(Self::tuned_pendubot());
         // The default noise model: with the tuned presets' the real-system stage scored 0.7340
