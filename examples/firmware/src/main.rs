@@ -14,7 +14,6 @@ mod board;
 mod fixed;
 mod memory;
 mod profile;
-mod robot;
 mod stats;
 mod swing_up;
 
@@ -25,8 +24,8 @@ use generated::PendulumParams;
 use mpc_runtime::qp::QpSettings;
 use pendulum_controller::{ControllerOptions, OptionError};
 
+use firmware_realtime::Robot;
 use fixed::Fixed;
-use robot::Robot;
 use swing_up::{Mpc, QpSolver, Samples, DT, NX};
 
 /// Budget on the median of preparation + feedback per step (issue 6), in counts.
@@ -53,14 +52,14 @@ const X0: [f32; NX] = [0.0; NX];
 /// Static storage for the controller of the robot that runs (each case builds its own in it,
 /// in place) and for the running statistics of the per-step counts, taken once at start.
 struct Storage {
-    controller: &'static mut MaybeUninit<Mpc<Robot>>,
+    controller: &'static mut MaybeUninit<Mpc>,
     samples: &'static mut Samples,
 }
 
 impl Storage {
     /// The statics (`cortex_m::singleton!`: in `.bss`, handed out once, no `unsafe` here).
     fn take() -> Self {
-        let controller = cortex_m::singleton!(: MaybeUninit<Mpc<Robot>> = MaybeUninit::uninit());
+        let controller = cortex_m::singleton!(: MaybeUninit<Mpc> = MaybeUninit::uninit());
         let samples = cortex_m::singleton!(: Samples = Samples::new());
         match (controller, samples) {
             (Some(controller), Some(samples)) => Storage {
@@ -222,8 +221,8 @@ fn robot(case: Case, storage: &mut Storage) -> bool {
 fn build(
     options: ControllerOptions<f32, 1, { swing_up::N }>,
     model: Robot,
-    slot: &mut MaybeUninit<Mpc<Robot>>,
-) -> &mut Mpc<Robot> {
+    slot: &mut MaybeUninit<Mpc>,
+) -> &mut Mpc {
     let settings = qp_settings(&options);
     match Mpc::new_in_with(slot, options, model, || QpSolver::new(settings)) {
         Ok(mpc) => mpc,
@@ -503,9 +502,9 @@ fn main() -> ! {
     out!(
         "static RAM {} B: controller {} B, timing statistics {} B (measurement only), other {} B",
         static_ram,
-        size_of::<Mpc<Robot>>(),
+        size_of::<Mpc>(),
         size_of::<Samples>(),
-        static_ram.saturating_sub(size_of::<Mpc<Robot>>() + size_of::<Samples>())
+        static_ram.saturating_sub(size_of::<Mpc>() + size_of::<Samples>())
     );
     out!(
         "aims: code {} <= {}: {}; static RAM {} <= {}: {}",

@@ -5,15 +5,12 @@
 
 use core::hint::black_box;
 
-use mpc_runtime::nlp::{linearize, Trajectory};
-use mpc_runtime::qp::{OcpQp, OcpQpSolution, OcpQpSolver};
-use mpc_runtime::OcpModel;
+use firmware_realtime::{Horizon, Qp, QpSolution, QpSolver, Robot, N, NU, NX};
+use mpc_runtime::qp::OcpQpSolver;
 use pendulum_controller::estimator::{Ekf, InputBuffer};
 use pendulum_controller::ControllerOptions;
 
 use crate::board;
-use crate::robot::Robot;
-use crate::swing_up::{QpSolver, N, NU, NX};
 
 /// A state of the swing-up (angles and speeds away from zero, where `sin`/`cos` are trivial).
 const SWING_STATE: [f32; NX] = [1.0, -0.5, 3.0, -2.0];
@@ -34,30 +31,45 @@ fn count(f: impl FnOnce()) -> u32 {
 #[inline(never)]
 pub fn run(solver: &mut QpSolver, model: &Robot, options: &ControllerOptions<f32, NU, N>) {
     let def = options.ocp();
-    let mut qp = OcpQp::new();
-    let mut solution = OcpQpSolution::new();
+    let mut qp = Qp::new();
+    let mut solution = QpSolution::new();
     // A cold start, as a new solver's.
     solver.reset();
-    let mut w = Trajectory::constant(&SWING_STATE);
+    let mut w = Horizon::constant(&SWING_STATE);
     w.u = [[SWING_TORQUE]; N];
-    w.roll_out(model, &SWING_STATE, &def.interval);
+    firmware_realtime::roll_out(&mut w, model, &SWING_STATE, &def.interval);
     let sens = count(|| {
-        black_box(model.discrete_sensitivity(black_box(&w.x[0]), &w.u[0], def.interval[0]));
+        black_box(firmware_realtime::sensitivity(
+            model,
+            black_box(&w.x[0]),
+            &w.u[0],
+            def.interval[0],
+        ));
     });
     let lin = count(|| {
-        black_box(linearize(model, &def, &w, 0.0, &mut qp));
+        black_box(firmware_realtime::linearize(model, &def, &w, &mut qp));
     });
     let mut prepared = false;
-    let prep = count(|| prepared = solver.prepare(&qp).is_ok());
+    let prep = count(|| prepared = firmware_realtime::qp_prepare(solver, &qp).is_ok());
     let x0 = [0.0; NX];
     let fb = count(|| {
-        black_box(solver.feedback(&qp, &x0, &mut solution));
+        black_box(firmware_realtime::qp_feedback(
+            solver,
+            &qp,
+            &x0,
+            &mut solution,
+        ));
     });
     let cold_iterations = solution.iterations;
     // The RTI case: the same QP prepared again and solved from the working set just found.
-    prepared &= solver.prepare(&qp).is_ok();
+    prepared &= firmware_realtime::qp_prepare(solver, &qp).is_ok();
     let fb_warm = count(|| {
-        black_box(solver.feedback(&qp, &x0, &mut solution));
+        black_box(firmware_realtime::qp_feedback(
+            solver,
+            &qp,
+            &x0,
+            &mut solution,
+        ));
     });
     // One EKF step as the acrobot's hardware preset runs it (one 2 ms prediction piece and the
     // update), with the options' filter settings whether or not the case runs the filter.
@@ -66,8 +78,14 @@ pub fn run(solver: &mut QpSolver, model: &Robot, options: &ControllerOptions<f32
     ekf.restart(&SWING_STATE, &settings);
     let measured = w.x[1];
     let ekf_count = count(|| {
-        black_box(ekf.predict(model, &w.u[0], EKF_STEP, &settings));
-        black_box(ekf.update(black_box(&measured), &settings));
+        black_box(firmware_realtime::ekf_step(
+            &mut ekf,
+            model,
+            &w.u[0],
+            EKF_STEP,
+            black_box(&measured),
+            &settings,
+        ));
     });
     // A delay compensation of 25 ms (the tuned pendubot's until 2026-12-21, now 5 ms; kept so
     // that the count compares with the earlier ones): the state predicted over the window with
@@ -82,7 +100,13 @@ pub fn run(solver: &mut QpSolver, model: &Robot, options: &ControllerOptions<f32
     }
     let now = pieces as f32 * EKF_STEP;
     let delay_count = count(|| {
-        black_box(applied.predict(model, black_box(&SWING_STATE), now - delay, now));
+        black_box(firmware_realtime::delay_predict(
+            &applied,
+            model,
+            black_box(&SWING_STATE),
+            now - delay,
+            now,
+        ));
     });
     let unit = board::COUNT_UNIT;
     crate::out!("== breakdown of one RTI step ({}) ==", unit);

@@ -4,28 +4,16 @@
 use core::cell::Cell;
 use core::f32::consts::{PI, TAU};
 
+pub use firmware_realtime::{Mpc, QpSolver, N, NU, NX};
 use mpc_runtime::controller::Forecasts;
 use mpc_runtime::nlp::Clock;
-use mpc_runtime::qp::CondensingActiveSet;
-use mpc_runtime::{OcpModel, Real};
-use pendulum_controller::{
-    Actuation, ControlStatus, Controller, ControllerOptions, Estimator, SolverType,
-};
+use mpc_runtime::Real;
+use pendulum_controller::{Actuation, ControlStatus, ControllerOptions, Estimator, SolverType};
 
 use crate::board;
 use crate::fixed::Fixed;
 use crate::stats::{Exact, Series};
 
-/// Shooting intervals of the horizon.
-pub const N: usize = 20;
-/// Inputs of the single-input models.
-pub const NU: usize = 1;
-/// States.
-pub const NX: usize = 4;
-/// Dense variables of the condensed QP: the `N * NU` inputs only. Soft velocity bounds would
-/// add one slack per bound row (two velocities at nodes `1..=N`: `NZ = 60`), which makes the QP
-/// solver's storage 84 KB instead of 17 KB; the firmware uses hard velocity bounds instead.
-pub const NZ: usize = N * NU;
 /// Plant and control step, s (RealAIGym's simulator step; one control per step: 500 Hz).
 pub const DT: f32 = 0.002;
 /// Simulated time per robot, s: the robustness benchmark's run, whose final state is judged
@@ -35,11 +23,6 @@ pub const DURATION: f32 = 10.0;
 /// Plant steps per run.
 pub const STEPS: usize = 5000;
 const _: () = assert!((STEPS as f32 * DT - DURATION) * (STEPS as f32 * DT - DURATION) < 1e-12);
-
-/// The QP solver: full condensing and the dense dual active-set method.
-pub type QpSolver = CondensingActiveSet<f32, NX, NU, N, NZ>;
-/// The controller of one robot.
-pub type Mpc<M> = Controller<f32, M, QpSolver, NU, N>;
 
 /// Steps between trace lines (0.5 s).
 const TRACE_EVERY: usize = 250;
@@ -153,8 +136,8 @@ pub struct RunResult {
 /// (a control call longer than `budget` counts is counted as over it). `plant` advances the
 /// plant by [`DT`] under the two joint torques; `passive` is the passive joint's index.
 #[inline(never)]
-pub fn run<M: OcpModel<f32, NX, NU>>(
-    mpc: &mut Mpc<M>,
+pub fn run(
+    mpc: &mut Mpc,
     x0: [f32; NX],
     mut plant: impl FnMut(&[f32; NX], &[f32; 2]) -> [f32; NX],
     passive: usize,
@@ -173,9 +156,9 @@ pub fn run<M: OcpModel<f32, NX, NU>>(
         let t = step as f32 * DT;
         board::debug_pin(true);
         let t0 = board::ticks();
-        let tau = mpc.control(&x, t, &clock);
+        let tau = firmware_realtime::control(mpc, &x, t, &clock);
         let t1 = board::ticks();
-        mpc.prepare(&clock);
+        firmware_realtime::prepare(mpc, &clock);
         let t2 = board::ticks();
         board::debug_pin(false);
         samples
@@ -241,8 +224,8 @@ const STEPS_AFTER_JUMP: usize = 25;
 /// loop; counts the first control call after each jump into `samples.after_jump` (over
 /// `budget` counted) and the later calls into the ordinary series. Returns the time reached.
 #[inline(never)]
-pub fn jumps<M: OcpModel<f32, NX, NU>>(
-    mpc: &mut Mpc<M>,
+pub fn jumps(
+    mpc: &mut Mpc,
     t_end: f32,
     mut plant: impl FnMut(&[f32; NX], &[f32; 2]) -> [f32; NX],
     budget: u32,
@@ -255,9 +238,9 @@ pub fn jumps<M: OcpModel<f32, NX, NU>>(
         let mut x = jump;
         for step in 0..STEPS_AFTER_JUMP {
             let t0 = board::ticks();
-            let tau = mpc.control(&x, t, &clock);
+            let tau = firmware_realtime::control(mpc, &x, t, &clock);
             let t1 = board::ticks();
-            mpc.prepare(&clock);
+            firmware_realtime::prepare(mpc, &clock);
             let t2 = board::ticks();
             let count = board::to_count(t1.wrapping_sub(t0));
             if step == 0 {
