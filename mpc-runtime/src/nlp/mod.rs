@@ -404,35 +404,48 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
     /// and weights are valid.
     pub fn is_valid(&self) -> bool {
         let finite_nonneg = |v: T| v.is_finite() && v >= T::ZERO;
-        // Without short-circuiting (passes the compiler vectorises: every prepare checks the
-        // per-node data); `<=` is false for NaN too.
-        let finite = |s: &[T]| s.iter().fold(true, |ok, v| ok & v.is_finite());
-        let nonneg = |s: &[T]| s.iter().fold(true, |ok, &v| ok & finite_nonneg(v));
-        let ordered = |lo: &[T], hi: &[T]| lo.iter().zip(hi).fold(true, |ok, (l, h)| ok & (l <= h));
+        // Each test one rolled loop, out of line (`all_finite`, `all_finite_nonneg`,
+        // `all_ordered`): every preparation checks the per-node data, and a copy unrolled for
+        // each array took 5.7 KB of the Cortex-M4's flash.
         let from = 1.min(N);
-        self.interval
-            .iter()
-            .all(|&dt| dt.is_finite() && dt > T::ZERO)
-            && finite(self.x_ref.as_flattened())
-            && finite(&self.x_ref_n)
-            && finite(self.u_ref.as_flattened())
-            && nonneg(&self.q)
-            && nonneg(&self.r)
-            && nonneg(&self.q_terminal)
-            && finite(self.p_terminal.as_flattened())
+        all_finite_nonneg(&self.interval, true)
+            && all_finite(self.x_ref.as_flattened())
+            && all_finite(&self.x_ref_n)
+            && all_finite(self.u_ref.as_flattened())
+            && all_finite_nonneg(&self.q, false)
+            && all_finite_nonneg(&self.r, false)
+            && all_finite_nonneg(&self.q_terminal, false)
+            && all_finite(self.p_terminal.as_flattened())
             && crate::lqr::is_symmetric(&self.p_terminal)
             && (0..NX).all(|i| self.p_terminal[i][i] >= T::ZERO)
-            && nonneg(&self.scaling)
-            && ordered(self.lbu.as_flattened(), self.ubu.as_flattened())
-            && ordered(
+            && all_finite_nonneg(&self.scaling, false)
+            && all_ordered(self.lbu.as_flattened(), self.ubu.as_flattened())
+            && all_ordered(
                 self.lbx[from..].as_flattened(),
                 self.ubx[from..].as_flattened(),
             )
-            && ordered(&self.lbx_n, &self.ubx_n)
-            && ordered(self.lh.as_flattened(), self.uh.as_flattened())
+            && all_ordered(&self.lbx_n, &self.ubx_n)
+            && all_ordered(self.lh.as_flattened(), self.uh.as_flattened())
             && finite_nonneg(self.soft_linear)
             && finite_nonneg(self.soft_quadratic)
     }
+}
+
+/// True when every entry is finite and non-negative (weights), or positive if `positive` (time
+/// steps). Without short-circuiting; out of line like [`all_finite`]: one loop for every length
+/// (a helper called once is specialised to its caller's length and unrolled).
+#[inline(never)]
+fn all_finite_nonneg<T: Real>(s: &[T], positive: bool) -> bool {
+    s.iter().fold(true, |ok, &v| {
+        ok & v.is_finite() & (v >= T::ZERO) & (!positive | (v != T::ZERO))
+    })
+}
+
+/// True when `lo[i] <= hi[i]` for every pair (bounds; infinite ones allowed, `<=` is false for
+/// NaN). Without short-circuiting; out of line like [`all_finite`].
+#[inline(never)]
+fn all_ordered<T: Real>(lo: &[T], hi: &[T]) -> bool {
+    lo.iter().zip(hi).fold(true, |ok, (l, h)| ok & (l <= h))
 }
 
 /// A primal iterate: states on every node and inputs on every interval.
@@ -872,6 +885,36 @@ where
     }
 }
 
+/// The residuals of one bounded value `v` in `(lb, ub)` with its signed multiplier `l`
+/// (positive on the upper side) into `res` (see [`kkt_residual`]); a soft row's with its
+/// penalty `soft = Some((soft_linear, soft_quadratic))`. Out of line (see `max_abs`).
+#[inline(never)]
+fn bound_residual<T: Real>(
+    res: &mut KktResidual<T>,
+    v: T,
+    (lb, ub): (T, T),
+    l: T,
+    soft: Option<(T, T)>,
+) {
+    let slack = if let Some((soft_linear, soft_quadratic)) = soft {
+        let s = violation_of(v, lb, ub);
+        let slope = soft_linear + soft_quadratic * s;
+        res.complementarity = res
+            .complementarity
+            .max(l.abs() - slope)
+            .max((s * (slope - l.abs())).abs());
+        s
+    } else {
+        res.inequality = res.inequality.max(lb - v).max(v - ub);
+        T::ZERO
+    };
+    let distance = if l > T::ZERO { ub - v } else { v - lb };
+    let gap = distance + slack;
+    if l != T::ZERO && gap.is_finite() {
+        res.complementarity = res.complementarity.max((l * gap).abs());
+    }
+}
+
 /// The KKT residual of iterate `w` with multipliers `lam`, from the QP data of a linearisation
 /// at `w` made with zero regularisation (`qp.q_vec`, `qp.r_vec` are then the exact gradients).
 pub fn kkt_residual<T, const NX: usize, const NU: usize, const N: usize, const NC: usize>(
@@ -895,25 +938,9 @@ where
     // by `s` and adds the slack's own conditions: `|l| <= soft_linear + soft_quadratic s` and
     // complementarity `s (soft_linear + soft_quadratic s - |l|) = 0`, so a row violated at the
     // optimum leaves no residual, nor does one at its bound with a tiny violation of rounding.
-    let (soft_linear, soft_quadratic) = (def.soft_linear, def.soft_quadratic);
+    let penalty = (def.soft_linear, def.soft_quadratic);
     let bound = |res: &mut KktResidual<T>, v: T, lb: T, ub: T, l: T, soft: bool| {
-        let slack = if soft {
-            let s = violation_of(v, lb, ub);
-            let slope = soft_linear + soft_quadratic * s;
-            res.complementarity = res
-                .complementarity
-                .max(l.abs() - slope)
-                .max((s * (slope - l.abs())).abs());
-            s
-        } else {
-            res.inequality = res.inequality.max(lb - v).max(v - ub);
-            T::ZERO
-        };
-        let distance = if l > T::ZERO { ub - v } else { v - lb };
-        let gap = distance + slack;
-        if l != T::ZERO && gap.is_finite() {
-            res.complementarity = res.complementarity.max((l * gap).abs());
-        }
+        bound_residual(res, v, (lb, ub), l, soft.then_some(penalty));
     };
     for i in 0..NX {
         res.equality = res.equality.max((w.x[0][i] - x0[i]).abs());
@@ -997,20 +1024,39 @@ pub(crate) fn max_multiplier<
 >(
     lam: &OcpQpSolution<T, NX, NU, N, NC>,
 ) -> T {
-    let mut m = T::ZERO;
-    for v in lam.pi.iter().flatten() {
-        m = m.max(v.abs());
+    let m = max_abs(T::ZERO, lam.pi.as_flattened());
+    let m = max_abs(m, lam.lam_u.as_flattened());
+    let m = max_abs(m, lam.lam_x.as_flattened());
+    let m = max_abs(m, &lam.lam_x_n);
+    max_abs(m, lam.lam_g.as_flattened())
+}
+
+// The SQP iteration's loops over the horizon (`max_multiplier`, `apply_step`,
+// `blend_multipliers`, the bounds of `kkt_residual`) run through these out-of-line helpers,
+// one rolled loop each, as `all_finite` does: unrolled at every caller they took 3.4 KB of the
+// Cortex-M4's flash for code that only the full SQP (a warm start's) runs. The same operations
+// on every entry, in the same order.
+
+/// `m` and the magnitudes of `s`: their largest.
+#[inline(never)]
+fn max_abs<T: Real>(m: T, s: &[T]) -> T {
+    s.iter().fold(m, |m, v| m.max(v.abs()))
+}
+
+/// `out = w + alpha * step`, entry by entry.
+#[inline(never)]
+fn step_into<T: Real>(out: &mut [T], w: &[T], alpha: T, step: &[T]) {
+    for ((o, w), s) in out.iter_mut().zip(w).zip(step) {
+        *o = *w + alpha * *s;
     }
-    for v in lam.lam_u.iter().flatten() {
-        m = m.max(v.abs());
+}
+
+/// `a += alpha (b - a)`, entry by entry.
+#[inline(never)]
+fn blend_into<T: Real>(a: &mut [T], b: &[T], alpha: T) {
+    for (a, b) in a.iter_mut().zip(b) {
+        *a += alpha * (*b - *a);
     }
-    for v in lam.lam_x.iter().flatten() {
-        m = m.max(v.abs());
-    }
-    for v in lam.lam_x_n.iter().chain(lam.lam_g.as_flattened()) {
-        m = m.max(v.abs());
-    }
-    m
 }
 
 /// `w + alpha * step`, with the QP's primal step.
@@ -1026,17 +1072,19 @@ pub(crate) fn apply_step<
     alpha: T,
     out: &mut Trajectory<T, NX, NU, N>,
 ) {
-    for k in 0..N {
-        for i in 0..NX {
-            out.x[k][i] = w.x[k][i] + alpha * step.x[k][i];
-        }
-        for i in 0..NU {
-            out.u[k][i] = w.u[k][i] + alpha * step.u[k][i];
-        }
-    }
-    for i in 0..NX {
-        out.x_n[i] = w.x_n[i] + alpha * step.x_n[i];
-    }
+    step_into(
+        out.x.as_flattened_mut(),
+        w.x.as_flattened(),
+        alpha,
+        step.x.as_flattened(),
+    );
+    step_into(
+        out.u.as_flattened_mut(),
+        w.u.as_flattened(),
+        alpha,
+        step.u.as_flattened(),
+    );
+    step_into(&mut out.x_n, &w.x_n, alpha, &step.x_n);
 }
 
 /// Whether the full step `w + step` is finite in every entry (without storing it).
@@ -1083,22 +1131,11 @@ pub(crate) fn blend_multipliers<
     qp: &OcpQpSolution<T, NX, NU, N, NC>,
     alpha: T,
 ) {
-    let blend = |a: &mut T, b: T| *a += alpha * (b - *a);
-    for k in 0..N {
-        for i in 0..NX {
-            blend(&mut lam.pi[k][i], qp.pi[k][i]);
-            blend(&mut lam.lam_x[k][i], qp.lam_x[k][i]);
-        }
-        for i in 0..NU {
-            blend(&mut lam.lam_u[k][i], qp.lam_u[k][i]);
-        }
-        for r in 0..NC {
-            blend(&mut lam.lam_g[k][r], qp.lam_g[k][r]);
-        }
-    }
-    for i in 0..NX {
-        blend(&mut lam.lam_x_n[i], qp.lam_x_n[i]);
-    }
+    blend_into(lam.pi.as_flattened_mut(), qp.pi.as_flattened(), alpha);
+    blend_into(lam.lam_x.as_flattened_mut(), qp.lam_x.as_flattened(), alpha);
+    blend_into(lam.lam_u.as_flattened_mut(), qp.lam_u.as_flattened(), alpha);
+    blend_into(lam.lam_g.as_flattened_mut(), qp.lam_g.as_flattened(), alpha);
+    blend_into(&mut lam.lam_x_n, &qp.lam_x_n, alpha);
 }
 
 /// Directional derivative of the cost plus the soft penalty along the QP step (from the QP's
