@@ -468,6 +468,9 @@ where
         }
         let jumped = self.mpc.jumped(t);
         let mut x = self.measured_state(x, jumped);
+        // Without the feature `delay-estimation`, `validate` refused the option (and this code
+        // is left out of the build).
+        #[cfg(feature = "delay-estimation")]
         if self.options.delay_estimation > T::ZERO {
             let longest = self.options.delay_estimation;
             self.delay

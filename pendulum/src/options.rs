@@ -822,6 +822,10 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
             // This build has no online identification.
             return Err(OptionError::Invalid("parameter_estimation"));
         }
+        if self.delay_estimation > T::ZERO && !cfg!(feature = "delay-estimation") {
+            // This build has no online delay estimation.
+            return Err(OptionError::Invalid("delay_estimation"));
+        }
         if self.use_lqr_for_terminal_cost && !cfg!(feature = "lqr") {
             // This build has no Riccati iteration.
             return Err(OptionError::Invalid("use_lqr_for_terminal_cost"));
@@ -1191,6 +1195,21 @@ mod tests {
             Ok(())
         } else {
             Err(OptionError::Invalid("use_lqr_for_terminal_cost"))
+        };
+        assert_eq!(o.validate(), expected);
+    }
+
+    /// The online delay estimation is an option only in a build that has it (feature
+    /// `delay-estimation`).
+    #[test]
+    fn delay_estimation_is_refused_without_its_feature() {
+        let mut o = Options::pendubot();
+        o.delay_estimation = Options::tuned_acrobot().delay_estimation;
+        assert!(o.delay_estimation > 0.0);
+        let expected = if cfg!(feature = "delay-estimation") {
+            Ok(())
+        } else {
+            Err(OptionError::Invalid("delay_estimation"))
         };
         assert_eq!(o.validate(), expected);
     }
