@@ -3,7 +3,7 @@
 //! every step both controllers get the same measured state. Their torques must agree to a small
 //! fraction of the torque limit.
 //!
-//! The controller setup mirrors `examples/firmware/src/swing_up.rs`: SQP-RTI, N = 20 over
+//! The controller setup mirrors `examples/firmware/app/src/swing_up.rs`: SQP-RTI, N = 20 over
 //! 0.5 s, one solve per 2 ms plant step, full condensing with the dense active-set QP and hard
 //! velocity bounds; the acrobot with the firmware's weights.
 

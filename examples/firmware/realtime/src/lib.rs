@@ -10,15 +10,21 @@
 //! so that every generic instance they need is compiled in this crate.
 #![no_std]
 
+pub mod clock;
 mod robot;
 
+pub use clock::BoardClock;
 pub use robot::Robot;
 
-use mpc_runtime::nlp::{Clock, OcpDefinition, Trajectory};
-use mpc_runtime::qp::{CondensingActiveSet, OcpQp, OcpQpSolution, OcpQpSolver, QpStatus};
+use core::mem::MaybeUninit;
+use mpc_runtime::nlp::{OcpDefinition, Trajectory};
+
+use mpc_runtime::qp::{
+    CondensingActiveSet, OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus,
+};
 use mpc_runtime::{OcpModel, Sensitivity};
 use pendulum_controller::estimator::{Ekf, EkfSettings, InputBuffer};
-use pendulum_controller::Controller;
+use pendulum_controller::{Controller, ControllerOptions, OptionError};
 
 /// Shooting intervals of the horizon.
 pub const N: usize = 20;
@@ -44,32 +50,31 @@ pub type Qp = OcpQp<f32, NX, NU, N>;
 /// A solution of the OCP's QP.
 pub type QpSolution = OcpQpSolution<f32, NX, NU, N>;
 
-/// The board's clock behind a reference: the controller's code is instantiated once, for this
-/// type, whichever clock the firmware has (a call through the vtable per reading, five per
-/// control call).
-struct DynClock<'a>(&'a dyn Clock);
-
-impl Clock for DynClock<'_> {
-    fn micros(&self) -> u64 {
-        self.0.micros()
-    }
-
-    fn charge(&self, us: u64) {
-        self.0.charge(us)
-    }
+/// `Controller::new_in_with`: the controller of `options` predicting with `model` and a QP
+/// solver of `settings`, built in place in `slot`. Here and not in the firmware crate: built
+/// for size, the construction kept the controller's parts as temporaries on the stack (34.7 KB
+/// at `opt-level = "z"` against 14.1 KB), over the firmware's 32 KiB stack budget.
+#[inline(never)]
+pub fn build(
+    slot: &mut MaybeUninit<Mpc>,
+    options: ControllerOptions<f32, NU, N>,
+    model: Robot,
+    settings: QpSettings<f32>,
+) -> Result<&mut Mpc, OptionError> {
+    Mpc::new_in_with(slot, options, model, || QpSolver::new(settings))
 }
 
 /// `Controller::control`: the RTI feedback for measurement `x` at time `t` (on the first call
 /// and after a jump the warm start), on `clock`; the joint torques.
 #[inline(never)]
-pub fn control(mpc: &mut Mpc, x: &[f32; NX], t: f32, clock: &dyn Clock) -> [f32; 2] {
-    mpc.control(x, t, &DynClock(clock))
+pub fn control(mpc: &mut Mpc, x: &[f32; NX], t: f32, clock: &BoardClock) -> [f32; 2] {
+    mpc.control(x, t, clock)
 }
 
 /// `Controller::prepare`: the RTI preparation for the next call, on `clock`.
 #[inline(never)]
-pub fn prepare(mpc: &mut Mpc, clock: &dyn Clock) {
-    mpc.prepare(&DynClock(clock))
+pub fn prepare(mpc: &mut Mpc, clock: &BoardClock) {
+    mpc.prepare(clock)
 }
 
 /// The model's RK4 step with its sensitivities, one interval of `dt` from `x` under `u`.
@@ -114,19 +119,24 @@ pub fn qp_feedback(
     solver.feedback(qp, x0, solution)
 }
 
-/// One EKF step: the prediction over `dt` under `u` with `model`, then the update with the
-/// measured angles and speeds `z`; whether both succeeded.
+/// The EKF's prediction over `dt` under `u` with `model` (`Ekf::predict`); whether it
+/// succeeded.
 #[inline(never)]
-pub fn ekf_step(
+pub fn ekf_predict(
     ekf: &mut Ekf<f32>,
     model: &Robot,
     u: &[f32; NU],
     dt: f32,
-    z: &[f32; NX],
     settings: &EkfSettings<f32>,
 ) -> bool {
-    let predicted = ekf.predict(model, u, dt, settings);
-    predicted & ekf.update(z, settings)
+    ekf.predict(model, u, dt, settings)
+}
+
+/// The EKF's update with the measured angles and speeds `z` (`Ekf::update`); whether it
+/// succeeded.
+#[inline(never)]
+pub fn ekf_update(ekf: &mut Ekf<f32>, z: &[f32; NX], settings: &EkfSettings<f32>) -> bool {
+    ekf.update(z, settings)
 }
 
 /// The delay compensation: `x`, measured at `from`, predicted to `to` under the inputs

@@ -58,11 +58,7 @@ const AHB1ENR_GPIOAEN: u32 = 1 << 0;
 /// The debug pin: PA5.
 const DEBUG_PIN: u32 = 5;
 
-/// SYSCLK in Hz.
-pub const SYSCLK_HZ: u32 = 168_000_000;
-
-/// Counts per microsecond (the controller's time budget runs on the cycle counter).
-pub const COUNTS_PER_US: u64 = (SYSCLK_HZ / 1_000_000) as u64;
+pub use firmware_realtime::clock::{ticks, to_count, COUNTS_PER_US};
 
 /// What the counter counts, after [`to_count`].
 pub const COUNT_UNIT: &str = "cycles";
@@ -97,17 +93,6 @@ pub fn init() {
     let mut cp = cortex_m::Peripherals::take().expect("core peripherals are taken once");
     cp.DCB.enable_trace();
     cp.DWT.enable_cycle_counter();
-}
-
-/// Cycles since [`init`] (wraps after 2^32 cycles, 25.6 s).
-#[inline(always)]
-pub fn ticks() -> u32 {
-    cortex_m::peripheral::DWT::cycle_count()
-}
-
-/// Cycles in an interval of `ticks` (the counter counts cycles already).
-pub fn to_count(ticks: u32) -> u32 {
-    ticks
 }
 
 /// Drives the debug pin: high while the controller computes.

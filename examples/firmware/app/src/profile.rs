@@ -5,7 +5,7 @@
 
 use core::hint::black_box;
 
-use firmware_realtime::{Horizon, Qp, QpSolution, QpSolver, Robot, N, NU, NX};
+use firmware_realtime::{Horizon, Ocp, Qp, QpSolution, QpSolver, Robot, N, NU, NX};
 use mpc_runtime::qp::OcpQpSolver;
 use pendulum_controller::estimator::{Ekf, InputBuffer};
 use pendulum_controller::ControllerOptions;
@@ -26,11 +26,10 @@ fn count(f: impl FnOnce()) -> u32 {
 }
 
 /// Counts the parts at the roll-out from [`SWING_STATE`] under a constant torque with the QP
-/// solver `solver` (the controller's, borrowed: no second one in static memory), and prints
-/// them.
+/// solver `solver` and the OCP `def` (the controller's, borrowed: no second solver in static
+/// memory), and prints them.
 #[inline(never)]
-pub fn run(solver: &mut QpSolver, model: &Robot, options: &ControllerOptions<f32, NU, N>) {
-    let def = options.ocp();
+pub fn run(solver: &mut QpSolver, model: &Robot, def: &Ocp) {
     let mut qp = Qp::new();
     let mut solution = QpSolution::new();
     // A cold start, as a new solver's.
@@ -47,7 +46,7 @@ pub fn run(solver: &mut QpSolver, model: &Robot, options: &ControllerOptions<f32
         ));
     });
     let lin = count(|| {
-        black_box(firmware_realtime::linearize(model, &def, &w, &mut qp));
+        black_box(firmware_realtime::linearize(model, def, &w, &mut qp));
     });
     let mut prepared = false;
     let prep = count(|| prepared = firmware_realtime::qp_prepare(solver, &qp).is_ok());
@@ -78,11 +77,11 @@ pub fn run(solver: &mut QpSolver, model: &Robot, options: &ControllerOptions<f32
     ekf.restart(&SWING_STATE, &settings);
     let measured = w.x[1];
     let ekf_count = count(|| {
-        black_box(firmware_realtime::ekf_step(
+        black_box(firmware_realtime::ekf_predict(
+            &mut ekf, model, &w.u[0], EKF_STEP, &settings,
+        ));
+        black_box(firmware_realtime::ekf_update(
             &mut ekf,
-            model,
-            &w.u[0],
-            EKF_STEP,
             black_box(&measured),
             &settings,
         ));

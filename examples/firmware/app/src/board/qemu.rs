@@ -6,33 +6,22 @@
 //! tick), so instructions = ticks * 40 / 64 = ticks * 5 / 8. The count is of instructions, not
 //! cycles: QEMU models no pipeline, wait states, caches or FPU latencies.
 
-use core::ptr::{read_volatile, write_volatile};
+use core::ptr::write_volatile;
 
 use panic_semihosting as _;
 
-/// Base of CMSDK APB timer 0.
-const TIMER0: usize = 0x4000_0000;
+pub use firmware_realtime::clock::{ticks, to_count, COUNTS_PER_US};
+use firmware_realtime::clock::{TIMER0, VALUE};
+
 /// Control register (bit 0: enable).
 const CTRL: *mut u32 = TIMER0 as *mut u32;
-/// Current value; counts down and reloads at zero.
-const VALUE: *mut u32 = (TIMER0 + 0x4) as *mut u32;
 /// Reload value.
 const RELOAD: *mut u32 = (TIMER0 + 0x8) as *mut u32;
 /// CTRL bit that starts the timer.
 const CTRL_ENABLE: u32 = 1;
 
-/// Virtual nanoseconds per instruction under `-icount shift=6`.
-const NS_PER_INSTRUCTION: u64 = 1 << 6;
-/// Nanoseconds per tick of the 25 MHz timer.
-const NS_PER_TICK: u64 = 40;
-
 /// What the counter counts, after [`to_count`].
 pub const COUNT_UNIT: &str = "instructions";
-
-/// Counts per microsecond the controller's time budget assumes: QEMU's virtual time runs at
-/// 64 ns per instruction, far slower than a board, so the budget counts instructions as cycles
-/// of a 168 MHz core at one instruction per cycle and cuts where it would on the board.
-pub const COUNTS_PER_US: u64 = 168;
 
 /// Starts the free-running timer from its maximum.
 pub fn init() {
@@ -43,18 +32,6 @@ pub fn init() {
         write_volatile(VALUE, u32::MAX);
         write_volatile(CTRL, CTRL_ENABLE);
     }
-}
-
-/// Raw ticks since [`init`] (wraps after 2^32 ticks, 171 s of virtual time).
-#[inline(always)]
-pub fn ticks() -> u32 {
-    // SAFETY: a read of the timer's value register.
-    u32::MAX - unsafe { read_volatile(VALUE) }
-}
-
-/// Instructions in an interval of `ticks`.
-pub fn to_count(ticks: u32) -> u32 {
-    (u64::from(ticks) * NS_PER_TICK / NS_PER_INSTRUCTION) as u32
 }
 
 /// Ends the program: QEMU exits with status 0 on success, 1 otherwise.

@@ -1,12 +1,11 @@
 //! The closed loop run on the target: the f32 controller (SQP-RTI) against an f32 plant (the
 //! generated two-input RK4 with the torque on the active joint only), from hanging down.
 
-use core::cell::Cell;
 use core::f32::consts::{PI, TAU};
 
-pub use firmware_realtime::{Mpc, QpSolver, N, NU, NX};
+use firmware_realtime::BoardClock;
+pub use firmware_realtime::{Mpc, N, NU, NX};
 use mpc_runtime::controller::Forecasts;
-use mpc_runtime::nlp::Clock;
 use mpc_runtime::Real;
 use pendulum_controller::{Actuation, ControlStatus, ControllerOptions, Estimator, SolverType};
 
@@ -60,57 +59,6 @@ impl Samples {
             series.clear();
         }
         self.after_jump.clear();
-    }
-}
-
-/// The controller's clock for its time budget: the board's counter, in microseconds of the
-/// board (see `board::COUNTS_PER_US`), extended to 64 bits.
-pub struct BoardClock {
-    last: Cell<u32>,
-    /// Whole microseconds so far.
-    us: Cell<u64>,
-    /// Counts so far not yet a whole microsecond (below `board::COUNTS_PER_US`).
-    rem: Cell<u32>,
-}
-
-/// `board::COUNTS_PER_US` as a 32-bit divisor: the clock divides in 32 bits (one `udiv`; a
-/// 64-bit division is a library call of about 40 instructions on the Cortex-M4).
-const COUNTS_PER_US_U32: u32 = {
-    assert!(board::COUNTS_PER_US <= u32::MAX as u64);
-    board::COUNTS_PER_US as u32
-};
-
-impl BoardClock {
-    /// A clock starting now.
-    pub fn new() -> Self {
-        Self {
-            last: Cell::new(board::ticks()),
-            us: Cell::new(0),
-            rem: Cell::new(0),
-        }
-    }
-}
-
-impl Clock for BoardClock {
-    fn micros(&self) -> u64 {
-        let now = board::ticks();
-        let delta = now.wrapping_sub(self.last.get());
-        self.last.set(now);
-        // The whole microseconds of all counts so far, `floor(total / COUNTS_PER_US)`, kept as
-        // microseconds and a remainder.
-        let counts = u64::from(self.rem.get()) + u64::from(board::to_count(delta));
-        let (us, rem) = match u32::try_from(counts) {
-            Ok(c) => (u64::from(c / COUNTS_PER_US_U32), c % COUNTS_PER_US_U32),
-            // (Over 25 s of cycles since the last reading.)
-            Err(_) => (
-                counts / board::COUNTS_PER_US,
-                (counts % board::COUNTS_PER_US) as u32,
-            ),
-        };
-        self.rem.set(rem);
-        let total = self.us.get() + us;
-        self.us.set(total);
-        total
     }
 }
 
