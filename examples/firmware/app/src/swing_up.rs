@@ -1,31 +1,18 @@
 //! The closed loop run on the target: the f32 controller (SQP-RTI) against an f32 plant (the
 //! generated two-input RK4 with the torque on the active joint only), from hanging down.
 
-use core::cell::Cell;
 use core::f32::consts::{PI, TAU};
 
+use firmware_realtime::BoardClock;
+pub use firmware_realtime::{Mpc, N, NU, NX};
 use mpc_runtime::controller::Forecasts;
-use mpc_runtime::nlp::Clock;
-use mpc_runtime::qp::CondensingActiveSet;
-use mpc_runtime::{OcpModel, Real};
-use pendulum_controller::{
-    Actuation, ControlStatus, Controller, ControllerOptions, Estimator, SolverType,
-};
+use mpc_runtime::Real;
+use pendulum_controller::{Actuation, ControlStatus, ControllerOptions, Estimator, SolverType};
 
 use crate::board;
 use crate::fixed::Fixed;
 use crate::stats::{Exact, Series};
 
-/// Shooting intervals of the horizon.
-pub const N: usize = 20;
-/// Inputs of the single-input models.
-pub const NU: usize = 1;
-/// States.
-pub const NX: usize = 4;
-/// Dense variables of the condensed QP: the `N * NU` inputs only. Soft velocity bounds would
-/// add one slack per bound row (two velocities at nodes `1..=N`: `NZ = 60`), which makes the QP
-/// solver's storage 84 KB instead of 17 KB; the firmware uses hard velocity bounds instead.
-pub const NZ: usize = N * NU;
 /// Plant and control step, s (RealAIGym's simulator step; one control per step: 500 Hz).
 pub const DT: f32 = 0.002;
 /// Simulated time per robot, s: the robustness benchmark's run, whose final state is judged
@@ -35,11 +22,6 @@ pub const DURATION: f32 = 10.0;
 /// Plant steps per run.
 pub const STEPS: usize = 5000;
 const _: () = assert!((STEPS as f32 * DT - DURATION) * (STEPS as f32 * DT - DURATION) < 1e-12);
-
-/// The QP solver: full condensing and the dense dual active-set method.
-pub type QpSolver = CondensingActiveSet<f32, NX, NU, N, NZ>;
-/// The controller of one robot.
-pub type Mpc<M> = Controller<f32, M, QpSolver, NU, N>;
 
 /// Steps between trace lines (0.5 s).
 const TRACE_EVERY: usize = 250;
@@ -80,57 +62,6 @@ impl Samples {
     }
 }
 
-/// The controller's clock for its time budget: the board's counter, in microseconds of the
-/// board (see `board::COUNTS_PER_US`), extended to 64 bits.
-pub struct BoardClock {
-    last: Cell<u32>,
-    /// Whole microseconds so far.
-    us: Cell<u64>,
-    /// Counts so far not yet a whole microsecond (below `board::COUNTS_PER_US`).
-    rem: Cell<u32>,
-}
-
-/// `board::COUNTS_PER_US` as a 32-bit divisor: the clock divides in 32 bits (one `udiv`; a
-/// 64-bit division is a library call of about 40 instructions on the Cortex-M4).
-const COUNTS_PER_US_U32: u32 = {
-    assert!(board::COUNTS_PER_US <= u32::MAX as u64);
-    board::COUNTS_PER_US as u32
-};
-
-impl BoardClock {
-    /// A clock starting now.
-    pub fn new() -> Self {
-        Self {
-            last: Cell::new(board::ticks()),
-            us: Cell::new(0),
-            rem: Cell::new(0),
-        }
-    }
-}
-
-impl Clock for BoardClock {
-    fn micros(&self) -> u64 {
-        let now = board::ticks();
-        let delta = now.wrapping_sub(self.last.get());
-        self.last.set(now);
-        // The whole microseconds of all counts so far, `floor(total / COUNTS_PER_US)`, kept as
-        // microseconds and a remainder.
-        let counts = u64::from(self.rem.get()) + u64::from(board::to_count(delta));
-        let (us, rem) = match u32::try_from(counts) {
-            Ok(c) => (u64::from(c / COUNTS_PER_US_U32), c % COUNTS_PER_US_U32),
-            // (Over 25 s of cycles since the last reading.)
-            Err(_) => (
-                counts / board::COUNTS_PER_US,
-                (counts % board::COUNTS_PER_US) as u32,
-            ),
-        };
-        self.rem.set(rem);
-        let total = self.us.get() + us;
-        self.us.set(total);
-        total
-    }
-}
-
 /// What one run measured.
 pub struct RunResult {
     /// Final state.
@@ -153,8 +84,8 @@ pub struct RunResult {
 /// (a control call longer than `budget` counts is counted as over it). `plant` advances the
 /// plant by [`DT`] under the two joint torques; `passive` is the passive joint's index.
 #[inline(never)]
-pub fn run<M: OcpModel<f32, NX, NU>>(
-    mpc: &mut Mpc<M>,
+pub fn run(
+    mpc: &mut Mpc,
     x0: [f32; NX],
     mut plant: impl FnMut(&[f32; NX], &[f32; 2]) -> [f32; NX],
     passive: usize,
@@ -173,9 +104,9 @@ pub fn run<M: OcpModel<f32, NX, NU>>(
         let t = step as f32 * DT;
         board::debug_pin(true);
         let t0 = board::ticks();
-        let tau = mpc.control(&x, t, &clock);
+        let tau = firmware_realtime::control(mpc, &x, t, &clock);
         let t1 = board::ticks();
-        mpc.prepare(&clock);
+        firmware_realtime::prepare(mpc, &clock);
         let t2 = board::ticks();
         board::debug_pin(false);
         samples
@@ -241,8 +172,8 @@ const STEPS_AFTER_JUMP: usize = 25;
 /// loop; counts the first control call after each jump into `samples.after_jump` (over
 /// `budget` counted) and the later calls into the ordinary series. Returns the time reached.
 #[inline(never)]
-pub fn jumps<M: OcpModel<f32, NX, NU>>(
-    mpc: &mut Mpc<M>,
+pub fn jumps(
+    mpc: &mut Mpc,
     t_end: f32,
     mut plant: impl FnMut(&[f32; NX], &[f32; 2]) -> [f32; NX],
     budget: u32,
@@ -255,9 +186,9 @@ pub fn jumps<M: OcpModel<f32, NX, NU>>(
         let mut x = jump;
         for step in 0..STEPS_AFTER_JUMP {
             let t0 = board::ticks();
-            let tau = mpc.control(&x, t, &clock);
+            let tau = firmware_realtime::control(mpc, &x, t, &clock);
             let t1 = board::ticks();
-            mpc.prepare(&clock);
+            firmware_realtime::prepare(mpc, &clock);
             let t2 = board::ticks();
             let count = board::to_count(t1.wrapping_sub(t0));
             if step == 0 {
