@@ -146,7 +146,7 @@ const fn row_start<const NU: usize, const N: usize>(k: usize) -> usize {
 
 /// `srow[k] = A_k srow[k - 1] + B_k E_k` (`Gamma_{k+1}`; row `c` of `E_k` is the unit vector of
 /// `u_k[c]`): one pass over the positions `row_start(k)..N * NU` that node `k + 1` depends on
-/// (zero elsewhere).
+/// (the positions before are never read).
 fn propagate_rows<T: Real, const NX: usize, const NU: usize, const N: usize, const NZ: usize>(
     a: &[[T; NX]; NX],
     b: &[[T; NU]; NX],
@@ -169,11 +169,8 @@ fn propagate_rows<T: Real, const NX: usize, const NU: usize, const N: usize, con
             }
         }
     }
-    for row in next.iter_mut() {
-        for v in row[..lo].iter_mut() {
-            *v = T::ZERO;
-        }
-    }
+    // (Positions before `lo` are never read: no row of node `k + 1` is used outside
+    // `row_start(k)..nv`, so they are not zeroed.)
     for i in 0..NX {
         for c in 0..NU {
             next[i][pos::<NU, N>(k, c)] = b[i][c];
@@ -779,8 +776,9 @@ impl<
                 let row = pos::<NU, N>(k, r);
                 // Earlier stages j < k: positions lo + NU..nv. Without a cross term (`S_k` row
                 // `r` zero, as in the tracking costs here) its products are skipped: they only
-                // add zeros.
-                if sm[r].iter().any(|v| *v != z) {
+                // add zeros (here and in the gradient's terms below).
+                let cross = k > 0 && sm[r].iter().any(|v| *v != z);
+                if cross {
                     for col in lo + NU..nv {
                         let mut s = z;
                         for m in 0..NX {
@@ -809,7 +807,7 @@ impl<
                     let mut s = if k == 0 { sm[r][col] } else { z };
                     for m in 0..NX {
                         s += bw[r][m] * d.phi[k][m][col];
-                        if k > 0 {
+                        if cross {
                             s += sm[r][m] * d.phi[k - 1][m][col];
                         }
                     }
@@ -818,7 +816,7 @@ impl<
                 let mut s = qp.r_vec[k][r];
                 for m in 0..NX {
                     s += b[m][r] * lam[m];
-                    if k > 0 {
+                    if cross {
                         s += sm[r][m] * d.phi_c[k - 1][m];
                     }
                 }
