@@ -43,6 +43,101 @@ pub(crate) fn substitute_transposed<T: Real, const NZ: usize, const M: usize>(
     }
 }
 
+/// Solves `L x = b` in place on positions `0..x.len()` (at most `NZ`), rounded exactly as
+/// [`forward_solve`](super::dense::forward_solve) rounds it:
+/// `x_i = (b_i - sum_{q < i} L[i][q] x_q) * L[i][i]` with the sum in the order of a dot
+/// product from `q = 0`. [`BLOCK`] rows of `L` at a time: each `x[q]` before the block is
+/// loaded once for the block's four sums, and the loops over `q` have no bounds checks.
+pub(crate) fn forward_solve_blocked<T: Real, const NZ: usize>(l: &[[T; NZ]; NZ], x: &mut [T]) {
+    let n = x.len().min(NZ);
+    let mut i0 = 0;
+    while i0 + BLOCK <= n {
+        let (head, block) = x.split_at_mut(i0);
+        let [r0, r1, r2, r3] = [&l[i0], &l[i0 + 1], &l[i0 + 2], &l[i0 + 3]];
+        let mut s = [T::ZERO; BLOCK];
+        let rows = r0.iter().zip(r1.iter()).zip(r2.iter()).zip(r3.iter());
+        for (xq, (((a0, a1), a2), a3)) in head.iter().zip(rows) {
+            s[0] += *a0 * *xq;
+            s[1] += *a1 * *xq;
+            s[2] += *a2 * *xq;
+            s[3] += *a3 * *xq;
+        }
+        // The diagonal block, its first row first.
+        let x0 = (block[0] - s[0]) * r0[i0];
+        block[0] = x0;
+        s[1] += r1[i0] * x0;
+        s[2] += r2[i0] * x0;
+        s[3] += r3[i0] * x0;
+        let x1 = (block[1] - s[1]) * r1[i0 + 1];
+        block[1] = x1;
+        s[2] += r2[i0 + 1] * x1;
+        s[3] += r3[i0 + 1] * x1;
+        let x2 = (block[2] - s[2]) * r2[i0 + 2];
+        block[2] = x2;
+        s[3] += r3[i0 + 2] * x2;
+        block[3] = (block[3] - s[3]) * r3[i0 + 3];
+        i0 += BLOCK;
+    }
+    for i in i0..n {
+        let (head, rest) = x.split_at_mut(i);
+        let row = &l[i];
+        let mut s = T::ZERO;
+        for (xq, lq) in head.iter().zip(row.iter()) {
+            s += *lq * *xq;
+        }
+        rest[0] = (rest[0] - s) * row[i];
+    }
+}
+
+/// Solves `L' x = b` in place on positions `0..x.len()` (at most `NZ`), rounded exactly as
+/// [`backward_solve_transposed`](super::dense::backward_solve_transposed) rounds it: each
+/// `x[k]` has the products `L[i][k] x_i` subtracted in turn for `i` from the last row down.
+/// [`BLOCK`] rows of `L` at a time: each `x[k]` below the block is loaded and stored once for
+/// the block's four products, and the loops over `k` have no bounds checks.
+pub(crate) fn backward_solve_blocked<T: Real, const NZ: usize>(l: &[[T; NZ]; NZ], x: &mut [T]) {
+    let mut i = x.len().min(NZ);
+    while i >= BLOCK {
+        let i0 = i - BLOCK;
+        let (head, block) = x.split_at_mut(i0);
+        let [r0, r1, r2, r3] = [&l[i0], &l[i0 + 1], &l[i0 + 2], &l[i0 + 3]];
+        // The diagonal block, its last row first.
+        let x3 = block[3] * r3[i0 + 3];
+        block[3] = x3;
+        block[2] -= r3[i0 + 2] * x3;
+        block[1] -= r3[i0 + 1] * x3;
+        block[0] -= r3[i0] * x3;
+        let x2 = block[2] * r2[i0 + 2];
+        block[2] = x2;
+        block[1] -= r2[i0 + 1] * x2;
+        block[0] -= r2[i0] * x2;
+        let x1 = block[1] * r1[i0 + 1];
+        block[1] = x1;
+        block[0] -= r1[i0] * x1;
+        let x0 = block[0] * r0[i0];
+        block[0] = x0;
+        let rows = r3.iter().zip(r2.iter()).zip(r1.iter()).zip(r0.iter());
+        for (xk, (((a3, a2), a1), a0)) in head.iter_mut().zip(rows) {
+            let mut s = *xk;
+            s -= *a3 * x3;
+            s -= *a2 * x2;
+            s -= *a1 * x1;
+            s -= *a0 * x0;
+            *xk = s;
+        }
+        i = i0;
+    }
+    while i > 0 {
+        i -= 1;
+        let (head, rest) = x.split_at_mut(i);
+        let row = &l[i];
+        let xi = rest[0] * row[i];
+        rest[0] = xi;
+        for (xk, lk) in head.iter_mut().zip(row.iter()) {
+            *xk -= *lk * xi;
+        }
+    }
+}
+
 /// Calls `f` with the block widths that cover `0..count`: `(start, width)` for widths of
 /// [`BLOCK`], then 1, so that each width is a compile-time constant of its caller (two widths
 /// only: each is a copy of the kernels in flash).
@@ -365,6 +460,28 @@ mod tests {
                 for j in 0..3 {
                     assert_eq!(got[j].to_bits(), want[j].to_bits(), "{n} {j}");
                 }
+            }
+        }
+    }
+
+    /// The blocked triangular solves against the one-row loops of `dense`, bit for bit, for
+    /// every length (every mix of blocks and single rows).
+    #[test]
+    fn blocked_solves_match_the_dense_ones_bit_for_bit() {
+        use crate::qp::dense::{backward_solve_transposed, forward_solve};
+        for n in 0..=NZ {
+            let mut l = spd(n.max(1));
+            assert!(cholesky(l.as_flattened_mut(), n.max(1), NZ));
+            let b: [f64; NZ] = core::array::from_fn(|i| (i as f64 * 0.53 - 1.1).sin());
+            let (mut fwd, mut fwd_ref) = (b, b);
+            forward_solve_blocked(&l, &mut fwd[..n]);
+            forward_solve(l.as_flattened(), n, NZ, &mut fwd_ref[..n]);
+            let (mut bwd, mut bwd_ref) = (b, b);
+            backward_solve_blocked(&l, &mut bwd[..n]);
+            backward_solve_transposed(l.as_flattened(), n, NZ, &mut bwd_ref[..n]);
+            for i in 0..NZ {
+                assert_eq!(fwd[i].to_bits(), fwd_ref[i].to_bits(), "forward {n} {i}");
+                assert_eq!(bwd[i].to_bits(), bwd_ref[i].to_bits(), "backward {n} {i}");
             }
         }
     }

@@ -88,10 +88,14 @@
 //!   iterate (no answer) and nothing else is expanded.
 //!
 //! On the Cortex-M4F (`examples/firmware`, QEMU instruction counts, f32, N = 20, NX = 4, NU = 1,
-//! 2026-12-21) a warm feedback of zero iterations from a working set of 7 rows takes 16 156
-//! instructions (`solver.feedback`, with `pi`; 44 500 before the feedback judged rows on the
-//! primal trajectory), and the controller's RTI feedback call 12 287 (median of the seed
-//! presets' closed loops; 37 900 before that, 15 615 before its copies went).
+//! 2026-12-21, session 8) a warm feedback of zero iterations from a working set of 7 rows takes
+//! 13 911 instructions (`solver.feedback`, with `pi`; 15 887 before the blocked triangular
+//! solves with the working set's factor and with `L'`, 44 500 before the feedback judged rows
+//! on the primal trajectory), a cold one of 65 iterations on the robot model's QP 856 887
+//! (1 087 088 before: the blocked solves, the branch-free violation check, the partial
+//! refactorisation after a row leaves), and the controller's RTI feedback call 9 983 (median of
+//! the seed presets' closed loops; 12 031 before, 37 900 before the primal check, 15 615 before
+//! its copies went).
 //!
 //! [`OcpQpSolver::feedback_until`] asks its caller before each iteration (a deadline) and stops
 //! with [`QpStatus::Timeout`]: a dual iterate violates rows, so it is no answer, but the working
@@ -101,10 +105,11 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::blocked::{
-    cholesky_blocked, inverse_blocked, solve_row, solve_rows_blocked, substitute_transposed,
+    backward_solve_blocked, cholesky_blocked, forward_solve_blocked, inverse_blocked, solve_row,
+    solve_rows_blocked, substitute_transposed,
 };
 use super::common::{check_data, expand_pi, node_bounds, simulate};
-use super::dense::{all_finite, axpy, backward_solve_transposed, dot, forward_solve};
+use super::dense::{all_finite, axpy, dot};
 use super::{OcpQp, OcpQpSolution, OcpQpSolver, QpSettings, QpStatus};
 use crate::real::Real;
 
@@ -424,8 +429,19 @@ impl<
     }
 
     fn dot_entries(&self, a: Entry, b: Entry) -> T {
-        let (va, la, sa) = self.row(a);
-        let (vb, lb, sb) = self.row(b);
+        self.dot_rows(a, self.row(a), b, self.row(b))
+    }
+
+    /// [`Self::dot_entries`] of rows already looked up ([`Self::row`]).
+    #[inline(always)]
+    fn dot_rows(
+        &self,
+        a: Entry,
+        ra: (&[T], usize, usize),
+        b: Entry,
+        rb: (&[T], usize, usize),
+    ) -> T {
+        let ((va, la, sa), (vb, lb, sb)) = (ra, rb);
         let lo = la.max(lb);
         let hi = (la + va.len()).min(lb + vb.len());
         let mut d = if hi > lo {
@@ -589,10 +605,14 @@ impl<
         }
     }
 
-    /// Refactors rows `from..nw` of the working-set Cholesky factor from the Gram matrix.
+    /// Refactors rows `from..nw` of the working-set Cholesky factor from the Gram matrix, in
+    /// their columns `from..`: the columns before `from` depend only on the Gram matrix's
+    /// entries there and on the rows before `from`, so the caller keeps them (a mode switch
+    /// changes only the diagonal at `from`; [`Self::remove`] moves them up with their rows),
+    /// and they hold the values a refactorisation would give, bit for bit.
     fn refactor_from(&mut self, from: usize) -> bool {
         for i in from..self.nw {
-            for j in 0..=i {
+            for j in from..=i {
                 let s = self.gram[i][j] - dot(&self.lw[i][..j], &self.lw[j][..j]);
                 if i == j {
                     if s <= T::ZERO || !s.is_finite() {
@@ -625,6 +645,11 @@ impl<
             for c in j..i + 1 {
                 self.gram[i][c] = self.gram[i][c + 1];
             }
+        }
+        // The factor's columns before `j` move up with their rows (see `refactor_from`).
+        for i in j..nw - 1 {
+            let (upper, lower) = self.lw.split_at_mut(i + 1);
+            upper[i][..j].copy_from_slice(&lower[0][..j]);
         }
         self.nw = nw - 1;
         self.refactor_from(j)
@@ -850,8 +875,7 @@ impl<
             return Err(QpStatus::NumericalFailure);
         }
         inverse_blocked(&d.l, &mut d.linv, nv);
-        let lf = d.l.as_flattened();
-        forward_solve(lf, nv, NZ, &mut d.f0[..nv]);
+        forward_solve_blocked(&d.l, &mut d.f0[..nv]);
         substitute_transposed(&d.l, &mut d.fx, nv);
         // General rows (from the raw Gamma_k = srow[k - 1], before its L^{-1} below).
         let mut ns = 0;
@@ -965,7 +989,7 @@ impl<
         for r in 0..nv {
             v[r] = w.y[r] - w.f[r];
         }
-        backward_solve_transposed(d.l.as_flattened(), nv, NZ, &mut v[..nv]);
+        backward_solve_blocked(&d.l, &mut v[..nv]);
         for k in 0..N {
             for c in 0..NU {
                 sol.u[k][c] = v[pos::<NU, N>(k, c)];
@@ -991,32 +1015,40 @@ impl<
         let mut best = Entry::hard(0, true);
         let mut worst = -T::INFINITY;
         // Violations of the upper and the lower side of row `id`, kept if the worst so far.
+        // (A new worst is rare after the first rows: one test on the common path, the
+        // update out of it.)
         let mut judge = |val: T, ub: T, lb: T, id: usize| {
             let vu = val - ub;
             let vl = lb - val;
-            if vu > worst {
-                worst = vu;
-                best = Entry::hard(id, true);
-            }
-            if vl > worst {
-                worst = vl;
-                best = Entry::hard(id, false);
+            if vu > worst || vl > worst {
+                core::hint::cold_path();
+                if vu > worst {
+                    worst = vu;
+                    best = Entry::hard(id, true);
+                }
+                if vl > worst {
+                    worst = vl;
+                    best = Entry::hard(id, false);
+                }
             }
         };
         for id in 0..nv {
-            if w.in_v[id] {
-                continue;
-            }
             let (k, c) = stage_of::<NU, N>(id);
-            judge(sol.u[k][c], d.bu[id], d.bl[id], id);
+            let out = !w.in_v[id];
+            let ub = if out { d.bu[id] } else { T::INFINITY };
+            let lb = if out { d.bl[id] } else { -T::INFINITY };
+            judge(sol.u[k][c], ub, lb, id);
         }
         for k in 0..N {
             let x = if k + 1 < N { &sol.x[k + 1] } else { &sol.x_n };
+            // (A row without a bound has infinite ones: its violations are -inf or NaN,
+            // never the worst, so `has_row` need not be asked; a row in the working set is
+            // judged with infinite bounds, without a branch.)
             for i in 0..NX {
-                if !d.has_row[k][i] || w.in_s[k][i] {
-                    continue;
-                }
-                judge(x[i], d.sbu[k][i], d.sbl[k][i], NZ + k * NX + i);
+                let out = !w.in_s[k][i];
+                let ub = if out { d.sbu[k][i] } else { T::INFINITY };
+                let lb = if out { d.sbl[k][i] } else { -T::INFINITY };
+                judge(x[i], ub, lb, NZ + k * NX + i);
             }
             for r in 0..NC {
                 if !d.has_g[k][r] || w.in_g[k][r] {
@@ -1044,12 +1076,15 @@ impl<
     /// Returns the Schur complement `d` (the squared new diagonal) and `a_e' a_e`.
     fn project(&mut self, e: Entry) -> (T, T) {
         let nw = self.w.nw;
+        // (The entering row looked up once for all.)
+        let re = self.d.row(e);
         for j in 0..nw {
-            self.w.g[j] = self.d.dot_entries(self.w.ids[j], e);
+            let a = self.w.ids[j];
+            self.w.g[j] = self.d.dot_rows(a, self.d.row(a), e, re);
         }
         let ee = self.d.dot_entries(e, e);
         self.w.r[..nw].copy_from_slice(&self.w.g[..nw]);
-        forward_solve(self.w.lw.as_flattened(), nw, NZ, &mut self.w.r[..nw]);
+        forward_solve_blocked(&self.w.lw, &mut self.w.r[..nw]);
         let dd = ee - dot(&self.w.r[..nw], &self.w.r[..nw]);
         (dd, ee)
     }
@@ -1100,9 +1135,8 @@ impl<
         for j in 0..nw {
             w.lam[j] = -d.bound(w.ids[j], &w.f, &w.x0);
         }
-        let lw = w.lw.as_flattened();
-        forward_solve(lw, nw, NZ, &mut w.lam[..nw]);
-        backward_solve_transposed(lw, nw, NZ, &mut w.lam[..nw]);
+        forward_solve_blocked(&w.lw, &mut w.lam[..nw]);
+        backward_solve_blocked(&w.lw, &mut w.lam[..nw]);
     }
 
     fn recompute_y(&mut self) {
@@ -1260,7 +1294,7 @@ impl<
                 let (dd, ee) = self.project(e);
                 let nw = self.w.nw;
                 self.w.p[..nw].copy_from_slice(&self.w.r[..nw]);
-                backward_solve_transposed(self.w.lw.as_flattened(), nw, NZ, &mut self.w.p[..nw]);
+                backward_solve_blocked(&self.w.lw, &mut self.w.p[..nw]);
                 for v in self.w.z[..n].iter_mut() {
                     *v = T::ZERO;
                 }
@@ -1556,6 +1590,46 @@ mod tests {
             }
         }
         assert!(compared >= 5, "only {compared} rows bounded");
+    }
+
+    /// Removing a working-set row keeps the factor's columns before it (moved up) and
+    /// refactors the rest: the factor a full refactorisation gives, bit for bit, wherever the
+    /// row was; so does a changed diagonal entry (a mode switch).
+    #[test]
+    fn partial_refactorisations_equal_full_ones() {
+        const M: usize = 7;
+        for j in 0..M {
+            let mut w = Work::<f64, 2, 1, 5, 10, 1>::new();
+            w.nw = M;
+            for r in 0..M {
+                w.ids[r] = Entry::hard(r, true);
+                for c in 0..=r {
+                    // A Gram matrix of vectors with entries of mixed signs (positive definite).
+                    let v =
+                        |i: usize, q: usize| ((i * 5 + q * 3) % 7) as f64 - 2.9 + 0.1 * q as f64;
+                    w.gram[r][c] = (0..M).map(|q| v(r, q) * v(c, q)).sum::<f64>()
+                        + if r == c { 0.3 } else { 0.0 };
+                }
+            }
+            assert!(w.refactor_from(0));
+            let mut switched = w.clone();
+            switched.gram[j][j] += 0.7;
+            assert!(switched.refactor_from(j));
+            assert!(w.remove(j));
+            for (partial, n) in [(&mut w, M - 1), (&mut switched, M)] {
+                let mut full = partial.clone();
+                assert!(full.refactor_from(0));
+                for r in 0..n {
+                    for c in 0..=r {
+                        assert_eq!(
+                            partial.lw[r][c].to_bits(),
+                            full.lw[r][c].to_bits(),
+                            "{j} {r} {c}"
+                        );
+                    }
+                }
+            }
+        }
     }
 
     /// The primal-space check judges what the `y`-space rows say: for every row with a finite
