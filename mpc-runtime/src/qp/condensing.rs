@@ -89,13 +89,13 @@
 //!
 //! On the Cortex-M4F (`examples/firmware`, QEMU instruction counts, f32, N = 20, NX = 4, NU = 1,
 //! 2026-12-21, session 8) a warm feedback of zero iterations from a working set of 7 rows takes
-//! 13 911 instructions (`solver.feedback`, with `pi`; 15 887 before the blocked triangular
+//! 13 930 instructions (`solver.feedback`, with `pi`; 15 887 before the blocked triangular
 //! solves with the working set's factor and with `L'`, 44 500 before the feedback judged rows
-//! on the primal trajectory), a cold one of 65 iterations on the robot model's QP 856 887
-//! (1 087 088 before: the blocked solves, the branch-free violation check, the partial
-//! refactorisation after a row leaves), and the controller's RTI feedback call 9 983 (median of
-//! the seed presets' closed loops; 12 031 before, 37 900 before the primal check, 15 615 before
-//! its copies went).
+//! on the primal trajectory), a cold one of 65 iterations on the robot model's QP 802 366
+//! (1 087 088 before the blocked solves, the branch-free violation check, the partial
+//! refactorisation and the kept projection after a row leaves), and the controller's RTI
+//! feedback call 9 983 (median of the seed presets' closed loops; 12 031 before, 37 900 before
+//! the primal check, 15 615 before its copies went).
 //!
 //! [`OcpQpSolver::feedback_until`] asks its caller before each iteration (a deadline) and stops
 //! with [`QpStatus::Timeout`]: a dual iterate violates rows, so it is no answer, but the working
@@ -1089,6 +1089,25 @@ impl<
         (dd, ee)
     }
 
+    /// [`Self::project`] of the same `e` after working-set position `j` left
+    /// ([`Work::remove`]): the products `A_W a_e` of the other rows are those of the last
+    /// projection (moved up past `j`), and so are the solved entries before `j` (they depend
+    /// only on the factor's rows before `j`, which stay); the entries from `j` on are solved
+    /// afresh. The same values as a full projection, bit for bit.
+    fn project_kept(&mut self, e: Entry, j: usize) -> (T, T) {
+        let w = &mut self.w;
+        let nw = w.nw;
+        w.g.copy_within(j + 1..nw + 1, j);
+        for i in j..nw {
+            let (done, rest) = w.r.split_at_mut(i);
+            let s = w.g[i] - dot(&w.lw[i][..i], done);
+            rest[0] = s * w.lw[i][i];
+        }
+        let ee = self.d.dot_entries(e, e);
+        let dd = ee - dot(&self.w.r[..nw], &self.w.r[..nw]);
+        (dd, ee)
+    }
+
     fn append(&mut self, e: Entry, dd: T, lam: T) {
         let nw = self.w.nw;
         for j in 0..nw {
@@ -1283,6 +1302,8 @@ impl<
             }
             self.d.project_row(e);
             let mut lam_e = T::ZERO;
+            // The working-set position of the row that left in the last step, if one did.
+            let mut left = None;
             loop {
                 iters += 1;
                 if iters > self.settings.max_iterations {
@@ -1291,7 +1312,10 @@ impl<
                 if !more() {
                     return (QpStatus::Timeout, iters - 1);
                 }
-                let (dd, ee) = self.project(e);
+                let (dd, ee) = match left {
+                    Some(j) => self.project_kept(e, j),
+                    None => self.project(e),
+                };
                 let nw = self.w.nw;
                 self.w.p[..nw].copy_from_slice(&self.w.r[..nw]);
                 backward_solve_blocked(&self.w.lw, &mut self.w.p[..nw]);
@@ -1362,9 +1386,16 @@ impl<
                     break;
                 }
                 let ok = match block {
-                    Some(Block::Drop(j)) => self.w.remove(j),
-                    Some(Block::Switch(j)) => self.toggle_mode(j),
+                    Some(Block::Drop(j)) => {
+                        left = Some(j);
+                        self.w.remove(j)
+                    }
+                    Some(Block::Switch(j)) => {
+                        left = None;
+                        self.toggle_mode(j)
+                    }
                     Some(Block::Entering) => {
+                        left = None;
                         e.elastic = true;
                         self.w.y[self.d.slack_of(e)] = lam_e * self.d.inv_sqrt_q;
                         true
@@ -1628,6 +1659,48 @@ mod tests {
                         );
                     }
                 }
+            }
+        }
+    }
+
+    /// After a working-set row leaves, the kept projection of the entering row
+    /// (`project_kept`) is the full one (`project`), bit for bit, wherever the row was.
+    #[test]
+    fn kept_projections_equal_full_ones() {
+        let qp = small_qp();
+        // Two inputs and two state rows (of the 5 dimensions); the entering row another state
+        // row.
+        let rows = [
+            Entry::hard(pos::<1, 5>(0, 0), true),
+            Entry::hard(10 + 2, false),
+            Entry::hard(pos::<1, 5>(3, 0), false),
+            Entry::hard(10 + 2 * 2 + 1, true),
+        ];
+        let entering = Entry::hard(10 + 3 * 2, true);
+        for j in 0..rows.len() {
+            let mut s = CondensingActiveSet::<f64, 2, 1, 5, 10, 1>::new(QpSettings::default());
+            s.warm_start = false;
+            assert!(s.prepare(&qp).is_ok());
+            for e in rows {
+                s.d.project_row(e);
+                let (dd, _) = s.project(e);
+                assert!(dd > 0.0);
+                s.append(e, dd, 0.0);
+            }
+            assert_eq!(s.w.nw, rows.len());
+            s.d.project_row(entering);
+            s.project(entering);
+            let mut full = s.clone();
+            assert!(s.w.remove(j) && full.w.remove(j));
+            let (dd, ee) = s.project_kept(entering, j);
+            let (dd_full, ee_full) = full.project(entering);
+            assert_eq!(
+                (dd.to_bits(), ee.to_bits()),
+                (dd_full.to_bits(), ee_full.to_bits())
+            );
+            for i in 0..s.w.nw {
+                assert_eq!(s.w.g[i].to_bits(), full.w.g[i].to_bits(), "{j} {i}");
+                assert_eq!(s.w.r[i].to_bits(), full.w.r[i].to_bits(), "{j} {i}");
             }
         }
     }
