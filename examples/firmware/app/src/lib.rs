@@ -12,6 +12,9 @@
 mod board;
 mod fixed;
 mod memory;
+// The breakdown is a QEMU measurement: a board image flashed on a robot carries its loop only
+// (the one-robot board images' flash, README "Flash and RAM").
+#[cfg(feature = "qemu")]
 mod profile;
 mod stats;
 mod swing_up;
@@ -447,7 +450,10 @@ fn case(_k: usize, _p: [f32; generated::NP], p_real: [f32; generated::NP]) -> Ca
 
 /// What the breakdown of one RTI step runs: the seed's pendubot on model 1.1 (the figures of
 /// earlier reports), or in a board image its own case.
-#[cfg(not(any(feature = "robot-pendubot", feature = "robot-acrobot")))]
+#[cfg(all(
+    feature = "qemu",
+    not(any(feature = "robot-pendubot", feature = "robot-acrobot"))
+))]
 fn profile_case(p: [f32; generated::NP], _p_real: [f32; generated::NP]) -> Case {
     Case::new(
         "profile",
@@ -458,9 +464,27 @@ fn profile_case(p: [f32; generated::NP], _p_real: [f32; generated::NP]) -> Case 
 }
 
 /// What the breakdown of one RTI step runs: in a board image its own case.
-#[cfg(any(feature = "robot-pendubot", feature = "robot-acrobot"))]
+#[cfg(all(
+    feature = "qemu",
+    any(feature = "robot-pendubot", feature = "robot-acrobot")
+))]
 fn profile_case(p: [f32; generated::NP], p_real: [f32; generated::NP]) -> Case {
     case(0, p, p_real)
+}
+
+/// The breakdown of one RTI step, on a controller built for it in the controller's storage
+/// (it borrows that controller's QP solver and OCP).
+#[cfg(feature = "qemu")]
+fn breakdown(p: [f32; generated::NP], p_real: [f32; generated::NP], storage: &mut Storage) {
+    let Case { options, model, .. } = profile_case(p, p_real);
+    let Ok(mpc) = build(options, model, storage.controller) else {
+        unreachable!("the profile's options are a case's")
+    };
+    let def = mpc.mpc().ocp().clone();
+    match mpc.mpc_mut().solver_mut().sqp_mut() {
+        Some(sqp) => profile::run(&mut sqp.qp_solver, &model, &def),
+        None => unreachable!("the profile's options pick SQP-RTI"),
+    }
 }
 
 /// The firmware's program (called by the binary's entry point): the calibration, the closed
@@ -485,16 +509,8 @@ pub fn main() -> ! {
     for k in 0..CASES {
         ok &= robot(case(k, p, p_real), &mut storage);
     }
-    let Case { options, model, .. } = profile_case(p, p_real);
-    // The breakdown borrows the QP solver and the OCP of a controller built for it.
-    let Ok(mpc) = build(options, model, storage.controller) else {
-        unreachable!("the profile's options are a case's")
-    };
-    let def = mpc.mpc().ocp().clone();
-    match mpc.mpc_mut().solver_mut().sqp_mut() {
-        Some(sqp) => profile::run(&mut sqp.qp_solver, &model, &def),
-        None => unreachable!("the profile's options pick SQP-RTI"),
-    }
+    #[cfg(feature = "qemu")]
+    breakdown(p, p_real, &mut storage);
     let sizes = memory::image_sizes();
     let static_ram = sizes.data + sizes.bss;
     out!("== image ==");
