@@ -254,8 +254,10 @@ pub fn acrobot_options() -> ControllerOptions<f32, NU, N> {
 /// firmware runs it, with [`options`]' changes and SQP-RTI in place of the preset's SQP of up to
 /// four iterations: one SQP iteration costs about 340 000 instructions here (linearisation,
 /// condensing and a cold QP), more than the 1.5 ms budget of 252 000 at 168 MHz, so the call
-/// does only the RTI feedback and the preparation follows once the torque is out. The acrobot
-/// runs the preset's EKF, whose step but the state's correction `Controller::prepare` makes
+/// does only the RTI feedback and the preparation follows once the torque is out. The acrobot's
+/// preset damps the steps (`levenberg_marquardt`): its undamped SQP-RTI needed QPs that the
+/// deadline cut (126 unsuccessful solves in 5 000 steps, against 1), and where it cut them
+/// decided whether the swing-up succeeded. The acrobot runs the preset's EKF, whose step but the state's correction `Controller::prepare` makes
 /// (feedback median 13 311 instructions, 29 695 with the whole step in the call). The
 /// pendubot runs without it: this loop (SQP-RTI, hard speed bounds, the plant's steep Coulomb
 /// friction against the model's smoothed one) balances it only while the velocities are exact.
