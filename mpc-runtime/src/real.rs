@@ -342,9 +342,10 @@ mod f32_math {
     ];
 
     /// `atan x`: `|x|` or, beyond 1, `pi / 2 - atan(1 / |x|)`, by one polynomial ([`ATAN`]),
-    /// with the sign of `x`. NaN gives NaN, the infinities `+-pi / 2`. About half the
-    /// instructions of `libm::atanf` (branches over four ranges and table look-ups); the robot
-    /// models' smoothed friction makes 8 calls per RK4 step with sensitivities. Out of line, as
+    /// with the sign of `x`. NaN gives NaN, the infinities `+-pi / 2`. About 13 instructions per
+    /// call fewer than `libm::atanf` (branches over four ranges and table look-ups) on the
+    /// Cortex-M4F: the robot models' smoothed friction makes 8 calls per RK4 step with
+    /// sensitivities, 3 161 -> 3 056 instructions (2026-12-21). Out of line, as
     /// `libm::atanf` was: inlined at each call, it was 6 KB more code for a few instructions.
     #[inline(never)]
     pub fn atan(x: f32) -> f32 {
