@@ -284,12 +284,14 @@ pub struct ControllerSpec {
 pub trait ControllerFactory: Sync {
     /// Build a controller, or say (naming the option) why the spec is invalid.
     fn build(&self, spec: &ControllerSpec) -> Result<Box<dyn Controller>, String>;
-    /// The default configuration of `kind` for `robot` as a TOML document (`--print-config`).
+    /// The default configuration of `kind` for `robot` (with `solver`) as a TOML document
+    /// (`--print-config`).
     fn default_config(
         &self,
         kind: ControllerKind,
         robot: Robot,
         preset: crate::mpc_glue::Preset,
+        solver: Option<SolverChoice>,
     ) -> Result<String, String>;
 }
 
@@ -328,11 +330,12 @@ impl ControllerFactory for StandardFactory {
         kind: ControllerKind,
         robot: Robot,
         preset: crate::mpc_glue::Preset,
+        solver: Option<SolverChoice>,
     ) -> Result<String, String> {
         match kind {
             ControllerKind::Zero => Ok("# the zero controller has no options\n".into()),
             ControllerKind::Pd => toml::to_string(&PdConfig::default()).map_err(|e| e.to_string()),
-            ControllerKind::Mpc => crate::mpc_glue::default_mpc_config(robot, preset),
+            ControllerKind::Mpc => crate::mpc_glue::default_mpc_config(robot, preset, solver),
         }
     }
 }
@@ -378,7 +381,7 @@ mod tests {
         spec.config_toml = Some("kq = 1".into());
         assert!(f.build(&spec).is_err());
         let printed = f
-            .default_config(ControllerKind::Pd, Robot::Acrobot, Default::default())
+            .default_config(ControllerKind::Pd, Robot::Acrobot, Default::default(), None)
             .unwrap();
         spec.config_toml = Some(printed);
         assert!(f.build(&spec).is_ok());

@@ -676,7 +676,7 @@ fn run(cli: Cli) -> Result<(), String> {
             .robot
             .robots()
             .iter()
-            .map(|r| factory.default_config(common.controller, *r, common.preset))
+            .map(|r| factory.default_config(common.controller, *r, common.preset, common.solver))
             .collect::<Result<_, _>>()?;
         if texts.windows(2).any(|w| w[0] != w[1]) {
             return Err(

@@ -133,8 +133,13 @@ where
                 format!("Riccati IPM, block {block_size}")
             }
         };
+        let damping = if o.levenberg_marquardt > 0.0 {
+            format!(", Levenberg-Marquardt {}", o.levenberg_marquardt)
+        } else {
+            String::new()
+        };
         format!(
-            "MPC {solver}, N={SHOOTING_NODES}, T={} s, every {} ms, {qp}{}{}, budget {} ms ({} clock)",
+            "MPC {solver}, N={SHOOTING_NODES}, T={} s, every {} ms, {qp}{damping}{}{}, budget {} ms ({} clock)",
             o.prediction_horizon,
             o.mpc_cycle_dt * 1e3,
             if o.wrap_angle { ", wrap_angle" } else { "" },
@@ -390,26 +395,34 @@ impl PredictionModel {
 /// The config-file key of the prediction model.
 const PREDICTION_MODEL_KEY: &str = "prediction_model";
 
-/// The options of `preset` for `robot`.
-pub fn preset_options(robot: Robot, preset: Preset) -> Options1 {
-    match (robot, preset) {
-        (Robot::Acrobot, Preset::Tuned) => Options1::tuned_acrobot(),
-        (Robot::Pendubot, Preset::Tuned) => Options1::tuned_pendubot(),
-        (Robot::Acrobot, Preset::Seed) => Options1::acrobot(),
-        (Robot::Pendubot, Preset::Seed) => Options1::pendubot(),
-        (Robot::Acrobot, Preset::Hardware) => Options1::hardware_acrobot(),
-        (Robot::Pendubot, Preset::Hardware) => Options1::hardware_pendubot(),
+/// The options of `preset` for `robot`. With `solver`, the preset made for it where there is one (the tuned acrobot's SQP-RTI,
+/// [`Options1::tuned_acrobot_rti`]), else the preset with that solver.
+pub fn preset_options(robot: Robot, preset: Preset, solver: Option<SolverChoice>) -> Options1 {
+    let mut o = match (robot, preset, solver) {
+        (Robot::Acrobot, Preset::Tuned, Some(SolverChoice::SqpRti)) => {
+            Options1::tuned_acrobot_rti()
+        }
+        (Robot::Acrobot, Preset::Tuned, _) => Options1::tuned_acrobot(),
+        (Robot::Pendubot, Preset::Tuned, _) => Options1::tuned_pendubot(),
+        (Robot::Acrobot, Preset::Seed, _) => Options1::acrobot(),
+        (Robot::Pendubot, Preset::Seed, _) => Options1::pendubot(),
+        (Robot::Acrobot, Preset::Hardware, _) => Options1::hardware_acrobot(),
+        (Robot::Pendubot, Preset::Hardware, _) => Options1::hardware_pendubot(),
+    };
+    if let Some(solver) = solver {
+        o.solver_type = solver_type(solver);
     }
+    o
 }
 
 /// The default options of a robot: the tuned preset.
 pub fn preset(robot: Robot) -> Options1 {
-    preset_options(robot, Preset::Tuned)
+    preset_options(robot, Preset::Tuned, None)
 }
 
 /// The solver a run uses: `choice` if given, else the preset's.
 pub fn solver_used(robot: Robot, preset: Preset, choice: Option<SolverChoice>) -> SolverChoice {
-    choice.unwrap_or(match preset_options(robot, preset).solver_type {
+    choice.unwrap_or(match preset_options(robot, preset, None).solver_type {
         SolverType::Sqp => SolverChoice::Sqp,
         SolverType::SqpRti => SolverChoice::SqpRti,
         SolverType::Ddp => SolverChoice::Ddp,
@@ -427,14 +440,15 @@ fn solver_type(solver: SolverChoice) -> SolverType {
 /// The option naming the actuated joint, which follows from `--robot`.
 const ACTUATION_KEY: &str = "actuation";
 
-/// The options for `robot` with the `--config` TOML text laid over the preset.
+/// The options for `robot` with the `--config` TOML text laid over the preset (for `solver`).
 fn merged_table(
     robot: Robot,
     preset: Preset,
+    solver: Option<SolverChoice>,
     config_toml: Option<&str>,
 ) -> Result<toml::Table, String> {
     let mut table =
-        toml::Table::try_from(preset_options(robot, preset)).map_err(|e| e.to_string())?;
+        toml::Table::try_from(preset_options(robot, preset, solver)).map_err(|e| e.to_string())?;
     table.insert(
         PREDICTION_MODEL_KEY.into(),
         toml::Value::try_from(PredictionModel::of(preset)).map_err(|e| e.to_string())?,
@@ -480,7 +494,7 @@ pub fn build_mpc_with(
     config_toml: Option<&str>,
     clock: BudgetClock,
 ) -> Result<Box<dyn Controller>, String> {
-    let mut table = merged_table(robot, preset, config_toml)?;
+    let mut table = merged_table(robot, preset, solver, config_toml)?;
     let prediction_model: PredictionModel = table
         .remove(PREDICTION_MODEL_KEY)
         .map(|v| v.try_into())
@@ -616,9 +630,13 @@ where
     )?))
 }
 
-/// The MPC preset for `robot` as a TOML document with every option.
-pub fn default_mpc_config(robot: Robot, preset: Preset) -> Result<String, String> {
-    toml::to_string(&merged_table(robot, preset, None)?).map_err(|e| e.to_string())
+/// The MPC preset for `robot` (for `solver`) as a TOML document with every option.
+pub fn default_mpc_config(
+    robot: Robot,
+    preset: Preset,
+    solver: Option<SolverChoice>,
+) -> Result<String, String> {
+    toml::to_string(&merged_table(robot, preset, solver, None)?).map_err(|e| e.to_string())
 }
 
 #[cfg(test)]
@@ -627,8 +645,8 @@ mod tests {
 
     #[test]
     fn printed_config_round_trips_and_partial_configs_overlay_the_preset() {
-        let printed = default_mpc_config(Robot::Pendubot, Preset::Tuned).unwrap();
-        let mut table = merged_table(Robot::Pendubot, Preset::Tuned, Some(&printed)).unwrap();
+        let printed = default_mpc_config(Robot::Pendubot, Preset::Tuned, None).unwrap();
+        let mut table = merged_table(Robot::Pendubot, Preset::Tuned, None, Some(&printed)).unwrap();
         assert_eq!(
             table.remove(PREDICTION_MODEL_KEY).unwrap().as_str(),
             Some("model_1_1")
@@ -638,6 +656,7 @@ mod tests {
         let mut table = merged_table(
             Robot::Acrobot,
             Preset::Tuned,
+            None,
             Some("wrap_angle = true\nmpc_cycle_dt = 0.002"),
         )
         .unwrap();
@@ -646,6 +665,33 @@ mod tests {
         assert!(o.wrap_angle);
         assert_eq!(o.mpc_cycle_dt, 0.002);
         assert_eq!(o.r, Options1::tuned_acrobot().r);
+    }
+
+    #[test]
+    fn the_tuned_acrobot_run_as_sqp_rti_is_damped_and_its_sqp_is_not() {
+        let rti = preset_options(Robot::Acrobot, Preset::Tuned, Some(SolverChoice::SqpRti));
+        assert_eq!(rti, Options1::tuned_acrobot_rti());
+        assert_eq!(rti.solver_type, SolverType::SqpRti);
+        assert!(rti.levenberg_marquardt > 0.0);
+        let sqp = preset_options(Robot::Acrobot, Preset::Tuned, None);
+        assert_eq!(sqp.solver_type, SolverType::Sqp);
+        assert_eq!(sqp.levenberg_marquardt, 0.0);
+        // Another solver is the preset with that solver, nothing else changed.
+        let ddp = preset_options(Robot::Pendubot, Preset::Seed, Some(SolverChoice::Ddp));
+        assert_eq!(
+            ddp,
+            Options1 {
+                solver_type: SolverType::Ddp,
+                ..Options1::pendubot()
+            }
+        );
+        // `--print-config --solver sqp-rti` prints the preset that runs.
+        let printed =
+            default_mpc_config(Robot::Acrobot, Preset::Tuned, Some(SolverChoice::SqpRti)).unwrap();
+        let mut table = merged_table(Robot::Acrobot, Preset::Tuned, None, Some(&printed)).unwrap();
+        table.remove(PREDICTION_MODEL_KEY);
+        let back: Options1 = table.try_into().unwrap();
+        assert_eq!(back, rti);
     }
 
     #[test]

@@ -557,6 +557,25 @@ mod tuned {
     /// the 50 rad/s bound, against 0.8103 / 0.8073 for SQP-RTI); see
     /// [`PENDUBOT_DELAY_COMPENSATION`] and [`PENDUBOT_VELOCITY_MAX`] for the rest.
     pub const PENDUBOT_WRAP_ANGLE: bool = true;
+    /// The pendubot's Levenberg-Marquardt damping (`levenberg_marquardt`) of its SQP-RTI: one
+    /// full Gauss-Newton step per control call, with no line search and an input weight `r` of
+    /// only `1e-5`, jumps between bang-bang plans from call to call; the damping keeps each step
+    /// near the last plan (a proximal term). Measured 2026-12-21, damping 0 / 10 / 20 / 30 / 100:
+    /// competition (seeds 0-9) 0.8066 / **0.8150** / 0.8205 / 0.8198 / 0.8144, (seeds 10-19)
+    /// 0.8002 / **0.8158** / - / 0.8205 / 0.8135; robustness (seed 0, full grid) model
+    /// inaccuracy 169 / **168** / 163 / 164 / - of 210 (80.5 / 80.0 / 77.6 / 78.1 %), overall
+    /// 0.960 / 0.959 / 0.955 / 0.956, the other criteria unchanged. 10 keeps every criterion at
+    /// 80 % or more.
+    pub const PENDUBOT_LEVENBERG_MARQUARDT: f64 = 10.0;
+    /// The acrobot's damping when it runs SQP-RTI
+    /// ([`super::ControllerOptions::tuned_acrobot_rti`]; see [`PENDUBOT_LEVENBERG_MARQUARDT`]
+    /// for why). Measured 2026-12-21, damping 0 / 3 / 10 / 30 / 100: competition (seeds 0-9)
+    /// 0.6331 / 0.6770 / 0.6901 / 0.7143 / **0.7183**, (seeds 10-19) 0.6301 / - / - / 0.7209 /
+    /// **0.7338**; its QPs' active-set iterations (`bench`, seed 0, 28 500 steps) p99 50 / 19 / 8 /
+    /// 5 / **3**, p99.9 94 / 52 / 20 / 10 / **5**. Its full SQP, the tuned preset, stays undamped:
+    /// 0.7508 against 0.7499 / 0.7465 / 0.7445 / 0.7420 (seeds 0-9), the damping only slowing
+    /// its convergence within `nlp_max_iter` and the budget.
+    pub const ACROBOT_RTI_LEVENBERG_MARQUARDT: f64 = 100.0;
     /// The pendubot's soft speed bound, rad/s (`velocity_max` and `velocity_max_final`), with
     /// the embedding cost. Measured 2026-12-21, competition (seeds 0-9 / 10-19): without delay
     /// compensation 30 against 50 rad/s 0.8054 / 0.8093 against 0.8103 / 0.8073 (40 rad/s:
@@ -716,8 +735,9 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// embedding cost (`tuned::PENDUBOT_WRAP_ANGLE`), lighter velocity weights, a heavier
     /// terminal cost, a 50 rad/s soft speed bound (`tuned::PENDUBOT_VELOCITY_MAX`), the EKF
     /// (`tuned::ESTIMATOR`, `docs/estimator.md`), 5 ms of delay compensation
-    /// (`tuned::PENDUBOT_DELAY_COMPENSATION`) and the delay estimated online
-    /// (`tuned::PENDUBOT_DELAY_ESTIMATION`).
+    /// (`tuned::PENDUBOT_DELAY_COMPENSATION`), the delay estimated online
+    /// (`tuned::PENDUBOT_DELAY_ESTIMATION`) and its SQP-RTI steps damped
+    /// (`tuned::PENDUBOT_LEVENBERG_MARQUARDT`).
     pub fn tuned_pendubot() -> Self {
         let mut o = Self::pendubot();
         o.tuned_estimator();
@@ -730,6 +750,17 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         o.velocity_max_final = T::lit(tuned::PENDUBOT_VELOCITY_MAX);
         o.delay_compensation = T::lit(tuned::PENDUBOT_DELAY_COMPENSATION);
         o.delay_estimation = T::lit(tuned::PENDUBOT_DELAY_ESTIMATION);
+        o.levenberg_marquardt = T::lit(tuned::PENDUBOT_LEVENBERG_MARQUARDT);
+        o
+    }
+
+    /// Our acrobot tuning run as SQP-RTI (one Gauss-Newton iteration per call, what `bench`
+    /// times), its full steps damped by `tuned::ACROBOT_RTI_LEVENBERG_MARQUARDT` (competition,
+    /// seeds 0-9: 0.6331 undamped, 0.7183 damped; the tuned preset's full SQP 0.7508).
+    pub fn tuned_acrobot_rti() -> Self {
+        let mut o = Self::tuned_acrobot();
+        o.solver_type = SolverType::SqpRti;
+        o.levenberg_marquardt = T::lit(tuned::ACROBOT_RTI_LEVENBERG_MARQUARDT);
         o
     }
 
@@ -756,7 +787,8 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
     /// `hardware::NLP_MAX_ITER` iterations within the budget (the firmware runs it as SQP-RTI).
     /// Undamped: with the acrobot's `hardware::LEVENBERG_MARQUARDT` its stage scored more
     /// (0.7432 against 0.7362; SQP-RTI 0.7348 against 0.7095) but it no longer came to rest
-    /// upright: it circled about it by 0.1-0.35 rad, on the host and on the firmware.
+    /// upright: it circled about it by 0.1-0.35 rad, on the host and on the firmware (nor does
+    /// it take the tuned preset's `tuned::PENDUBOT_LEVENBERG_MARQUARDT`).
     pub fn hardware_pendubot() -> Self {
         let mut o = Self::hardware(Self::tuned_pendubot());
         // The default noise model: with the tuned presets' the real-system stage scored 0.7340
@@ -769,6 +801,7 @@ impl<T: Real, const NU: usize, const N: usize> ControllerOptions<T, NU, N> {
         o.delay_compensation = T::ZERO;
         o.delay_estimation = T::ZERO;
         o.wrap_angle = false;
+        o.levenberg_marquardt = T::ZERO;
         o
     }
 

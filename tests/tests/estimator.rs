@@ -223,6 +223,21 @@ const DELAY_STEPS: usize = 10;
 /// How exactly the compensated state must match the true one.
 const DELAY_TOLERANCE: f64 = 1e-9;
 
+/// The largest entry of `state - truth`, the angles compared modulo `2 pi` (the controller's
+/// angles are on a branch of its own: `wrap_measurement`).
+fn state_error(state: &[f64; NX], truth: &[f64; NX]) -> f64 {
+    (0..NX)
+        .map(|i| {
+            let e = state[i] - truth[i];
+            if i < 2 {
+                ((e + PI).rem_euclid(2.0 * PI) - PI).abs()
+            } else {
+                e.abs()
+            }
+        })
+        .fold(0.0, f64::max)
+}
+
 /// Model = plant and a pure delay of the whole state: after the delay window has filled, the
 /// state the solver gets equals the true current state to 1e-9, through a swing-up; without
 /// the compensation it is off by far more.
@@ -246,10 +261,8 @@ fn delay_compensation_is_exact_with_the_plant_as_model() {
             let z = history[history.len() - 1 - DELAY_STEPS];
             let tau = c.control(&z, k as f64 * DT, &NoClock);
             if k > DELAY_STEPS {
-                for i in 0..NX {
-                    worst = worst.max((c.solver_state()[i] - x[i]).abs());
-                    worst_raw = worst_raw.max((z[i] - x[i]).abs());
-                }
+                worst = worst.max(state_error(c.solver_state(), &x));
+                worst_raw = worst_raw.max(state_error(&z, &x));
             }
             x = model.discrete(&x, &tau, DT);
             history.push(x);
@@ -304,14 +317,7 @@ fn delay_estimation_finds_a_pure_delay_with_the_plant_as_model() {
                         "{name}, {steps} steps: estimate {} s at {t} s",
                         c.delay()
                     );
-                    for i in 0..NX {
-                        let mut e = c.solver_state()[i] - x[i];
-                        if i < 2 {
-                            // The controller's angles are on a branch of its own.
-                            e = (e + PI).rem_euclid(2.0 * PI) - PI;
-                        }
-                        worst = worst.max(e.abs());
-                    }
+                    worst = worst.max(state_error(c.solver_state(), &x));
                 }
                 x = model.discrete(&x, &tau, DT);
                 history.push(x);
