@@ -583,8 +583,13 @@ where
         let mut best: Option<(T, Trajectory<T, NX, NU, N>, NlpStatus)> = None;
         let guesses = hooks.warm_start_inputs(&self.ocp, x);
         for input in guesses.as_slice() {
-            if best.is_some() && deadline.passed(clock) {
-                // Anytime: the best guess so far is what there is time for.
+            if best.is_some()
+                && (deadline.passed(clock) || !deadline.fits(clock, deadline.forecast()))
+            {
+                // Anytime: the best guess so far is what there is time for. A guess whose
+                // solve could not make one iteration would still cost its roll-out and its
+                // first linearisation, unforecast (on the firmware's 10 ms budget, 87 000
+                // counts per guess, 4 % over it after a solve that the deadline stopped).
                 break;
             }
             let mut guess = Trajectory::constant(x);
@@ -1116,6 +1121,56 @@ mod tests {
         }
         assert!(first_calls[0] > BUDGET_US, "{first_calls:?}");
         assert!(first_calls[1] <= BUDGET_US, "{first_calls:?}");
+    }
+
+    /// The warm start's guesses after the first start only while an iteration still fits: a
+    /// guess started after a solve that the deadline stopped would cost its roll-out and its
+    /// first linearisation past the budget (before, the firmware's first call of the seed
+    /// presets ended 4 % over its 10 ms).
+    #[test]
+    fn the_warm_start_tries_no_guess_it_has_no_time_for() {
+        use crate::nlp::ModelledClock;
+        /// Three constant-input guesses, as the pendulum's controller tries.
+        struct Pushes;
+        impl Hooks<f64, 2, 1, N> for Pushes {
+            fn warm_start_inputs(
+                &self,
+                ocp: &OcpDefinition<f64, 2, 1, N>,
+                _x: &[f64; 2],
+            ) -> WarmStarts<f64, 1> {
+                let mut w = WarmStarts::new();
+                for push in [0.0, 0.5, -0.5] {
+                    assert!(w.push([push * ocp.ubu[0][0]]));
+                }
+                w
+            }
+        }
+        // A few SQP iterations of the first guess on the modelled clock, then the deadline.
+        const BUDGET_US: u64 = 6 * cost::LINEARIZATION_US;
+        let prior = Forecasts {
+            iteration_us: 2 * cost::LINEARIZATION_US,
+            preparation_us: cost::LINEARIZATION_US,
+            feedback_us: cost::QP_SOLVE_US,
+        };
+        let mut solver = sqp();
+        if let Some(s) = solver.sqp_mut() {
+            s.settings.max_solve_time_us = BUDGET_US;
+        }
+        let mut mpc = Mpc::new(
+            settings(0.0, true),
+            Pendulum { g: 9.81 },
+            swing_up(),
+            solver,
+        );
+        mpc.expect_costs(prior);
+        let clock = ModelledClock::default();
+        let u = mpc.step(&[0.0, 0.0], 0.0, false, &clock, &Pushes);
+        assert!(u[0].is_finite());
+        // The first guess's solve was stopped by the deadline before it converged (the budget
+        // binds) ...
+        assert!(mpc.stats().kkt.max() > 1e-8, "{:?}", mpc.stats());
+        // ... and the call kept it.
+        assert!(clock.micros() <= BUDGET_US, "{} us", clock.micros());
     }
 
     #[test]

@@ -41,8 +41,8 @@ const AIM_FEEDBACK: u32 = 15_000;
 const AIM_CODE: usize = 128 * 1024;
 const AIM_STATIC_RAM: usize = 32 * 1024;
 const AIM_STACK: usize = 8 * 1024;
-/// How far past its budget a control call of a hardware run (every one: the first, those after
-/// the jumps) may end, in thousandths of the budget: the work after the QP's last iteration (its
+/// How far past its budget a control call of any run (every one: the first, those after the
+/// jumps) may end, in thousandths of the budget: the work after the QP's last iteration (its
 /// expansion, the fallback or the step, the torques). Measured 2026-12-21: at most 9/1000
 /// (examples/firmware/README.md, "The time budget on the board's clock").
 const OVERRUN_PER_MILLE: u32 = 20;
@@ -182,9 +182,9 @@ fn robot(case: Case, storage: &mut Storage) -> bool {
     let stack_loop = memory::stack_high_water();
     let limits =
         !within_limits || (result.max_angle <= ANGLE_LIMIT && result.max_speed <= SPEED_LIMIT);
-    // The hardware runs' budget is the robot's: every call must keep it.
-    let bounded = budget.saturating_add(budget / 1000 * OVERRUN_PER_MILLE);
-    let bound = within_limits.then_some(bounded);
+    // Every call must keep the budget (the hardware runs' is the robot's; the seed presets'
+    // 10 ms too, their warm starts included).
+    let bound = budget.saturating_add(budget / 1000 * OVERRUN_PER_MILLE);
     report(
         name,
         &result,
@@ -249,8 +249,8 @@ fn qp_settings(options: &ControllerOptions<f32, 1, { swing_up::N }>) -> QpSettin
 struct Budgets {
     /// A control call's (`max_solve_time` on the board's clock).
     call: u32,
-    /// The bound asserted on every control call, if any (the hardware runs).
-    bound: Option<u32>,
+    /// The bound asserted on every control call (the budget and its margin).
+    bound: u32,
 }
 
 /// Prints the figures of one run and checks its success test and budgets.
@@ -302,14 +302,12 @@ fn report(
     );
     // Every control call: the ordinary ones, the first, the first after each jump.
     let max_call = fb.max.max(jump.max);
-    if let Some(bound) = budgets.bound {
-        out!(
-            "every control call (the first and those after the jumps included): max {}, bound {} (the budget + {}/1000)",
-            max_call,
-            bound,
-            OVERRUN_PER_MILLE
-        );
-    }
+    out!(
+        "every control call (the first and those after the jumps included): max {}, bound {} (the budget + {}/1000)",
+        max_call,
+        budgets.bound,
+        OVERRUN_PER_MILLE
+    );
     out!(
         "prepare   median {} max {} {} (steps >= 1: max {})",
         prep.median,
@@ -351,7 +349,7 @@ fn report(
         ("stack <= 32 KiB", stack.max(stack_build) <= BUDGET_STACK),
         (
             "every control call within the budget and its margin",
-            budgets.bound.is_none_or(|b| max_call <= b),
+            max_call <= budgets.bound,
         ),
     ];
     let mut ok = true;
