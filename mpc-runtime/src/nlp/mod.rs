@@ -434,11 +434,13 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize, const NC: usize>
 /// True when every entry is finite and non-negative (weights), or positive if `positive` (time
 /// steps). Without short-circuiting; out of line like [`all_finite`]: one loop for every length
 /// (a helper called once is specialised to its caller's length and unrolled).
+/// (`0 <= v < inf`, or `0 < v < inf`: two comparisons, false for NaN; `is_finite` and the sign
+/// tests took about 25 integer instructions per entry on the Cortex-M4F.)
 #[inline(never)]
 fn all_finite_nonneg<T: Real>(s: &[T], positive: bool) -> bool {
-    s.iter().fold(true, |ok, &v| {
-        ok & v.is_finite() & (v >= T::ZERO) & (!positive | (v != T::ZERO))
-    })
+    let low = |v: T| if positive { v > T::ZERO } else { v >= T::ZERO };
+    s.iter()
+        .fold(true, |ok, &v| ok & low(v) & (v < T::INFINITY))
 }
 
 /// True when `lo[i] <= hi[i]` for every pair (bounds; infinite ones allowed, `<=` is false for
@@ -503,7 +505,10 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> Trajectory<T, NX
         if !(elapsed > T::ZERO) {
             return;
         }
-        let old = *self;
+        // In place, without a copy of the old trajectory: node `k`'s new time is at least its
+        // old one (`elapsed > 0`, and rounded sums are monotonic), so it reads old nodes
+        // `seg, seg + 1 >= k` only, and no node `>= k` has been overwritten yet.
+        let old = self;
         // Walk the old grid while computing the new node times.
         let mut t_new = elapsed;
         let mut seg = 0usize;
@@ -526,11 +531,11 @@ impl<T: Real, const NX: usize, const NU: usize, const N: usize> Trajectory<T, NX
                 (x, old.u[seg])
             };
             if k < N {
-                self.x[k] = x;
-                self.u[k] = u;
+                old.x[k] = x;
+                old.u[k] = u;
                 t_new += interval[k];
             } else {
-                self.x_n = x;
+                old.x_n = x;
             }
         }
     }
@@ -678,6 +683,39 @@ where
     M: OcpModel<T, NX, NU>,
     T: Real,
 {
+    let cost = linearize_unchecked(model, def, w, levenberg, qp)?;
+    // (`all_finite`: one product and sum per entry, one test per array.)
+    let finite = all_finite(qp.a.as_flattened().as_flattened())
+        && all_finite(qp.b.as_flattened().as_flattened())
+        && all_finite(qp.c.as_flattened())
+        && all_finite(qp.c_mat.as_flattened().as_flattened())
+        && all_finite(qp.d_mat.as_flattened().as_flattened());
+    finite.then_some(cost)
+}
+
+/// [`linearize`] without its test of the dynamics and path-constraint data (`a`, `b`, `c`,
+/// `c_mat`, `d_mat`): `None` only for a non-finite cost (or a model without the path
+/// constraints). For the RTI preparation, whose QP solver's `prepare` tests every entry of the
+/// QP ([`QpStatus::NonFiniteData`](crate::qp::QpStatus::NonFiniteData)) right after: the same
+/// test twice took 1 900 of the Cortex-M4F's instructions per preparation.
+pub(crate) fn linearize_unchecked<
+    M,
+    T,
+    const NX: usize,
+    const NU: usize,
+    const N: usize,
+    const NC: usize,
+>(
+    model: &M,
+    def: &OcpDefinition<T, NX, NU, N, NC>,
+    w: &Trajectory<T, NX, NU, N>,
+    levenberg: T,
+    qp: &mut OcpQp<T, NX, NU, N, NC>,
+) -> Option<T>
+where
+    M: OcpModel<T, NX, NU>,
+    T: Real,
+{
     let mut cost = T::ZERO;
     for k in 0..N {
         let sens = model.discrete_sensitivity(&w.x[k], &w.u[k], def.interval[k]);
@@ -726,23 +764,7 @@ where
     qp.soft_g = def.soft_h;
     qp.soft_linear = def.soft_linear;
     qp.soft_quadratic = def.soft_quadratic;
-    let finite = cost.is_finite()
-        && qp.a.iter().flatten().flatten().all(|v| v.is_finite())
-        && qp.b.iter().flatten().flatten().all(|v| v.is_finite())
-        && qp.c.iter().flatten().all(|v| v.is_finite())
-        && qp
-            .c_mat
-            .as_flattened()
-            .as_flattened()
-            .iter()
-            .all(|v| v.is_finite())
-        && qp
-            .d_mat
-            .as_flattened()
-            .as_flattened()
-            .iter()
-            .all(|v| v.is_finite());
-    finite.then_some(cost)
+    cost.is_finite().then_some(cost)
 }
 
 /// Whether `model` has the `NC` path constraints an `OcpDefinition<.., NC>` asks for (always

@@ -2,7 +2,7 @@
 //! that needs no measurement and a short feedback phase.
 
 use super::sqp::SqpSolver;
-use super::{has_cost_terms, has_path_constraints, linearize, NlpStatus, OcpDefinition};
+use super::{has_cost_terms, has_path_constraints, linearize_unchecked, NlpStatus, OcpDefinition};
 use crate::problem::OcpModel;
 use crate::qp::{OcpQpSolver, QpStatus};
 use crate::real::Real;
@@ -22,7 +22,7 @@ where
         def: &OcpDefinition<T, NX, NU, N, NC>,
         elapsed: T,
     ) -> NlpStatus {
-        self.complete_multipliers();
+        self.drop_pending_multipliers();
         let x = &self.w.x[0];
         if !def.is_valid()
             || !elapsed.is_finite()
@@ -35,7 +35,8 @@ where
         if !self.w.is_finite() {
             return NlpStatus::NanDetected;
         }
-        let Some(cost) = linearize(
+        // The QP's data are tested by the QP solver's `prepare` (below), every entry.
+        let Some(cost) = linearize_unchecked(
             model,
             def,
             &self.w,
@@ -47,6 +48,9 @@ where
         self.stats.cost = cost;
         match self.qp_solver.prepare(&self.qp) {
             Ok(()) => NlpStatus::Success,
+            // A non-finite value of the linearisation (the model's sensitivities or cost
+            // derivatives), as `linearize` reports it to a full SQP iteration.
+            Err(QpStatus::NonFiniteData) => NlpStatus::NanDetected,
             Err(status) => NlpStatus::QpFailure(status),
         }
     }
@@ -65,7 +69,8 @@ where
         for i in 0..NX {
             self.qp.x0[i] = x0[i] - self.w.x[0][i];
         }
-        // The multipliers `pi` are not needed before the next preparation, which fills them.
+        // The multipliers `pi` are left pending: a full SQP iteration started next fills them,
+        // the next preparation drops them (`drop_pending_multipliers`).
         let s = self.step_at();
         let (status, pi_pending) =
             self.qp_solver

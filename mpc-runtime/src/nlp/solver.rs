@@ -365,10 +365,11 @@ mod tests {
         assert_upright(closed_loop(&mut ddp, true, steps));
     }
 
-    /// The RTI feedback leaves the dynamics multipliers of its QP to the next preparation, which
-    /// fills them (from that QP, before linearising anew) as a full QP solve has them.
+    /// The RTI feedback leaves the dynamics multipliers of its QP pending: a full SQP iteration
+    /// started next fills them (from that QP) as a full QP solve has them; the next preparation
+    /// (whose feedback replaces them) sets them to zero instead of filling them.
     #[test]
-    fn the_rti_multipliers_are_filled_by_the_next_preparation() {
+    fn the_rti_multipliers_are_filled_by_a_solve_and_dropped_by_a_preparation() {
         let (model, def) = (Pendulum { g: 9.81 }, swing_up());
         let x = [0.3, 0.1];
         let mut rti = Sqp::new(SqpSettings::default(), Default::default());
@@ -386,12 +387,16 @@ mod tests {
             reference.feedback(&qp, &rti.qp().x0, &mut full),
             QpStatus::Solved
         );
+        let mut solve_next = rti.clone();
+        solve_next.complete_multipliers();
+        assert!(!solve_next.pi_pending);
         assert_eq!(
             rti.prepare(&model, &def, STEP, &NoClock),
             NlpStatus::Success
         );
         assert!(!rti.pi_pending);
-        let worst = rti
+        assert!(rti.lam().pi.iter().flatten().all(|p| *p == 0.0));
+        let worst = solve_next
             .lam()
             .pi
             .iter()

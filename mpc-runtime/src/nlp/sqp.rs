@@ -96,8 +96,9 @@ where
     }
 
     /// The NLP multipliers (dynamics and bounds) at the iterate. After an RTI feedback the
-    /// dynamics multipliers `pi` are filled only by the next preparation or solve (the feedback
-    /// needs none of them: [`OcpQpSolver::feedback_primal_until`]).
+    /// dynamics multipliers `pi` are filled only by a solve that follows it (the feedback needs
+    /// none of them: [`OcpQpSolver::feedback_primal_until`]); the next preparation, whose
+    /// feedback replaces the multipliers, sets them to zero instead.
     pub fn lam(&self) -> &OcpQpSolution<T, NX, NU, N, NC> {
         &self.sols[self.lam_at]
     }
@@ -130,6 +131,19 @@ where
     pub(super) fn complete_multipliers(&mut self) {
         if self.pi_pending {
             self.sols[self.lam_at].fill_pi(&self.qp);
+            self.pi_pending = false;
+        }
+    }
+
+    /// Zeroes `lam.pi` if an RTI feedback left it, instead of filling it: for an RTI
+    /// preparation, which linearises anew (the QP `pi` would come from is then gone) and whose
+    /// feedback replaces the multipliers with its step, so that only a full SQP iteration
+    /// started instead of that feedback could read them (its KKT test and merit penalty; it
+    /// starts from `pi = 0` then, as after a new guess). Filling them took 4 000 of the
+    /// Cortex-M4F's 146 000 instructions of a preparation.
+    pub(super) fn drop_pending_multipliers(&mut self) {
+        if self.pi_pending {
+            self.sols[self.lam_at].pi = [[T::ZERO; NX]; N];
             self.pi_pending = false;
         }
     }

@@ -33,33 +33,45 @@ pub(crate) fn check_data<
         && finite(&qp.q_vec_n)
         && qp.soft_linear.is_finite()
         && qp.soft_quadratic.is_finite()
-        && no_nan(qp.lbu.as_flattened())
-        && no_nan(qp.ubu.as_flattened())
-        && no_nan(qp.lbx.as_flattened())
-        && no_nan(qp.ubx.as_flattened())
-        && no_nan(&qp.lbx_n)
-        && no_nan(&qp.ubx_n)
         && finite(qp.c_mat.as_flattened().as_flattened())
-        && finite(qp.d_mat.as_flattened().as_flattened())
-        && no_nan(qp.lg.as_flattened())
-        && no_nan(qp.ug.as_flattened());
-    if !ok {
+        && finite(qp.d_mat.as_flattened().as_flattened());
+    // The bound pairs in one pass each: a pair is usable when `lb <= ub` (false for a NaN),
+    // `lb < inf` and `ub > -inf`; only when one is not are the bounds searched for a NaN
+    // (the data's finding, reported first) to tell it from an empty pair. Node 0's state
+    // bounds have no pair test (`x0` is fixed), only the NaN test.
+    let from = 1.min(N);
+    let ordered = all_usable(qp.lbu.as_flattened(), qp.ubu.as_flattened())
+        & all_usable(qp.lbx[from..].as_flattened(), qp.ubx[from..].as_flattened())
+        & all_usable(&qp.lbx_n, &qp.ubx_n)
+        & all_usable(qp.lg.as_flattened(), qp.ug.as_flattened());
+    let bounds_no_nan = || {
+        no_nan(qp.lbu.as_flattened())
+            && no_nan(qp.ubu.as_flattened())
+            && no_nan(qp.lbx.as_flattened())
+            && no_nan(qp.ubx.as_flattened())
+            && no_nan(&qp.lbx_n)
+            && no_nan(&qp.ubx_n)
+            && no_nan(qp.lg.as_flattened())
+            && no_nan(qp.ug.as_flattened())
+    };
+    let node0_no_nan =
+        no_nan(qp.lbx[..from].as_flattened()) && no_nan(qp.ubx[..from].as_flattened());
+    if !ok || !node0_no_nan || (!ordered && !bounds_no_nan()) {
         return Err(QpStatus::NonFiniteData);
     }
-    let bad = |lb: &[T], ub: &[T]| {
-        lb.iter()
-            .zip(ub.iter())
-            .any(|(l, u)| *l > *u || *l == T::INFINITY || *u == -T::INFINITY)
-    };
-    let from = 1.min(N);
-    if bad(qp.lbu.as_flattened(), qp.ubu.as_flattened())
-        || bad(qp.lbx[from..].as_flattened(), qp.ubx[from..].as_flattened())
-        || bad(&qp.lbx_n, &qp.ubx_n)
-        || bad(qp.lg.as_flattened(), qp.ug.as_flattened())
-    {
+    if !ordered {
         return Err(QpStatus::Infeasible);
     }
     Ok(())
+}
+
+/// True when every bound pair is usable: `lb <= ub` (false if either is NaN), `lb` not `+inf`
+/// and `ub` not `-inf`. Without short-circuiting; out of line (one loop for every length).
+#[inline(never)]
+fn all_usable<T: Real>(lb: &[T], ub: &[T]) -> bool {
+    lb.iter().zip(ub).fold(true, |ok, (l, u)| {
+        ok & (*l <= *u) & (*l != T::INFINITY) & (*u != -T::INFINITY)
+    })
 }
 
 /// State bounds `(lb, ub)` of node `j` (`1..=N`).

@@ -286,7 +286,9 @@ pub trait OcpQpSolver<
     const NC: usize = 0,
 >
 {
-    /// Factorises and condenses everything of `qp` that does not depend on `qp.x0`.
+    /// Factorises and condenses everything of `qp` that does not depend on `qp.x0`. Data that
+    /// are not finite (a NaN bound included) are refused with [`QpStatus::NonFiniteData`]
+    /// before anything else (the RTI preparation relies on it).
     fn prepare(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) -> Result<(), QpStatus>;
     /// Solves the prepared `qp` (the same data as given to `prepare`) for initial state `x0`.
     /// `sol` may hold a warm start on entry.
