@@ -260,9 +260,23 @@ fn inverse_columns<T: Real, const NZ: usize, const M: usize>(
     }
 }
 
+/// `linv[c]` = column `c` of `L^{-1}` (rows `c..n`; the entries above the diagonal are left as
+/// they are), alone: rounded as [`inverse_blocked`] rounds it among the others (in a block from
+/// `c0 < c` the rows `c0..c` of the column are zero and subtract only zeros from sums that
+/// start at `+0` or `1`, which leaves them as they are).
+pub(crate) fn inverse_column<T: Real, const NZ: usize>(
+    l: &[[T; NZ]; NZ],
+    linv: &mut [[T; NZ]; NZ],
+    c: usize,
+    n: usize,
+) {
+    inverse_columns::<T, NZ, 1>(l, linv, c, n);
+}
+
 /// `linv[c]` = column `c` of `L^{-1}` for `c < n` (rows `c..n`, zero in the rows of its block
 /// above `c`; the other entries above the diagonal are left as they are, zero from
 /// construction).
+#[cfg(test)]
 pub(crate) fn inverse_blocked<T: Real, const NZ: usize>(
     l: &[[T; NZ]; NZ],
     linv: &mut [[T; NZ]; NZ],

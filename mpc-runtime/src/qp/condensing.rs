@@ -105,7 +105,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::blocked::{
-    backward_solve_blocked, cholesky_blocked, forward_solve_blocked, inverse_blocked, solve_row,
+    backward_solve_blocked, cholesky_blocked, forward_solve_blocked, inverse_column, solve_row,
     solve_rows_blocked, substitute_transposed,
 };
 use super::common::{check_data, expand_pi, node_bounds, simulate};
@@ -216,7 +216,8 @@ struct Condensed<
     /// Lower Cholesky factor of the condensed Hessian (the `nv x nv` block; slacks are diagonal),
     /// with the reciprocal diagonal (see [`cholesky`](super::dense::cholesky)).
     l: [[T; NZ]; NZ],
-    /// `linv[i]` is column `i` of `L^{-1}` (nonzero in rows `i..nv`).
+    /// `linv[i]` is column `i` of `L^{-1}` (nonzero in rows `i..nv`) once solved, when input
+    /// row `i` enters a working set ([`Self::project_row`]; `linv[i][i]` is zero before).
     linv: [[T; NZ]; NZ],
     /// `L^{-1} g0`.
     f0: [T; NZ],
@@ -360,11 +361,20 @@ impl<
         }
     }
 
-    /// Solves a bounded state row with `L` (`L^{-1} Gamma_{k+1}[i, :]`) if that is not done yet
-    /// for this preparation: before any use of the row in `y`-space ([`Self::row`],
-    /// [`Self::bound`]), i.e. when it enters or re-enters a working set. Rounded as the rows
-    /// solved together in `prepare` were ([`solve_row`]).
+    /// Solves a bounded state row with `L` (`L^{-1} Gamma_{k+1}[i, :]`), or an input row's
+    /// column of `L^{-1}`, if that is not done yet for this preparation: before any use of the
+    /// row in `y`-space ([`Self::row`], [`Self::bound`]), i.e. when it enters or re-enters a
+    /// working set. Rounded as the rows (columns) solved together in blocks were
+    /// ([`solve_row`], [`inverse_column`]). At rest no row is in a working set, and the
+    /// preparation solves none: the columns of `L^{-1}` took 11 600 of its Cortex-M4F
+    /// instructions, solved all in `prepare`.
     fn project_row(&mut self, e: Entry) {
+        if e.id < self.nv {
+            if self.linv[e.id][e.id] == T::ZERO {
+                inverse_column(&self.l, &mut self.linv, e.id, self.nv);
+            }
+            return;
+        }
         if e.id < NZ {
             return;
         }
@@ -874,7 +884,12 @@ impl<
         if !cholesky_blocked(&mut d.l, nv) {
             return Err(QpStatus::NumericalFailure);
         }
-        inverse_blocked(&d.l, &mut d.linv, nv);
+        // The columns of `L^{-1}` are solved when their input row enters a working set
+        // (`Condensed::project_row`): marked unsolved by a zero diagonal (a solved one holds
+        // `1 / L_cc > 0`).
+        for (c, col) in d.linv.iter_mut().enumerate().take(nv) {
+            col[c] = z;
+        }
         forward_solve_blocked(&d.l, &mut d.f0[..nv]);
         substitute_transposed(&d.l, &mut d.fx, nv);
         // General rows (from the raw Gamma_k = srow[k - 1], before its L^{-1} below).
@@ -1621,6 +1636,16 @@ mod tests {
             }
         }
         assert!(compared >= 5, "only {compared} rows bounded");
+        // The columns of `L^{-1}`, solved on entry, against all of them in blocks.
+        let mut all = s.d.linv;
+        crate::qp::blocked::inverse_blocked(&s.d.l, &mut all, s.d.nv);
+        for c in 0..s.d.nv {
+            assert_eq!(s.d.linv[c][c], 0.0, "column {c} solved before it entered");
+            s.d.project_row(Entry::hard(c, c % 2 == 0));
+            for (a, b) in s.d.linv[c].iter().zip(&all[c]) {
+                assert_eq!(a.to_bits(), b.to_bits(), "column {c}");
+            }
+        }
     }
 
     /// Removing a working-set row keeps the factor's columns before it (moved up) and
