@@ -240,13 +240,6 @@ struct Condensed<
     l_over_q: T,
     /// `soft_linear`: the multiplier at which a soft row switches mode.
     cap: T,
-    /// The bounds of the input rows (`ubu`, `lbu` at position `id` of `v`); their `y`-space
-    /// bounds are formed only for the rows that need them ([`Self::bound`]).
-    bu: [T; NZ],
-    bl: [T; NZ],
-    /// The bounds of the state rows (`ubx`, `lbx` of node `k + 1`).
-    sbu: [[T; NX]; N],
-    sbl: [[T; NX]; N],
     /// `L^{-1} (C_k Gamma_k + D_k E_k)[r, :]`, nonzero in entries `row_start(k)..nv`.
     grow: [[[T; NZ]; NC]; N],
     /// `C_k Phi_k` and `C_k phi_k` (`Phi_0 = I`, `phi_0 = 0`): the offsets of general rows.
@@ -255,9 +248,6 @@ struct Condensed<
     /// Whether general row `(k, r)` has a finite bound, and its slack index or [`NO_SLACK`].
     has_g: [[bool; NC]; N],
     gslack: [[usize; NC]; N],
-    /// The bounds of the general rows (`ug`, `lg`).
-    gbu: [[T; NC]; N],
-    gbl: [[T; NC]; N],
 }
 
 /// A constraint row of the least-distance problem: `id < nv` is an input bound, `nv <= id < NZ`
@@ -338,17 +328,11 @@ impl<
             inv_sqrt_q: z,
             l_over_q: z,
             cap: z,
-            bu: [z; NZ],
-            bl: [z; NZ],
-            sbu: [[z; NX]; N],
-            sbl: [[z; NX]; N],
             grow: [[[z; NZ]; NC]; N],
             gphi: [[[z; NX]; NC]; N],
             gphic: [[z; NC]; N],
             has_g: [[false; NC]; N],
             gslack: [[NO_SLACK; NC]; N],
-            gbu: [[z; NC]; N],
-            gbl: [[z; NC]; N],
         }
     }
 
@@ -485,16 +469,29 @@ impl<
         }
     }
 
-    /// Whether row `e`'s side has a finite bound (independent of `x0`).
-    fn has_bound(&self, e: Entry) -> bool {
-        let (upper, lower) = if e.id < NZ {
-            (self.bu[e.id], self.bl[e.id])
+    /// The primal bounds `(upper, lower)` of row `id` in `qp` (the one prepared: the bounds are
+    /// read there, not copied; a slack's non-negativity row has none but its own, `(0, 0)`).
+    #[inline(always)]
+    fn row_bounds(qp: &OcpQp<T, NX, NU, N, NC>, id: usize) -> (T, T) {
+        if id < N * NU {
+            let (k, c) = stage_of::<NU, N>(id);
+            (qp.ubu[k][c], qp.lbu[k][c])
+        } else if id < NZ {
+            (T::ZERO, T::ZERO)
         } else {
-            match locate::<NX, N, NZ, NC>(e.id) {
-                Located::State(k, i) => (self.sbu[k][i], self.sbl[k][i]),
-                Located::General(k, r) => (self.gbu[k][r], self.gbl[k][r]),
+            match locate::<NX, N, NZ, NC>(id) {
+                Located::State(k, i) => {
+                    let (lb, ub) = node_bounds(qp, k + 1);
+                    (ub[i], lb[i])
+                }
+                Located::General(k, r) => (qp.ug[k][r], qp.lg[k][r]),
             }
-        };
+        }
+    }
+
+    /// Whether row `e`'s side has a finite bound in `qp` (independent of `x0`).
+    fn has_bound(&self, qp: &OcpQp<T, NX, NU, N, NC>, e: Entry) -> bool {
+        let (upper, lower) = Self::row_bounds(qp, e.id);
         if e.upper {
             upper.is_finite()
         } else {
@@ -505,29 +502,27 @@ impl<
     /// The `y`-space bound `b` of row `e` (`m' y <= b`) for `x0` and `f = L^{-1} g(x0)`: the
     /// primal bound moved by the row's offset at `x0` and by `m' f` (infinite for an absent
     /// side).
-    fn bound(&self, e: Entry, f: &[T; NZ], x0: &[T; NX]) -> T {
+    fn bound(&self, qp: &OcpQp<T, NX, NU, N, NC>, e: Entry, f: &[T; NZ], x0: &[T; NX]) -> T {
         let nv = self.nv;
         if nv <= e.id && e.id < NZ {
             return -self.l_over_q;
         }
-        // `(ub, lb, offset, m' f)` of the unsigned row.
-        let (ub, lb, off, mf) = if e.id < NZ {
+        let (ub, lb) = Self::row_bounds(qp, e.id);
+        // `(offset, m' f)` of the unsigned row.
+        let (off, mf) = if e.id < NZ {
             let id = e.id;
-            let mf = dot(&self.linv[id][id..nv], &f[id..nv]);
-            (self.bu[id], self.bl[id], T::ZERO, mf)
+            (T::ZERO, dot(&self.linv[id][id..nv], &f[id..nv]))
         } else {
             match locate::<NX, N, NZ, NC>(e.id) {
                 Located::State(k, i) => {
                     let lo = row_start::<NU, N>(k);
                     let off = dot(&self.phi[k][i], x0) + self.phi_c[k][i];
-                    let mf = dot(&self.srow[k][i][lo..nv], &f[lo..nv]);
-                    (self.sbu[k][i], self.sbl[k][i], off, mf)
+                    (off, dot(&self.srow[k][i][lo..nv], &f[lo..nv]))
                 }
                 Located::General(k, r) => {
                     let lo = row_start::<NU, N>(k);
                     let off = dot(&self.gphi[k][r], x0) + self.gphic[k][r];
-                    let mf = dot(&self.grow[k][r][lo..nv], &f[lo..nv]);
-                    (self.gbu[k][r], self.gbl[k][r], off, mf)
+                    (off, dot(&self.grow[k][r][lo..nv], &f[lo..nv]))
                 }
             }
         };
@@ -959,22 +954,11 @@ impl<
         d.inv_sqrt_q = T::ONE / q.sqrt();
         d.l_over_q = qp.soft_linear / q;
         d.cap = qp.soft_linear;
-        // The bounds (their `y`-space form depends on `x0`: `Condensed::bound`).
-        for k in 0..N {
-            for c in 0..NU {
-                let id = pos::<NU, N>(k, c);
-                d.bu[id] = qp.ubu[k][c];
-                d.bl[id] = qp.lbu[k][c];
-            }
-            let (lb, ub) = node_bounds(qp, k + 1);
-            d.sbu[k] = *ub;
-            d.sbl[k] = *lb;
-            d.gbu[k] = qp.ug[k];
-            d.gbl[k] = qp.lg[k];
-        }
+        // (The bounds are read from `qp` by the feedback, which gets the same QP: their
+        // `y`-space form depends on `x0`, `Condensed::bound`.)
         d.prepared = true;
         if self.warm_start {
-            self.reenter_working_set();
+            self.reenter_working_set(qp);
         } else {
             self.reset_working_set();
         }
@@ -1050,19 +1034,20 @@ impl<
         for id in 0..nv {
             let (k, c) = stage_of::<NU, N>(id);
             let out = !w.in_v[id];
-            let ub = if out { d.bu[id] } else { T::INFINITY };
-            let lb = if out { d.bl[id] } else { -T::INFINITY };
+            let ub = if out { qp.ubu[k][c] } else { T::INFINITY };
+            let lb = if out { qp.lbu[k][c] } else { -T::INFINITY };
             judge(sol.u[k][c], ub, lb, id);
         }
         for k in 0..N {
             let x = if k + 1 < N { &sol.x[k + 1] } else { &sol.x_n };
+            let (sbl, sbu) = node_bounds(qp, k + 1);
             // (A row without a bound has infinite ones: its violations are -inf or NaN,
             // never the worst, so `has_row` need not be asked; a row in the working set is
             // judged with infinite bounds, without a branch.)
             for i in 0..NX {
                 let out = !w.in_s[k][i];
-                let ub = if out { d.sbu[k][i] } else { T::INFINITY };
-                let lb = if out { d.sbl[k][i] } else { -T::INFINITY };
+                let ub = if out { sbu[i] } else { T::INFINITY };
+                let lb = if out { sbl[i] } else { -T::INFINITY };
                 judge(x[i], ub, lb, NZ + k * NX + i);
             }
             for r in 0..NC {
@@ -1070,7 +1055,7 @@ impl<
                     continue;
                 }
                 let val = dot(&qp.c_mat[k][r], &sol.x[k]) + dot(&qp.d_mat[k][r], &sol.u[k]);
-                judge(val, d.gbu[k][r], d.gbl[k][r], NZ + N * NX + k * NC + r);
+                judge(val, qp.ug[k][r], qp.lg[k][r], NZ + N * NX + k * NC + r);
             }
         }
         // Negative slacks of elastic rows (multiplier below `cap`).
@@ -1156,18 +1141,18 @@ impl<
         }
     }
 
-    /// Solves `G_W lam = -b_W` and sets `y = -A_W' lam`.
-    fn resolve_multipliers(&mut self) {
-        self.solve_multipliers();
+    /// Solves `G_W lam = -b_W` (the bounds of `qp`, the QP prepared) and sets `y = -A_W' lam`.
+    fn resolve_multipliers(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) {
+        self.solve_multipliers(qp);
         self.recompute_y();
     }
 
-    /// Solves `G_W lam = -b_W`.
-    fn solve_multipliers(&mut self) {
+    /// Solves `G_W lam = -b_W` (the bounds of `qp`, the QP prepared).
+    fn solve_multipliers(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) {
         let (d, w) = (&self.d, &mut self.w);
         let nw = w.nw;
         for j in 0..nw {
-            w.lam[j] = -d.bound(w.ids[j], &w.f, &w.x0);
+            w.lam[j] = -d.bound(qp, w.ids[j], &w.f, &w.x0);
         }
         forward_solve_blocked(&w.lw, &mut w.lam[..nw]);
         backward_solve_blocked(&w.lw, &mut w.lam[..nw]);
@@ -1211,7 +1196,7 @@ impl<
     /// Re-enters the stored working set for the prepared rows (the end of `prepare`: the rows'
     /// Gram matrix and its factor do not depend on `x0`), with zero multipliers; rows that no
     /// longer exist, lost their bound or became dependent are left out.
-    fn reenter_working_set(&mut self) {
+    fn reenter_working_set(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) {
         let old_n = self.w.nw;
         let old = self.w.ids;
         self.reset_working_set();
@@ -1233,7 +1218,7 @@ impl<
             }
             // The soft flags may have changed since the working set was stored.
             e.elastic = e.elastic && self.d.is_soft(e);
-            if !self.d.has_bound(e) {
+            if !self.d.has_bound(qp, e) {
                 continue;
             }
             self.d.project_row(e);
@@ -1247,10 +1232,10 @@ impl<
     /// Makes the re-entered working set dual feasible for `x0` (multipliers non-negative,
     /// hard soft rows at most `cap`), removing rows or turning hard rows elastic. False if that
     /// fails (the solve then starts cold).
-    fn warm_start_set(&mut self) -> bool {
+    fn warm_start_set(&mut self, qp: &OcpQp<T, NX, NU, N, NC>) -> bool {
         let old_n = self.w.nw;
         for _ in 0..WARM_START_ROUNDS * (old_n + 1) {
-            self.resolve_multipliers();
+            self.resolve_multipliers(qp);
             // First the implicit non-negativity rows with negative multipliers (hard rows past
             // `cap` turn elastic), then the most negative multiplier. (An elastic row below
             // `cap` is dual feasible: its negative slack is a primal violation.)
@@ -1367,7 +1352,7 @@ impl<
                 }
                 let independent = nw < self.space_dimension(e) && dd > dep * ee;
                 let t_f = if independent {
-                    let b = self.d.bound(e, &self.w.f, &self.w.x0);
+                    let b = self.d.bound(qp, e, &self.w.f, &self.w.x0);
                     // (Never negative: the violation was judged on the primal trajectory, and
                     // rounding may leave it a hair apart from the `y`-space one.)
                     let t_f = (self.d.row_dot(e, &self.w.y) - b) / dd;
@@ -1443,7 +1428,7 @@ impl<
         }
         self.embed(x0);
         // (`prepare` re-entered the stored working set; without warm starts it emptied it.)
-        if !self.warm_start_set() {
+        if !self.warm_start_set(qp) {
             self.reset_working_set();
             self.recompute_y();
         }
@@ -1458,7 +1443,7 @@ impl<
         // trajectory of the check is the one of that `y`.
         if status != QpStatus::Solved || iters > 0 {
             if status == QpStatus::Solved {
-                self.resolve_multipliers();
+                self.resolve_multipliers(qp);
             }
             self.primal(qp, sol);
         }
@@ -1770,7 +1755,7 @@ mod tests {
                     }
                     let e = Entry::hard(id, upper);
                     s.d.project_row(e);
-                    let y_space = s.d.row_dot(e, &s.w.y) - s.d.bound(e, &s.w.f, &s.w.x0);
+                    let y_space = s.d.row_dot(e, &s.w.y) - s.d.bound(&qp, e, &s.w.f, &s.w.x0);
                     let primal = if upper { val - bound } else { bound - val };
                     assert!(
                         (y_space - primal).abs() < 1e-12,
