@@ -5,7 +5,7 @@
 #[path = "models/pendulum.rs"]
 mod pendulum;
 
-use mpc_codegen::Builder;
+use mpc_codegen::{Builder, SensitivityForm};
 use pendulum::{model_1_1_folded, model_1_1_unidentified_folded, Actuation, Pendulum};
 
 /// RK4 substeps per shooting interval of the controller modules. One RK4 step per 25 ms interval
@@ -21,6 +21,16 @@ const ROBOT_FRICTION_SLOPE: f64 = 2.0;
 
 /// RK4 substeps per shooting interval of the robot's prediction modules.
 const ROBOT_RK4_SUBSTEPS: usize = 1;
+
+/// How the simulation stage's prediction modules (`*_sim`, `*_sim_identified`) differentiate
+/// their shooting intervals: the stage Jacobians chained, about a quarter fewer operations than
+/// reverse mode through the interval (`docs/measurements.md`, "Model compiler benchmarks"). The
+/// other modules keep the default: the f32 controller test (`tests/tests/f32_vs_f64.rs`) and
+/// the firmware run `acrobot`, `pendubot` and the robot modules, whose closed-loop torques
+/// differ with any change of rounding in the chattering first 0.25 s of a swing-up from rest
+/// (measured: 76 steps of the acrobot's 2 500 more than 1 % of the limit apart, against 41
+/// with reverse mode and 50 allowed), while their f32 sensitivities are as accurate.
+const SIM_SENSITIVITY: SensitivityForm = SensitivityForm::ChainedStages;
 
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
@@ -53,23 +63,27 @@ fn main() {
         .module(model_1_1_folded(
             Pendulum::new(Actuation::Acrobot)
                 .module("acrobot_sim")
-                .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
+                .rk4_substeps(CONTROLLER_RK4_SUBSTEPS)
+                .sensitivity(SIM_SENSITIVITY),
         ))
         .module(model_1_1_folded(
             Pendulum::new(Actuation::Pendubot)
                 .module("pendubot_sim")
-                .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
+                .rk4_substeps(CONTROLLER_RK4_SUBSTEPS)
+                .sensitivity(SIM_SENSITIVITY),
         ))
         // Only the Coulomb friction folded: what the online identification predicts with.
         .module(model_1_1_unidentified_folded(
             Pendulum::new(Actuation::Acrobot)
                 .module("acrobot_sim_identified")
-                .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
+                .rk4_substeps(CONTROLLER_RK4_SUBSTEPS)
+                .sensitivity(SIM_SENSITIVITY),
         ))
         .module(model_1_1_unidentified_folded(
             Pendulum::new(Actuation::Pendubot)
                 .module("pendubot_sim_identified")
-                .rk4_substeps(CONTROLLER_RK4_SUBSTEPS),
+                .rk4_substeps(CONTROLLER_RK4_SUBSTEPS)
+                .sensitivity(SIM_SENSITIVITY),
         ))
         .module(
             Pendulum::new(Actuation::TwoInput)

@@ -74,7 +74,7 @@ use std::path::{Path, PathBuf};
 pub use diff::DiffMode;
 pub use emit::EmittedModule;
 pub use emit::{CodegenError, FunctionModule, OpCount};
-pub use ocp::{Ex, Ocp, OcpModule};
+pub use ocp::{Ex, Ocp, OcpModule, SensitivityForm};
 
 /// One module for [`Builder::module`]: an optimal control problem's model or a set of
 /// user-defined functions.

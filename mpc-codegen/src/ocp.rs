@@ -57,7 +57,7 @@ use crate::emit::{
     FunctionReport, Output,
 };
 use crate::expr::{Graph, Id, Node, Symbol, SymbolKind};
-use crate::integrator::rk4;
+use crate::integrator::{rk4, rk4_sensitivity};
 
 /// Default number of RK4 substeps per shooting interval.
 pub const DEFAULT_RK4_SUBSTEPS: usize = 1;
@@ -436,9 +436,25 @@ impl Ocp {
             spec: self.spec.into_inner(),
             rk4_substeps: DEFAULT_RK4_SUBSTEPS,
             diff_mode: DiffMode::Auto,
+            sensitivity: SensitivityForm::Interval,
             folded: Vec::new(),
         }
     }
+}
+
+/// How `rk4_sensitivity` differentiates the shooting interval ([`OcpModule::sensitivity`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SensitivityForm {
+    /// Through the whole interval in the module's [`DiffMode`] (the default).
+    #[default]
+    Interval,
+    /// The dynamics' Jacobian built once (in the module's [`DiffMode`]), rebuilt at each stage
+    /// state and chained through the RK4 stages
+    /// ([`rk4_sensitivity`](crate::integrator::rk4_sensitivity)): about a quarter fewer
+    /// operations for the double pendulum (`generated/models/pendulum.rs`). The same
+    /// derivatives rounded differently: `x_next` is bit for bit [`Interval`](Self::Interval)'s,
+    /// `A` and `B` agree to rounding.
+    ChainedStages,
 }
 
 /// A finished problem definition and its integrator and differentiation settings; pass it to
@@ -450,6 +466,7 @@ pub struct OcpModule {
     spec: Spec,
     rk4_substeps: usize,
     diff_mode: DiffMode,
+    sensitivity: SensitivityForm,
     /// Parameters folded at build time, `(name, value)` in the order given.
     folded: Vec<(String, f64)>,
 }
@@ -480,6 +497,13 @@ impl OcpModule {
     /// The differentiation mode of the Jacobians (default [`DiffMode::Auto`]).
     pub fn diff_mode(mut self, mode: DiffMode) -> Self {
         self.diff_mode = mode;
+        self
+    }
+
+    /// How `rk4_sensitivity` differentiates the interval (default
+    /// [`SensitivityForm::Interval`]).
+    pub fn sensitivity(mut self, form: SensitivityForm) -> Self {
+        self.sensitivity = form;
         self
     }
 
@@ -559,41 +583,7 @@ impl OcpModule {
     /// Rebuilds `outs` of the definition's graph in `g` (in the definition's order, through the
     /// simplifying constructors), reading the states from `x` and the other symbols from `s`.
     fn import(&self, g: &mut Graph, s: &Symbols, x: &[Id], outs: &[Id]) -> Vec<Id> {
-        let src = &self.graph;
-        let mask = src.reachable(outs);
-        let mut map: Vec<Option<Id>> = vec![None; src.len()];
-        for (i, &m) in mask.iter().enumerate() {
-            if !m {
-                continue;
-            }
-            let c = |a: Id| map[a.index()].expect("children are imported before their parents");
-            let new = match src.node(Id::from_index(i)) {
-                Node::Const(v) => g.constant(v.value()),
-                Node::Sym(Symbol { kind, index }) => match kind {
-                    SymbolKind::State => x[index],
-                    SymbolKind::Input => s.u[index],
-                    SymbolKind::Param => s.p[index],
-                    SymbolKind::TimeStep => s.dt,
-                    SymbolKind::Reference => s.xr[index],
-                    SymbolKind::Weight => s.w[index],
-                },
-                Node::Add(a, b) => g.add(c(a), c(b)),
-                Node::Sub(a, b) => g.sub(c(a), c(b)),
-                Node::Mul(a, b) => g.mul(c(a), c(b)),
-                Node::Div(a, b) => g.div(c(a), c(b)),
-                Node::Neg(a) => g.neg(c(a)),
-                Node::Sin(a) => g.sin(c(a)),
-                Node::Cos(a) => g.cos(c(a)),
-                Node::Atan(a) => g.atan(c(a)),
-                Node::Tanh(a) => g.tanh(c(a)),
-                Node::Sqrt(a) => g.sqrt(c(a)),
-                Node::Powi(a, n) => g.powi(c(a), n),
-            };
-            map[i] = Some(new);
-        }
-        outs.iter()
-            .map(|o| map[o.index()].expect("outputs are imported"))
-            .collect()
+        import_from(&self.graph, g, s, x, outs)
     }
 
     /// A fresh graph with the symbols and `outs` imported at the symbolic state.
@@ -604,7 +594,48 @@ impl OcpModule {
         let o = self.import(&mut g, &s, &x, outs);
         (g, s, o)
     }
+}
 
+/// Rebuilds `outs` of `src` in `g` (in `src`'s order, through the simplifying constructors),
+/// reading the states from `x` and the other symbols from `s`.
+fn import_from(src: &Graph, g: &mut Graph, s: &Symbols, x: &[Id], outs: &[Id]) -> Vec<Id> {
+    let mask = src.reachable(outs);
+    let mut map: Vec<Option<Id>> = vec![None; src.len()];
+    for (i, &m) in mask.iter().enumerate() {
+        if !m {
+            continue;
+        }
+        let c = |a: Id| map[a.index()].expect("children are imported before their parents");
+        let new = match src.node(Id::from_index(i)) {
+            Node::Const(v) => g.constant(v.value()),
+            Node::Sym(Symbol { kind, index }) => match kind {
+                SymbolKind::State => x[index],
+                SymbolKind::Input => s.u[index],
+                SymbolKind::Param => s.p[index],
+                SymbolKind::TimeStep => s.dt,
+                SymbolKind::Reference => s.xr[index],
+                SymbolKind::Weight => s.w[index],
+            },
+            Node::Add(a, b) => g.add(c(a), c(b)),
+            Node::Sub(a, b) => g.sub(c(a), c(b)),
+            Node::Mul(a, b) => g.mul(c(a), c(b)),
+            Node::Div(a, b) => g.div(c(a), c(b)),
+            Node::Neg(a) => g.neg(c(a)),
+            Node::Sin(a) => g.sin(c(a)),
+            Node::Cos(a) => g.cos(c(a)),
+            Node::Atan(a) => g.atan(c(a)),
+            Node::Tanh(a) => g.tanh(c(a)),
+            Node::Sqrt(a) => g.sqrt(c(a)),
+            Node::Powi(a, n) => g.powi(c(a), n),
+        };
+        map[i] = Some(new);
+    }
+    outs.iter()
+        .map(|o| map[o.index()].expect("outputs are imported"))
+        .collect()
+}
+
+impl OcpModule {
     fn check(&self) -> Result<Vec<Id>, CodegenError> {
         let cfg = |m: String| Err(CodegenError::Config(format!("model `{}`: {m}", self.name)));
         check_ident(&self.name)?;
@@ -717,6 +748,49 @@ impl OcpModule {
         all
     }
 
+    /// The graph of one shooting interval with its sensitivities `(x_next, A, B)`, for the
+    /// dynamics `f` of the definition's graph, in the module's [`SensitivityForm`]. Either way
+    /// `x_next` is the same nodes as `rk4`'s.
+    #[allow(clippy::type_complexity)]
+    fn interval_sensitivity(&self, f: &[Id]) -> (Graph, Vec<Id>, Vec<Vec<Id>>, Vec<Vec<Id>>) {
+        let (nx, nu, _) = self.dims();
+        let split = |j: &[Vec<Id>]| -> (Vec<Vec<Id>>, Vec<Vec<Id>>) {
+            (
+                j.iter().map(|r| r[..nx].to_vec()).collect(),
+                j.iter().map(|r| r[nx..].to_vec()).collect(),
+            )
+        };
+        let mut g = Graph::new();
+        let s = self.symbols(&mut g);
+        let (xn, jac) = match self.sensitivity {
+            SensitivityForm::Interval => {
+                let xn = rk4(&mut g, &s.x, s.dt, self.rk4_substeps, &mut |g, x| {
+                    self.import(g, &s, x, f)
+                });
+                let wrt: Vec<Id> = s.x.iter().chain(&s.u).copied().collect();
+                let jac = jacobian(&mut g, &xn, &wrt, self.diff_mode, &xn);
+                (xn, jac)
+            }
+            SensitivityForm::ChainedStages => {
+                // The dynamics with its Jacobian in (a copy of) the definition's graph,
+                // imported at each stage state.
+                let mut dg = self.graph.clone();
+                let mut dwrt = dg.symbols(SymbolKind::State, nx);
+                dwrt.extend(dg.symbols(SymbolKind::Input, nu));
+                let jf = jacobian(&mut dg, f, &dwrt, self.diff_mode, f);
+                let mut both: Vec<Id> = f.to_vec();
+                both.extend(jf.iter().flatten());
+                rk4_sensitivity(&mut g, &s.x, nu, s.dt, self.rk4_substeps, &mut |g, x| {
+                    let v = import_from(&dg, g, &s, x, &both);
+                    let (k, j) = v.split_at(nx);
+                    (k.to_vec(), j.chunks(nx + nu).map(<[Id]>::to_vec).collect())
+                })
+            }
+        };
+        let (a, b) = split(&jac);
+        (g, xn, a, b)
+    }
+
     /// Builds and emits every function; returns the source and the operation counts.
     pub fn emit(&self) -> Result<EmittedModule, CodegenError> {
         let f = self.check()?;
@@ -789,10 +863,7 @@ impl OcpModule {
             },
         )?;
 
-        let mut g = Graph::new();
-        let s = self.symbols(&mut g);
-        let xn = interval(&mut g, &s);
-        let (a, b) = split(&jacobian(&mut g, &xn, &wrt(&s), self.diff_mode, &xn));
+        let (g, xn, a, b) = self.interval_sensitivity(&f);
         push(
             &g,
             Function {

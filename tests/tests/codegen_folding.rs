@@ -145,8 +145,10 @@ fn folded_modules_agree_with_runtime_parameters() {
 }
 
 /// Folding only the Coulomb friction drops terms that are exactly zero (`0 * atan(..)`) and
-/// reorders nothing else: the identified modules' steps and sensitivities are those of the
-/// runtime-parameter modules to the bit (so the identified acrobot's scores are unchanged).
+/// reorders nothing else: the identified modules' steps are those of the runtime-parameter
+/// modules to the bit. Their sensitivities chain the stage Jacobians (`generated/build.rs`),
+/// the runtime-parameter modules' are reverse mode through the interval: the same derivatives,
+/// rounded differently.
 #[test]
 fn identified_modules_match_the_runtime_modules_exactly() {
     let p = identified_model_1_1();
@@ -155,9 +157,10 @@ fn identified_modules_match_the_runtime_modules_exactly() {
             for x in &STATES {
                 let a = $folded::rk4_sensitivity(x, &U, &p, DT);
                 let b = $full::rk4_sensitivity(x, &U, &p, DT);
-                assert_eq!(a.x_next, b.x_next, "{} x_next", stringify!($folded));
-                assert_eq!(a.a, b.a, "{} A", stringify!($folded));
-                assert_eq!(a.b, b.b, "{} B", stringify!($folded));
+                let name = stringify!($folded);
+                assert_eq!(a.x_next, b.x_next, "{name} x_next");
+                close_all(a.a.as_flattened(), b.a.as_flattened(), &format!("{name} A"));
+                close_all(a.b.as_flattened(), b.b.as_flattened(), &format!("{name} B"));
                 assert_eq!($folded::rk4(x, &U, &p, DT), $full::rk4(x, &U, &p, DT));
                 assert_eq!($folded::dynamics(x, &U, &p), $full::dynamics(x, &U, &p));
             }

@@ -5,7 +5,7 @@
 #[path = "../../generated/models/pendulum.rs"]
 mod pendulum;
 
-use mpc_codegen::{CodegenError, DiffMode, Ex, Ocp, OcpModule};
+use mpc_codegen::{CodegenError, DiffMode, Ex, Ocp, OcpModule, SensitivityForm};
 use pendulum::{Actuation, AngleSum, Pendulum, FRICTION_SLOPE};
 
 fn sens_total(m: OcpModule, mode: DiffMode) -> usize {
@@ -31,6 +31,35 @@ fn diff_mode_op_counts() {
         println!("{a:?}: forward {f}, reverse {r}");
         assert!(r < f, "{a:?}: reverse {r} vs forward {f}");
         assert_eq!(auto, f.min(r), "Auto keeps the smaller one");
+    }
+}
+
+/// Chaining the stage Jacobians (`SensitivityForm::ChainedStages`) takes fewer operations than
+/// reverse mode through the interval, with and without model 1.1's folding, and the same
+/// trigonometric calls.
+#[test]
+fn chained_stage_sensitivities_are_smaller() {
+    for a in [Actuation::Acrobot, Actuation::Pendubot, Actuation::TwoInput] {
+        for folded in [false, true] {
+            let m = || {
+                let m = Pendulum::new(a).module("m");
+                if folded {
+                    pendulum::model_1_1_folded(m)
+                } else {
+                    m
+                }
+            };
+            let chained = sens_total(
+                m().sensitivity(SensitivityForm::ChainedStages),
+                DiffMode::Auto,
+            );
+            let reverse = sens_total(m(), DiffMode::Reverse);
+            println!("{a:?}, folded {folded}: chained {chained}, reverse {reverse}");
+            assert!(
+                chained < reverse,
+                "{a:?}: chained {chained} vs reverse {reverse}"
+            );
+        }
     }
 }
 

@@ -9,7 +9,7 @@
 mod pendulum;
 
 use mpc_codegen::emit::HEADER;
-use mpc_codegen::{Builder, CodegenError, DiffMode, OcpModule};
+use mpc_codegen::{Builder, CodegenError, DiffMode, OcpModule, SensitivityForm};
 use pendulum::{
     model_1_1_folded, model_1_1_unidentified_folded, Actuation, AngleSum, Pendulum, FRICTION_SLOPE,
 };
@@ -82,7 +82,12 @@ fn compiled_source_is_the_api_output() {
             "{name} starts with the do-not-edit header"
         );
     }
-    // The `*_sim` modules fold model 1.1's zero friction and motor inertia.
+    // The `*_sim` modules fold model 1.1's zero friction and motor inertia; they and the
+    // `*_sim_identified` modules chain the stage Jacobians (`generated/build.rs`).
+    let sim = |m: OcpModule| {
+        m.rk4_substeps(sub)
+            .sensitivity(SensitivityForm::ChainedStages)
+    };
     for (name, a, src) in [
         (
             "acrobot_sim",
@@ -95,7 +100,7 @@ fn compiled_source_is_the_api_output() {
             generated::source::PENDUBOT_SIM,
         ),
     ] {
-        let m = model_1_1_folded(Pendulum::new(a).module(name).rk4_substeps(sub));
+        let m = model_1_1_folded(sim(Pendulum::new(a).module(name)));
         assert_eq!(emit(m), src, "{name}");
     }
     // The `*_sim_identified` modules fold only its zero Coulomb friction.
@@ -111,7 +116,7 @@ fn compiled_source_is_the_api_output() {
             generated::source::PENDUBOT_SIM_IDENTIFIED,
         ),
     ] {
-        let m = model_1_1_unidentified_folded(Pendulum::new(a).module(name).rk4_substeps(sub));
+        let m = model_1_1_unidentified_folded(sim(Pendulum::new(a).module(name)));
         assert_eq!(emit(m), src, "{name}");
     }
 }
