@@ -32,6 +32,12 @@ const ROBOT_RK4_SUBSTEPS: usize = 1;
 /// with reverse mode and 50 allowed), while their f32 sensitivities are as accurate.
 const SIM_SENSITIVITY: SensitivityForm = SensitivityForm::ChainedStages;
 
+/// Whether the simulation stage's prediction modules emit each state cost term that shares work
+/// with the interval together with it (`OcpModule::fuse_state_costs`: the embedding cost's and
+/// the energy cost's sines and cosines of the angles, once per node instead of twice). The
+/// other modules do not: the firmware, whose flash is short, builds them.
+const SIM_FUSE_STATE_COSTS: bool = true;
+
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
     println!("cargo:rerun-if-changed=models/pendulum.rs");
@@ -64,26 +70,30 @@ fn main() {
             Pendulum::new(Actuation::Acrobot)
                 .module("acrobot_sim")
                 .rk4_substeps(CONTROLLER_RK4_SUBSTEPS)
-                .sensitivity(SIM_SENSITIVITY),
+                .sensitivity(SIM_SENSITIVITY)
+                .fuse_state_costs(SIM_FUSE_STATE_COSTS),
         ))
         .module(model_1_1_folded(
             Pendulum::new(Actuation::Pendubot)
                 .module("pendubot_sim")
                 .rk4_substeps(CONTROLLER_RK4_SUBSTEPS)
-                .sensitivity(SIM_SENSITIVITY),
+                .sensitivity(SIM_SENSITIVITY)
+                .fuse_state_costs(SIM_FUSE_STATE_COSTS),
         ))
         // Only the Coulomb friction folded: what the online identification predicts with.
         .module(model_1_1_unidentified_folded(
             Pendulum::new(Actuation::Acrobot)
                 .module("acrobot_sim_identified")
                 .rk4_substeps(CONTROLLER_RK4_SUBSTEPS)
-                .sensitivity(SIM_SENSITIVITY),
+                .sensitivity(SIM_SENSITIVITY)
+                .fuse_state_costs(SIM_FUSE_STATE_COSTS),
         ))
         .module(model_1_1_unidentified_folded(
             Pendulum::new(Actuation::Pendubot)
                 .module("pendubot_sim_identified")
                 .rk4_substeps(CONTROLLER_RK4_SUBSTEPS)
-                .sensitivity(SIM_SENSITIVITY),
+                .sensitivity(SIM_SENSITIVITY)
+                .fuse_state_costs(SIM_FUSE_STATE_COSTS),
         ))
         .module(
             Pendulum::new(Actuation::TwoInput)

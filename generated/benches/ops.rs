@@ -103,13 +103,14 @@ macro_rules! bench_robot {
 
 fn print_ops(name: &str, counts: &[(&str, OpCount)]) {
     println!("\noperation counts, {name} (RK4 substeps: see RK4_SUBSTEPS)");
+    let w = counts.iter().map(|(f, _)| f.len()).max().unwrap_or(0);
     println!(
-        "{:<22} {:>6} {:>6} {:>5} {:>5} {:>5} {:>5} {:>5} {:>6}",
+        "{:<w$} {:>6} {:>6} {:>5} {:>5} {:>5} {:>5} {:>5} {:>6}",
         "function", "adds", "muls", "divs", "negs", "trig", "sqrt", "powi", "total"
     );
     for (f, o) in counts {
         println!(
-            "{:<22} {:>6} {:>6} {:>5} {:>5} {:>5} {:>5} {:>5} {:>6}",
+            "{:<w$} {:>6} {:>6} {:>5} {:>5} {:>5} {:>5} {:>5} {:>6}",
             f,
             o.adds,
             o.muls,

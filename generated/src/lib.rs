@@ -9,7 +9,9 @@
 //! driven, `B = I`). Each has free functions generic over
 //! `T: mpc_runtime::Real` (`dynamics`, `dynamics_jacobian`, `mass_matrix`, `rk4`,
 //! `rk4_sensitivity`, `energy`, `end_effector`, `state_cost_linear`, `state_cost_embedding`,
-//! `state_cost_energy`), the selectors of those cost terms (`cost_term`, the same in every module:
+//! `state_cost_energy`; the `*_sim` and `*_sim_identified` modules also
+//! `rk4_sensitivity_and_state_cost_embedding` and `_energy`, and chain the stage Jacobians in
+//! `rk4_sensitivity`), the selectors of those cost terms (`cost_term`, the same in every module:
 //! [`cost_term`]), their operation counts (`*_OPS`, `OP_COUNTS`) and a `Model<T>` implementing
 //! `mpc_runtime::OcpModel`.
 #![no_std]

@@ -171,7 +171,74 @@ impl Output {
     pub fn matrix(rows: &[Vec<Id>]) -> Self {
         Output::Array(rows.iter().map(|r| Output::vector(r)).collect())
     }
-    fn ids(&self, out: &mut Vec<Id>) {
+    /// The same shape with its scalars replaced, in [`ids`](Self::ids) order, by `ids`.
+    pub fn with_ids(&self, ids: &[Id]) -> Self {
+        let mut next = ids.iter().copied();
+        let out = self.replaced(&mut next);
+        assert!(
+            next.next().is_none(),
+            "as many ids as the output has scalars"
+        );
+        out
+    }
+
+    fn replaced(&self, next: &mut impl Iterator<Item = Id>) -> Self {
+        let mut one = || next.next().expect("as many ids as the output has scalars");
+        match self {
+            Output::Scalar(_) => Output::Scalar(one()),
+            Output::Array(v) => Output::Array(v.iter().map(|o| o.replaced(next)).collect()),
+            Output::Tuple(v) => Output::Tuple(v.iter().map(|o| o.replaced(next)).collect()),
+            Output::Sensitivity { x_next, a, b } => {
+                let x_next = x_next.iter().map(|_| one()).collect();
+                let a = a
+                    .iter()
+                    .map(|r| r.iter().map(|_| one()).collect())
+                    .collect();
+                let b = b
+                    .iter()
+                    .map(|r| r.iter().map(|_| one()).collect())
+                    .collect();
+                Output::Sensitivity { x_next, a, b }
+            }
+            Output::StateQuadratic { grad, hess, .. } => {
+                let value = one();
+                let grad = grad.iter().map(|_| one()).collect();
+                let hess = hess
+                    .iter()
+                    .map(|r| r.iter().map(|_| one()).collect())
+                    .collect();
+                Output::StateQuadratic { value, grad, hess }
+            }
+            Output::StageQuadratic {
+                grad_x,
+                grad_u,
+                hess_xx,
+                hess_xu,
+                hess_uu,
+                ..
+            } => {
+                let value = one();
+                let mut vec = |v: &[Id]| v.iter().map(|_| one()).collect::<Vec<Id>>();
+                let grad_x = vec(grad_x);
+                let grad_u = vec(grad_u);
+                let mut mat = |m: &[Vec<Id>]| m.iter().map(|r| vec(r)).collect::<Vec<_>>();
+                let hess_xx = mat(hess_xx);
+                let hess_xu = mat(hess_xu);
+                let hess_uu = mat(hess_uu);
+                Output::StageQuadratic {
+                    value,
+                    grad_x,
+                    grad_u,
+                    hess_xx,
+                    hess_xu,
+                    hess_uu,
+                }
+            }
+        }
+    }
+
+    /// Every scalar of the output, in order (the fields of a runtime struct in field order).
+    pub fn ids(&self, out: &mut Vec<Id>) {
         match self {
             Output::Scalar(i) => out.push(*i),
             Output::Array(v) | Output::Tuple(v) => v.iter().for_each(|o| o.ids(out)),

@@ -22,13 +22,17 @@
 //! - `NX`, `NU`, `NP`, `RK4_SUBSTEPS` and the names `STATE_NAMES`, `INPUT_NAMES`, `PARAM_NAMES`;
 //! - `dynamics(x, u, p)`, its Jacobians `dynamics_jacobian(x, u, p)`, one shooting interval
 //!   `rk4(x, u, p, dt)` and `rk4_sensitivity(x, u, p, dt)` (the Jacobians `A`, `B` of the
-//!   interval, differentiated symbolically through the RK4 stages);
+//!   interval, differentiated symbolically through the RK4 stages, or the dynamics' Jacobian
+//!   chained through them: [`SensitivityForm`]);
 //! - every named output ([`Ocp::output`]) as a function of `(x, p)` or `(x, u, p)`;
 //! - one Gauss-Newton state cost term per name the model defines ([`Ocp::state_cost`]),
 //!   `state_cost_<name>(x, x_ref, w, p)`, the linear one, `r = x - x_ref`, first (defined unless
 //!   the model defines its own `linear`), and their selectors for `OcpDefinition::stage_cost`
 //!   and `terminal_cost`: `cost_term::<NAME>` (an `mpc_runtime::CostTerm`), with
 //!   `COST_TERM_NAMES` in the same order;
+//! - with [`OcpModule::fuse_state_costs`], `rk4_sensitivity_and_state_cost_<name>(x, u, p, dt,
+//!   x_ref, w)` for each state cost term that shares work with the interval (both at once, for
+//!   `OcpModel::sensitivity_and_state_cost`);
 //! - every stage cost term in `(x, u)` ([`Ocp::stage_cost`]) as `<name>(x, u, x_ref, w, p)`
 //!   returning an `mpc_runtime::StageQuadratic`, with its selector `cost_term::<NAME>` (after the
 //!   state terms') for `OcpDefinition::stage_cost`;
@@ -51,7 +55,7 @@ use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
 use crate::cost::gauss_newton;
-use crate::diff::{jacobian, DiffMode};
+use crate::diff::{jacobian, op_nodes, DiffMode};
 use crate::emit::{
     check_ident, emit_function, op_count_items, render, Arg, CodegenError, EmittedModule, Function,
     FunctionReport, Output,
@@ -78,6 +82,12 @@ const LINEAR_COST: &str = "linear";
 /// The emitted function of the state cost term `name`.
 fn state_cost_function(name: &str) -> String {
     format!("state_cost_{name}")
+}
+
+/// The emitted function of `rk4_sensitivity` together with the state cost term `name`
+/// ([`OcpModule::fuse_state_costs`]).
+fn fused_function(name: &str) -> String {
+    format!("rk4_sensitivity_and_state_cost_{name}")
 }
 
 /// A symbolic scalar of an [`Ocp`]: a state, input or parameter, a constant, or an expression
@@ -437,6 +447,7 @@ impl Ocp {
             rk4_substeps: DEFAULT_RK4_SUBSTEPS,
             diff_mode: DiffMode::Auto,
             sensitivity: SensitivityForm::Interval,
+            fuse_state_costs: false,
             folded: Vec::new(),
         }
     }
@@ -449,8 +460,7 @@ pub enum SensitivityForm {
     #[default]
     Interval,
     /// The dynamics' Jacobian built once (in the module's [`DiffMode`]), rebuilt at each stage
-    /// state and chained through the RK4 stages
-    /// ([`rk4_sensitivity`](crate::integrator::rk4_sensitivity)): about a quarter fewer
+    /// state and chained through the RK4 stages ([`rk4_sensitivity`]): about a quarter fewer
     /// operations for the double pendulum (`generated/models/pendulum.rs`). The same
     /// derivatives rounded differently: `x_next` is bit for bit [`Interval`](Self::Interval)'s,
     /// `A` and `B` agree to rounding.
@@ -467,6 +477,7 @@ pub struct OcpModule {
     rk4_substeps: usize,
     diff_mode: DiffMode,
     sensitivity: SensitivityForm,
+    fuse_state_costs: bool,
     /// Parameters folded at build time, `(name, value)` in the order given.
     folded: Vec<(String, f64)>,
 }
@@ -504,6 +515,16 @@ impl OcpModule {
     /// [`SensitivityForm::Interval`]).
     pub fn sensitivity(mut self, form: SensitivityForm) -> Self {
         self.sensitivity = form;
+        self
+    }
+
+    /// Also emits, for each state cost term that shares work with the shooting interval (the
+    /// sines and cosines of the angles, say), `rk4_sensitivity_and_state_cost_<name>(x, u, p,
+    /// dt, x_ref, w)`: both at once, what they share computed once, bit for bit the results of
+    /// the two; `Model`'s `OcpModel::sensitivity_and_state_cost` calls it, so that the solvers'
+    /// linearisation does. Off by default (more code).
+    pub fn fuse_state_costs(mut self, fuse: bool) -> Self {
+        self.fuse_state_costs = fuse;
         self
     }
 
@@ -752,7 +773,10 @@ impl OcpModule {
     /// dynamics `f` of the definition's graph, in the module's [`SensitivityForm`]. Either way
     /// `x_next` is the same nodes as `rk4`'s.
     #[allow(clippy::type_complexity)]
-    fn interval_sensitivity(&self, f: &[Id]) -> (Graph, Vec<Id>, Vec<Vec<Id>>, Vec<Vec<Id>>) {
+    fn interval_sensitivity(
+        &self,
+        f: &[Id],
+    ) -> (Graph, Symbols, Vec<Id>, Vec<Vec<Id>>, Vec<Vec<Id>>) {
         let (nx, nu, _) = self.dims();
         let split = |j: &[Vec<Id>]| -> (Vec<Vec<Id>>, Vec<Vec<Id>>) {
             (
@@ -788,7 +812,7 @@ impl OcpModule {
             }
         };
         let (a, b) = split(&jac);
-        (g, xn, a, b)
+        (g, s, xn, a, b)
     }
 
     /// Builds and emits every function; returns the source and the operation counts.
@@ -863,16 +887,17 @@ impl OcpModule {
             },
         )?;
 
-        let (g, xn, a, b) = self.interval_sensitivity(&f);
+        let (sens_graph, sens_symbols, xn, a, b) = self.interval_sensitivity(&f);
+        let sensitivity = Output::Sensitivity { x_next: xn, a, b };
         push(
-            &g,
+            &sens_graph,
             Function {
                 name: "rk4_sensitivity".into(),
                 doc:
                     "[`rk4`] with its sensitivities `A = d x_next / d x` and `B = d x_next / d u`."
                         .into(),
                 args: vec![ax(), au(), ap(), adt()],
-                output: Output::Sensitivity { x_next: xn, a, b },
+                output: sensitivity.clone(),
             },
         )?;
 
@@ -894,6 +919,8 @@ impl OcpModule {
                 ap(),
             ]
         };
+        // The state cost terms emitted together with the interval (`fuse_state_costs`).
+        let mut fused_terms: Vec<String> = Vec::new();
         for name in self.cost_term_names() {
             let (mut g, s, r, w, doc) = match self.spec.costs.iter().find(|c| c.name == name) {
                 Some(c) => {
@@ -921,17 +948,50 @@ impl OcpModule {
                 )));
             }
             let gn = gauss_newton(&mut g, &r, &w, &s.x, self.diff_mode);
+            let quadratic = Output::StateQuadratic {
+                value: gn.value,
+                grad: gn.grad,
+                hess: gn.hess,
+            };
+            if self.fuse_state_costs {
+                // The term rebuilt in the interval's graph: what the two share is computed once.
+                let mut fg = sens_graph.clone();
+                let mut ids = Vec::new();
+                quadratic.ids(&mut ids);
+                let fused = import_from(&g, &mut fg, &sens_symbols, &sens_symbols.x, &ids);
+                let mut sens_ids = Vec::new();
+                sensitivity.ids(&mut sens_ids);
+                let mut all = sens_ids.clone();
+                all.extend_from_slice(&fused);
+                if op_nodes(&fg, &all) < op_nodes(&sens_graph, &sens_ids) + op_nodes(&g, &ids) {
+                    let mut args = vec![ax(), au(), ap(), adt()];
+                    args.extend(cost_args().into_iter().skip(1).filter(|a| a.name != "p"));
+                    push(
+                        &fg,
+                        Function {
+                            name: fused_function(name),
+                            doc: format!(
+                                "[`rk4_sensitivity`] and [`{}`] at the same `x`, computing what they\n\
+                                 share once (bit for bit their results).",
+                                state_cost_function(name)
+                            ),
+                            args,
+                            output: Output::Tuple(vec![
+                                sensitivity.clone(),
+                                quadratic.with_ids(&fused),
+                            ]),
+                        },
+                    )?;
+                    fused_terms.push(name.to_string());
+                }
+            }
             push(
                 &g,
                 Function {
                     name: state_cost_function(name),
                     doc,
                     args: cost_args(),
-                    output: Output::StateQuadratic {
-                        value: gn.value,
-                        grad: gn.grad,
-                        hess: gn.hess,
-                    },
+                    output: quadratic,
                 },
             )?;
         }
@@ -976,7 +1036,7 @@ impl OcpModule {
 
         let mut all = self.module_items(&reports);
         all.extend(items);
-        all.extend(self.model_impl());
+        all.extend(self.model_impl(&fused_terms));
         Ok(EmittedModule {
             name: self.name.clone(),
             source: render(all)?,
@@ -1062,7 +1122,7 @@ impl OcpModule {
         }
     }
 
-    fn model_impl(&self) -> TokenStream {
+    fn model_impl(&self, fused_terms: &[String]) -> TokenStream {
         let arms = self
             .cost_term_names()
             .into_iter()
@@ -1078,6 +1138,39 @@ impl OcpModule {
             let f = format_ident!("{}", n.name);
             let i = Literal::usize_unsuffixed(first + i);
             quote!(#i => Some(#f(x, u, x_ref, w, &self.p)),)
+        });
+        let fused_arms = self
+            .cost_term_names()
+            .into_iter()
+            .enumerate()
+            .filter(|(_, n)| fused_terms.iter().any(|f| f == n))
+            .map(|(i, n)| {
+                let f = format_ident!("{}", fused_function(n));
+                let i = Literal::usize_unsuffixed(i);
+                quote!(#i => Some(#f(x, u, &self.p, dt, x_ref, w)),)
+            })
+            .collect::<Vec<_>>();
+        let fused = (!fused_arms.is_empty()).then(|| {
+            quote! {
+                const FUSED_STATE_COSTS: bool = true;
+                // Inlined into the linearisation, which then calls the fused function of a
+                // term that has one and otherwise does what it does without.
+                #[inline(always)]
+                fn sensitivity_and_state_cost(
+                    &self,
+                    term: CostTerm,
+                    x: &[T; NX],
+                    u: &[T; NU],
+                    dt: T,
+                    x_ref: &[T; NX],
+                    w: &[T; NX],
+                ) -> Option<(Sensitivity<T, NX, NU>, StateQuadratic<T, NX>)> {
+                    match term.index() {
+                        #(#fused_arms)*
+                        _ => None,
+                    }
+                }
+            }
         });
         let stage_count = Literal::usize_unsuffixed(stage.len());
         let state_count = Literal::usize_unsuffixed(first);
@@ -1187,6 +1280,7 @@ impl OcpModule {
                         _ => undefined_cost(),
                     }
                 }
+                #fused
                 #stage_term
                 #path_constraint
                 fn parameters<const N: usize>(&self) -> Option<[T; N]> {

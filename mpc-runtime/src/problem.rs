@@ -99,6 +99,11 @@ impl CostTerm {
 
 /// A discretised model with Gauss-Newton cost terms, as emitted by the code generator.
 pub trait OcpModel<T: Real, const NX: usize, const NU: usize> {
+    /// Whether [`sensitivity_and_state_cost`](Self::sensitivity_and_state_cost) computes some
+    /// state cost terms together with the interval (default: no, and the solvers' linearisation
+    /// is then exactly the two calls, at no cost for asking).
+    const FUSED_STATE_COSTS: bool = false;
+
     /// The continuous dynamics `x_dot = f(x, u)`.
     fn continuous(&self, x: &[T; NX], u: &[T; NU]) -> [T; NX];
     /// One shooting interval of length `dt` (explicit RK4 with the generated number of substeps).
@@ -118,6 +123,27 @@ pub trait OcpModel<T: Real, const NX: usize, const NU: usize> {
         x_ref: &[T; NX],
         w: &[T; NX],
     ) -> StateQuadratic<T, NX>;
+
+    /// [`discrete_sensitivity`](Self::discrete_sensitivity) and [`state_cost`](Self::state_cost)
+    /// at the same `x`, what the linearisation needs at a node, when the model computes the two
+    /// together for the state cost term `term` (what they share once; the results must be
+    /// those of the two calls): `mpc-codegen` emits this for the terms that share work with the
+    /// interval, with `OcpModule::fuse_state_costs`. `None` (the default) otherwise, and the
+    /// solvers make the two calls. The solvers ask only models with
+    /// [`FUSED_STATE_COSTS`](Self::FUSED_STATE_COSTS).
+    #[inline]
+    #[allow(clippy::type_complexity)]
+    fn sensitivity_and_state_cost(
+        &self,
+        _term: CostTerm,
+        _x: &[T; NX],
+        _u: &[T; NU],
+        _dt: T,
+        _x_ref: &[T; NX],
+        _w: &[T; NX],
+    ) -> Option<(Sensitivity<T, NX, NU>, StateQuadratic<T, NX>)> {
+        None
+    }
 
     /// The number of stage cost terms in `(x, u)` the model defines (`Ocp::stage_cost`), whose
     /// indices follow the state terms': `cost_terms()..cost_terms() + stage_terms()`. Default:

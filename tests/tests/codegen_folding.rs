@@ -170,6 +170,56 @@ fn identified_modules_match_the_runtime_modules_exactly() {
     exact!(pendubot, pendubot_sim_identified);
 }
 
+/// The sim modules' linearisation of a node in one call (`OcpModule::fuse_state_costs`: the
+/// embedding and energy terms with the interval) gives what the two calls give, to the bit, in
+/// f64 and f32; the linear term, which shares nothing with the interval, has no such call.
+#[test]
+fn fused_state_costs_are_the_two_calls_to_the_bit() {
+    use generated::cost_term::{EMBEDDING, ENERGY, LINEAR};
+    use mpc_runtime::OcpModel;
+    macro_rules! fused {
+        ($m:ident, $t:ty) => {{
+            let model = $m::Model::<$t>::new(PendulumParams::<$t>::model_1_1().to_array());
+            const { assert!(<$m::Model<$t> as OcpModel<$t, 4, 1>>::FUSED_STATE_COSTS) };
+            let (xr, w) = (
+                [3.1, 0.0, 0.0, 0.0].map(|v: f64| v as $t),
+                [1.0, 2.0, 3.0, 4.0].map(|v: f64| v as $t),
+            );
+            let (u, dt) = (U.map(|v| v as $t), DT as $t);
+            for x in &STATES {
+                let x = x.map(|v| v as $t);
+                for term in [EMBEDDING, ENERGY] {
+                    let (s, q) = model
+                        .sensitivity_and_state_cost(term, &x, &u, dt, &xr, &w)
+                        .expect("fused");
+                    let (s2, q2) = (
+                        model.discrete_sensitivity(&x, &u, dt),
+                        model.state_cost(term, &x, &xr, &w),
+                    );
+                    let name = stringify!($m);
+                    assert_eq!((s.x_next, s.a, s.b), (s2.x_next, s2.a, s2.b), "{name}");
+                    assert_eq!(
+                        (q.value, q.grad, q.hess),
+                        (q2.value, q2.grad, q2.hess),
+                        "{name}"
+                    );
+                }
+                assert!(model
+                    .sensitivity_and_state_cost(LINEAR, &x, &u, dt, &xr, &w)
+                    .is_none());
+            }
+        }};
+    }
+    fused!(acrobot_sim, f64);
+    fused!(pendubot_sim, f64);
+    fused!(acrobot_sim_identified, f64);
+    fused!(pendubot_sim_identified, f64);
+    fused!(acrobot_sim, f32);
+    fused!(pendubot_sim, f32);
+    // The runtime-parameter modules do not fuse.
+    const { assert!(!<acrobot::Model<f64> as OcpModel<f64, 4, 1>>::FUSED_STATE_COSTS) };
+}
+
 #[test]
 fn non_finite_folded_value_is_refused() {
     for v in [f64::NAN, f64::INFINITY] {

@@ -83,10 +83,12 @@ fn compiled_source_is_the_api_output() {
         );
     }
     // The `*_sim` modules fold model 1.1's zero friction and motor inertia; they and the
-    // `*_sim_identified` modules chain the stage Jacobians (`generated/build.rs`).
+    // `*_sim_identified` modules chain the stage Jacobians and fuse the state cost terms with
+    // the interval (`generated/build.rs`).
     let sim = |m: OcpModule| {
         m.rk4_substeps(sub)
             .sensitivity(SensitivityForm::ChainedStages)
+            .fuse_state_costs(true)
     };
     for (name, a, src) in [
         (

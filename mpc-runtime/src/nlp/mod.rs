@@ -618,6 +618,22 @@ where
         return scale * st.value;
     }
     let sq = model.state_cost(def.stage_cost, x, &def.x_ref[k], &def.q);
+    state_term_quadratic(def, k, u, &sq, qp)
+}
+
+/// The state term `sq` of node `k` plus `1/2 (u - u_ref)' diag(r) (u - u_ref)`, written into
+/// the QP's stage `k` (`Q_k`, `q_k`, `R_k`, `r_k`, `S_k = 0`); returns the cost value.
+fn state_term_quadratic<T, const NX: usize, const NU: usize, const N: usize, const NC: usize>(
+    def: &OcpDefinition<T, NX, NU, N, NC>,
+    k: usize,
+    u: &[T; NU],
+    sq: &StateQuadratic<T, NX>,
+    qp: &mut OcpQp<T, NX, NU, N, NC>,
+) -> T
+where
+    T: Real,
+{
+    let scale = def.scaling[k];
     let mut value = sq.value;
     for i in 0..NX {
         qp.q_vec[k][i] = scale * sq.grad[i];
@@ -680,14 +696,27 @@ where
 {
     let mut cost = T::ZERO;
     for k in 0..N {
-        let sens = model.discrete_sensitivity(&w.x[k], &w.u[k], def.interval[k]);
+        let (x, u, dt) = (&w.x[k], &w.u[k], def.interval[k]);
+        // The model's node linearisation in one call where it has one for this term.
+        let fused = if M::FUSED_STATE_COSTS {
+            model.sensitivity_and_state_cost(def.stage_cost, x, u, dt, &def.x_ref[k], &def.q)
+        } else {
+            None
+        };
+        let (sens, state_term) = match fused {
+            Some((sens, sq)) => (sens, Some(sq)),
+            None => (model.discrete_sensitivity(x, u, dt), None),
+        };
         let next = w.node(k + 1);
         qp.a[k] = sens.a;
         qp.b[k] = sens.b;
         for i in 0..NX {
             qp.c[k][i] = sens.x_next[i] - next[i];
         }
-        cost += stage_quadratic(model, def, k, &w.x[k], &w.u[k], qp);
+        cost += match state_term {
+            Some(sq) => state_term_quadratic(def, k, u, &sq, qp),
+            None => stage_quadratic(model, def, k, x, u, qp),
+        };
         for i in 0..NX {
             qp.q_mat[k][i][i] += levenberg;
         }
