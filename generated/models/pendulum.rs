@@ -20,6 +20,9 @@
 //! Differentiation mode: the RK4 sensitivities have 4 outputs and 4 + NU inputs, so reverse mode
 //! (4 adjoint sweeps) beats forward mode (4 + NU tangent sweeps); `DiffMode::Auto` builds both
 //! and keeps the smaller (the test `diff_mode_op_counts` checks that reverse mode wins).
+//! Chaining the dynamics' Jacobian through the stages (`SensitivityForm::ChainedStages`, what
+//! `build.rs` gives the simulation modules) takes about a quarter fewer operations still
+//! (`chained_stage_sensitivities_are_smaller`).
 
 use mpc_codegen::{Ex, Ocp, OcpModule};
 
