@@ -22,13 +22,17 @@
 //! - `NX`, `NU`, `NP`, `RK4_SUBSTEPS` and the names `STATE_NAMES`, `INPUT_NAMES`, `PARAM_NAMES`;
 //! - `dynamics(x, u, p)`, its Jacobians `dynamics_jacobian(x, u, p)`, one shooting interval
 //!   `rk4(x, u, p, dt)` and `rk4_sensitivity(x, u, p, dt)` (the Jacobians `A`, `B` of the
-//!   interval, differentiated symbolically through the RK4 stages);
+//!   interval, differentiated symbolically through the RK4 stages, or the dynamics' Jacobian
+//!   chained through them: [`SensitivityForm`]);
 //! - every named output ([`Ocp::output`]) as a function of `(x, p)` or `(x, u, p)`;
 //! - one Gauss-Newton state cost term per name the model defines ([`Ocp::state_cost`]),
 //!   `state_cost_<name>(x, x_ref, w, p)`, the linear one, `r = x - x_ref`, first (defined unless
 //!   the model defines its own `linear`), and their selectors for `OcpDefinition::stage_cost`
 //!   and `terminal_cost`: `cost_term::<NAME>` (an `mpc_runtime::CostTerm`), with
 //!   `COST_TERM_NAMES` in the same order;
+//! - with [`OcpModule::fuse_state_costs`], `rk4_sensitivity_and_state_cost_<name>(x, u, p, dt,
+//!   x_ref, w)` for each state cost term that shares work with the interval (both at once, for
+//!   `OcpModel::sensitivity_and_state_cost`);
 //! - every stage cost term in `(x, u)` ([`Ocp::stage_cost`]) as `<name>(x, u, x_ref, w, p)`
 //!   returning an `mpc_runtime::StageQuadratic`, with its selector `cost_term::<NAME>` (after the
 //!   state terms') for `OcpDefinition::stage_cost`;
@@ -51,13 +55,13 @@ use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
 use crate::cost::gauss_newton;
-use crate::diff::{jacobian, DiffMode};
+use crate::diff::{jacobian, op_nodes, DiffMode};
 use crate::emit::{
     check_ident, emit_function, op_count_items, render, Arg, CodegenError, EmittedModule, Function,
     FunctionReport, Output,
 };
 use crate::expr::{Graph, Id, Node, Symbol, SymbolKind};
-use crate::integrator::rk4;
+use crate::integrator::{rk4, rk4_sensitivity};
 
 /// Default number of RK4 substeps per shooting interval.
 pub const DEFAULT_RK4_SUBSTEPS: usize = 1;
@@ -78,6 +82,12 @@ const LINEAR_COST: &str = "linear";
 /// The emitted function of the state cost term `name`.
 fn state_cost_function(name: &str) -> String {
     format!("state_cost_{name}")
+}
+
+/// The emitted function of `rk4_sensitivity` together with the state cost term `name`
+/// ([`OcpModule::fuse_state_costs`]).
+fn fused_function(name: &str) -> String {
+    format!("rk4_sensitivity_and_state_cost_{name}")
 }
 
 /// A symbolic scalar of an [`Ocp`]: a state, input or parameter, a constant, or an expression
@@ -436,9 +446,25 @@ impl Ocp {
             spec: self.spec.into_inner(),
             rk4_substeps: DEFAULT_RK4_SUBSTEPS,
             diff_mode: DiffMode::Auto,
+            sensitivity: SensitivityForm::Interval,
+            fuse_state_costs: false,
             folded: Vec::new(),
         }
     }
+}
+
+/// How `rk4_sensitivity` differentiates the shooting interval ([`OcpModule::sensitivity`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SensitivityForm {
+    /// Through the whole interval in the module's [`DiffMode`] (the default).
+    #[default]
+    Interval,
+    /// The dynamics' Jacobian built once (in the module's [`DiffMode`]), rebuilt at each stage
+    /// state and chained through the RK4 stages ([`rk4_sensitivity`]): about a quarter fewer
+    /// operations for the double pendulum (`generated/models/pendulum.rs`). The same
+    /// derivatives rounded differently: `x_next` is bit for bit [`Interval`](Self::Interval)'s,
+    /// `A` and `B` agree to rounding.
+    ChainedStages,
 }
 
 /// A finished problem definition and its integrator and differentiation settings; pass it to
@@ -450,6 +476,8 @@ pub struct OcpModule {
     spec: Spec,
     rk4_substeps: usize,
     diff_mode: DiffMode,
+    sensitivity: SensitivityForm,
+    fuse_state_costs: bool,
     /// Parameters folded at build time, `(name, value)` in the order given.
     folded: Vec<(String, f64)>,
 }
@@ -480,6 +508,23 @@ impl OcpModule {
     /// The differentiation mode of the Jacobians (default [`DiffMode::Auto`]).
     pub fn diff_mode(mut self, mode: DiffMode) -> Self {
         self.diff_mode = mode;
+        self
+    }
+
+    /// How `rk4_sensitivity` differentiates the interval (default
+    /// [`SensitivityForm::Interval`]).
+    pub fn sensitivity(mut self, form: SensitivityForm) -> Self {
+        self.sensitivity = form;
+        self
+    }
+
+    /// Also emits, for each state cost term that shares work with the shooting interval (the
+    /// sines and cosines of the angles, say), `rk4_sensitivity_and_state_cost_<name>(x, u, p,
+    /// dt, x_ref, w)`: both at once, what they share computed once, bit for bit the results of
+    /// the two; `Model`'s `OcpModel::sensitivity_and_state_cost` calls it, so that the solvers'
+    /// linearisation does. Off by default (more code).
+    pub fn fuse_state_costs(mut self, fuse: bool) -> Self {
+        self.fuse_state_costs = fuse;
         self
     }
 
@@ -559,41 +604,7 @@ impl OcpModule {
     /// Rebuilds `outs` of the definition's graph in `g` (in the definition's order, through the
     /// simplifying constructors), reading the states from `x` and the other symbols from `s`.
     fn import(&self, g: &mut Graph, s: &Symbols, x: &[Id], outs: &[Id]) -> Vec<Id> {
-        let src = &self.graph;
-        let mask = src.reachable(outs);
-        let mut map: Vec<Option<Id>> = vec![None; src.len()];
-        for (i, &m) in mask.iter().enumerate() {
-            if !m {
-                continue;
-            }
-            let c = |a: Id| map[a.index()].expect("children are imported before their parents");
-            let new = match src.node(Id::from_index(i)) {
-                Node::Const(v) => g.constant(v.value()),
-                Node::Sym(Symbol { kind, index }) => match kind {
-                    SymbolKind::State => x[index],
-                    SymbolKind::Input => s.u[index],
-                    SymbolKind::Param => s.p[index],
-                    SymbolKind::TimeStep => s.dt,
-                    SymbolKind::Reference => s.xr[index],
-                    SymbolKind::Weight => s.w[index],
-                },
-                Node::Add(a, b) => g.add(c(a), c(b)),
-                Node::Sub(a, b) => g.sub(c(a), c(b)),
-                Node::Mul(a, b) => g.mul(c(a), c(b)),
-                Node::Div(a, b) => g.div(c(a), c(b)),
-                Node::Neg(a) => g.neg(c(a)),
-                Node::Sin(a) => g.sin(c(a)),
-                Node::Cos(a) => g.cos(c(a)),
-                Node::Atan(a) => g.atan(c(a)),
-                Node::Tanh(a) => g.tanh(c(a)),
-                Node::Sqrt(a) => g.sqrt(c(a)),
-                Node::Powi(a, n) => g.powi(c(a), n),
-            };
-            map[i] = Some(new);
-        }
-        outs.iter()
-            .map(|o| map[o.index()].expect("outputs are imported"))
-            .collect()
+        import_from(&self.graph, g, s, x, outs)
     }
 
     /// A fresh graph with the symbols and `outs` imported at the symbolic state.
@@ -604,7 +615,48 @@ impl OcpModule {
         let o = self.import(&mut g, &s, &x, outs);
         (g, s, o)
     }
+}
 
+/// Rebuilds `outs` of `src` in `g` (in `src`'s order, through the simplifying constructors),
+/// reading the states from `x` and the other symbols from `s`.
+fn import_from(src: &Graph, g: &mut Graph, s: &Symbols, x: &[Id], outs: &[Id]) -> Vec<Id> {
+    let mask = src.reachable(outs);
+    let mut map: Vec<Option<Id>> = vec![None; src.len()];
+    for (i, &m) in mask.iter().enumerate() {
+        if !m {
+            continue;
+        }
+        let c = |a: Id| map[a.index()].expect("children are imported before their parents");
+        let new = match src.node(Id::from_index(i)) {
+            Node::Const(v) => g.constant(v.value()),
+            Node::Sym(Symbol { kind, index }) => match kind {
+                SymbolKind::State => x[index],
+                SymbolKind::Input => s.u[index],
+                SymbolKind::Param => s.p[index],
+                SymbolKind::TimeStep => s.dt,
+                SymbolKind::Reference => s.xr[index],
+                SymbolKind::Weight => s.w[index],
+            },
+            Node::Add(a, b) => g.add(c(a), c(b)),
+            Node::Sub(a, b) => g.sub(c(a), c(b)),
+            Node::Mul(a, b) => g.mul(c(a), c(b)),
+            Node::Div(a, b) => g.div(c(a), c(b)),
+            Node::Neg(a) => g.neg(c(a)),
+            Node::Sin(a) => g.sin(c(a)),
+            Node::Cos(a) => g.cos(c(a)),
+            Node::Atan(a) => g.atan(c(a)),
+            Node::Tanh(a) => g.tanh(c(a)),
+            Node::Sqrt(a) => g.sqrt(c(a)),
+            Node::Powi(a, n) => g.powi(c(a), n),
+        };
+        map[i] = Some(new);
+    }
+    outs.iter()
+        .map(|o| map[o.index()].expect("outputs are imported"))
+        .collect()
+}
+
+impl OcpModule {
     fn check(&self) -> Result<Vec<Id>, CodegenError> {
         let cfg = |m: String| Err(CodegenError::Config(format!("model `{}`: {m}", self.name)));
         check_ident(&self.name)?;
@@ -717,6 +769,52 @@ impl OcpModule {
         all
     }
 
+    /// The graph of one shooting interval with its sensitivities `(x_next, A, B)`, for the
+    /// dynamics `f` of the definition's graph, in the module's [`SensitivityForm`]. Either way
+    /// `x_next` is the same nodes as `rk4`'s.
+    #[allow(clippy::type_complexity)]
+    fn interval_sensitivity(
+        &self,
+        f: &[Id],
+    ) -> (Graph, Symbols, Vec<Id>, Vec<Vec<Id>>, Vec<Vec<Id>>) {
+        let (nx, nu, _) = self.dims();
+        let split = |j: &[Vec<Id>]| -> (Vec<Vec<Id>>, Vec<Vec<Id>>) {
+            (
+                j.iter().map(|r| r[..nx].to_vec()).collect(),
+                j.iter().map(|r| r[nx..].to_vec()).collect(),
+            )
+        };
+        let mut g = Graph::new();
+        let s = self.symbols(&mut g);
+        let (xn, jac) = match self.sensitivity {
+            SensitivityForm::Interval => {
+                let xn = rk4(&mut g, &s.x, s.dt, self.rk4_substeps, &mut |g, x| {
+                    self.import(g, &s, x, f)
+                });
+                let wrt: Vec<Id> = s.x.iter().chain(&s.u).copied().collect();
+                let jac = jacobian(&mut g, &xn, &wrt, self.diff_mode, &xn);
+                (xn, jac)
+            }
+            SensitivityForm::ChainedStages => {
+                // The dynamics with its Jacobian in (a copy of) the definition's graph,
+                // imported at each stage state.
+                let mut dg = self.graph.clone();
+                let mut dwrt = dg.symbols(SymbolKind::State, nx);
+                dwrt.extend(dg.symbols(SymbolKind::Input, nu));
+                let jf = jacobian(&mut dg, f, &dwrt, self.diff_mode, f);
+                let mut both: Vec<Id> = f.to_vec();
+                both.extend(jf.iter().flatten());
+                rk4_sensitivity(&mut g, &s.x, nu, s.dt, self.rk4_substeps, &mut |g, x| {
+                    let v = import_from(&dg, g, &s, x, &both);
+                    let (k, j) = v.split_at(nx);
+                    (k.to_vec(), j.chunks(nx + nu).map(<[Id]>::to_vec).collect())
+                })
+            }
+        };
+        let (a, b) = split(&jac);
+        (g, s, xn, a, b)
+    }
+
     /// Builds and emits every function; returns the source and the operation counts.
     pub fn emit(&self) -> Result<EmittedModule, CodegenError> {
         let f = self.check()?;
@@ -789,19 +887,17 @@ impl OcpModule {
             },
         )?;
 
-        let mut g = Graph::new();
-        let s = self.symbols(&mut g);
-        let xn = interval(&mut g, &s);
-        let (a, b) = split(&jacobian(&mut g, &xn, &wrt(&s), self.diff_mode, &xn));
+        let (sens_graph, sens_symbols, xn, a, b) = self.interval_sensitivity(&f);
+        let sensitivity = Output::Sensitivity { x_next: xn, a, b };
         push(
-            &g,
+            &sens_graph,
             Function {
                 name: "rk4_sensitivity".into(),
                 doc:
                     "[`rk4`] with its sensitivities `A = d x_next / d x` and `B = d x_next / d u`."
                         .into(),
                 args: vec![ax(), au(), ap(), adt()],
-                output: Output::Sensitivity { x_next: xn, a, b },
+                output: sensitivity.clone(),
             },
         )?;
 
@@ -823,6 +919,8 @@ impl OcpModule {
                 ap(),
             ]
         };
+        // The state cost terms emitted together with the interval (`fuse_state_costs`).
+        let mut fused_terms: Vec<String> = Vec::new();
         for name in self.cost_term_names() {
             let (mut g, s, r, w, doc) = match self.spec.costs.iter().find(|c| c.name == name) {
                 Some(c) => {
@@ -850,17 +948,50 @@ impl OcpModule {
                 )));
             }
             let gn = gauss_newton(&mut g, &r, &w, &s.x, self.diff_mode);
+            let quadratic = Output::StateQuadratic {
+                value: gn.value,
+                grad: gn.grad,
+                hess: gn.hess,
+            };
+            if self.fuse_state_costs {
+                // The term rebuilt in the interval's graph: what the two share is computed once.
+                let mut fg = sens_graph.clone();
+                let mut ids = Vec::new();
+                quadratic.ids(&mut ids);
+                let fused = import_from(&g, &mut fg, &sens_symbols, &sens_symbols.x, &ids);
+                let mut sens_ids = Vec::new();
+                sensitivity.ids(&mut sens_ids);
+                let mut all = sens_ids.clone();
+                all.extend_from_slice(&fused);
+                if op_nodes(&fg, &all) < op_nodes(&sens_graph, &sens_ids) + op_nodes(&g, &ids) {
+                    let mut args = vec![ax(), au(), ap(), adt()];
+                    args.extend(cost_args().into_iter().skip(1).filter(|a| a.name != "p"));
+                    push(
+                        &fg,
+                        Function {
+                            name: fused_function(name),
+                            doc: format!(
+                                "[`rk4_sensitivity`] and [`{}`] at the same `x`, computing what they\n\
+                                 share once (bit for bit their results).",
+                                state_cost_function(name)
+                            ),
+                            args,
+                            output: Output::Tuple(vec![
+                                sensitivity.clone(),
+                                quadratic.with_ids(&fused),
+                            ]),
+                        },
+                    )?;
+                    fused_terms.push(name.to_string());
+                }
+            }
             push(
                 &g,
                 Function {
                     name: state_cost_function(name),
                     doc,
                     args: cost_args(),
-                    output: Output::StateQuadratic {
-                        value: gn.value,
-                        grad: gn.grad,
-                        hess: gn.hess,
-                    },
+                    output: quadratic,
                 },
             )?;
         }
@@ -905,7 +1036,7 @@ impl OcpModule {
 
         let mut all = self.module_items(&reports);
         all.extend(items);
-        all.extend(self.model_impl());
+        all.extend(self.model_impl(&fused_terms));
         Ok(EmittedModule {
             name: self.name.clone(),
             source: render(all)?,
@@ -991,7 +1122,7 @@ impl OcpModule {
         }
     }
 
-    fn model_impl(&self) -> TokenStream {
+    fn model_impl(&self, fused_terms: &[String]) -> TokenStream {
         let arms = self
             .cost_term_names()
             .into_iter()
@@ -1007,6 +1138,39 @@ impl OcpModule {
             let f = format_ident!("{}", n.name);
             let i = Literal::usize_unsuffixed(first + i);
             quote!(#i => Some(#f(x, u, x_ref, w, &self.p)),)
+        });
+        let fused_arms = self
+            .cost_term_names()
+            .into_iter()
+            .enumerate()
+            .filter(|(_, n)| fused_terms.iter().any(|f| f == n))
+            .map(|(i, n)| {
+                let f = format_ident!("{}", fused_function(n));
+                let i = Literal::usize_unsuffixed(i);
+                quote!(#i => Some(#f(x, u, &self.p, dt, x_ref, w)),)
+            })
+            .collect::<Vec<_>>();
+        let fused = (!fused_arms.is_empty()).then(|| {
+            quote! {
+                const FUSED_STATE_COSTS: bool = true;
+                // Inlined into the linearisation, which then calls the fused function of a
+                // term that has one and otherwise does what it does without.
+                #[inline(always)]
+                fn sensitivity_and_state_cost(
+                    &self,
+                    term: CostTerm,
+                    x: &[T; NX],
+                    u: &[T; NU],
+                    dt: T,
+                    x_ref: &[T; NX],
+                    w: &[T; NX],
+                ) -> Option<(Sensitivity<T, NX, NU>, StateQuadratic<T, NX>)> {
+                    match term.index() {
+                        #(#fused_arms)*
+                        _ => None,
+                    }
+                }
+            }
         });
         let stage_count = Literal::usize_unsuffixed(stage.len());
         let state_count = Literal::usize_unsuffixed(first);
@@ -1116,6 +1280,7 @@ impl OcpModule {
                         _ => undefined_cost(),
                     }
                 }
+                #fused
                 #stage_term
                 #path_constraint
                 fn parameters<const N: usize>(&self) -> Option<[T; N]> {

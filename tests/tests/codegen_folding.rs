@@ -145,8 +145,10 @@ fn folded_modules_agree_with_runtime_parameters() {
 }
 
 /// Folding only the Coulomb friction drops terms that are exactly zero (`0 * atan(..)`) and
-/// reorders nothing else: the identified modules' steps and sensitivities are those of the
-/// runtime-parameter modules to the bit (so the identified acrobot's scores are unchanged).
+/// reorders nothing else: the identified modules' steps are those of the runtime-parameter
+/// modules to the bit. Their sensitivities chain the stage Jacobians (`generated/build.rs`),
+/// the runtime-parameter modules' are reverse mode through the interval: the same derivatives,
+/// rounded differently.
 #[test]
 fn identified_modules_match_the_runtime_modules_exactly() {
     let p = identified_model_1_1();
@@ -155,9 +157,10 @@ fn identified_modules_match_the_runtime_modules_exactly() {
             for x in &STATES {
                 let a = $folded::rk4_sensitivity(x, &U, &p, DT);
                 let b = $full::rk4_sensitivity(x, &U, &p, DT);
-                assert_eq!(a.x_next, b.x_next, "{} x_next", stringify!($folded));
-                assert_eq!(a.a, b.a, "{} A", stringify!($folded));
-                assert_eq!(a.b, b.b, "{} B", stringify!($folded));
+                let name = stringify!($folded);
+                assert_eq!(a.x_next, b.x_next, "{name} x_next");
+                close_all(a.a.as_flattened(), b.a.as_flattened(), &format!("{name} A"));
+                close_all(a.b.as_flattened(), b.b.as_flattened(), &format!("{name} B"));
                 assert_eq!($folded::rk4(x, &U, &p, DT), $full::rk4(x, &U, &p, DT));
                 assert_eq!($folded::dynamics(x, &U, &p), $full::dynamics(x, &U, &p));
             }
@@ -165,6 +168,56 @@ fn identified_modules_match_the_runtime_modules_exactly() {
     }
     exact!(acrobot, acrobot_sim_identified);
     exact!(pendubot, pendubot_sim_identified);
+}
+
+/// The sim modules' linearisation of a node in one call (`OcpModule::fuse_state_costs`: the
+/// embedding and energy terms with the interval) gives what the two calls give, to the bit, in
+/// f64 and f32; the linear term, which shares nothing with the interval, has no such call.
+#[test]
+fn fused_state_costs_are_the_two_calls_to_the_bit() {
+    use generated::cost_term::{EMBEDDING, ENERGY, LINEAR};
+    use mpc_runtime::OcpModel;
+    macro_rules! fused {
+        ($m:ident, $t:ty) => {{
+            let model = $m::Model::<$t>::new(PendulumParams::<$t>::model_1_1().to_array());
+            const { assert!(<$m::Model<$t> as OcpModel<$t, 4, 1>>::FUSED_STATE_COSTS) };
+            let (xr, w) = (
+                [3.1, 0.0, 0.0, 0.0].map(|v: f64| v as $t),
+                [1.0, 2.0, 3.0, 4.0].map(|v: f64| v as $t),
+            );
+            let (u, dt) = (U.map(|v| v as $t), DT as $t);
+            for x in &STATES {
+                let x = x.map(|v| v as $t);
+                for term in [EMBEDDING, ENERGY] {
+                    let (s, q) = model
+                        .sensitivity_and_state_cost(term, &x, &u, dt, &xr, &w)
+                        .expect("fused");
+                    let (s2, q2) = (
+                        model.discrete_sensitivity(&x, &u, dt),
+                        model.state_cost(term, &x, &xr, &w),
+                    );
+                    let name = stringify!($m);
+                    assert_eq!((s.x_next, s.a, s.b), (s2.x_next, s2.a, s2.b), "{name}");
+                    assert_eq!(
+                        (q.value, q.grad, q.hess),
+                        (q2.value, q2.grad, q2.hess),
+                        "{name}"
+                    );
+                }
+                assert!(model
+                    .sensitivity_and_state_cost(LINEAR, &x, &u, dt, &xr, &w)
+                    .is_none());
+            }
+        }};
+    }
+    fused!(acrobot_sim, f64);
+    fused!(pendubot_sim, f64);
+    fused!(acrobot_sim_identified, f64);
+    fused!(pendubot_sim_identified, f64);
+    fused!(acrobot_sim, f32);
+    fused!(pendubot_sim, f32);
+    // The runtime-parameter modules do not fuse.
+    const { assert!(!<acrobot::Model<f64> as OcpModel<f64, 4, 1>>::FUSED_STATE_COSTS) };
 }
 
 #[test]
