@@ -2,6 +2,28 @@
 
 use crate::expr::{Graph, Id};
 
+/// The constants of an RK4 substep: its length `h = dt / substeps`, `h / 2`, `h / 6` and the
+/// weight 2 of the middle stages.
+struct Steps {
+    h: Id,
+    h2: Id,
+    h6: Id,
+    two: Id,
+}
+
+impl Steps {
+    fn new(g: &mut Graph, dt: Id, substeps: usize) -> Self {
+        let inv_n = g.constant(1.0 / substeps as f64);
+        let h = if substeps == 1 { dt } else { g.mul(dt, inv_n) };
+        let half = g.constant(0.5);
+        let sixth = g.constant(1.0 / 6.0);
+        let two = g.constant(2.0);
+        let h2 = g.mul(h, half);
+        let h6 = g.mul(h, sixth);
+        Steps { h, h2, h6, two }
+    }
+}
+
 /// Classical explicit RK4 over one interval of length `dt`, split into `substeps` equal steps, with
 /// the input held constant. `f(g, x)` builds the continuous dynamics at state `x`.
 ///
@@ -13,13 +35,7 @@ pub fn rk4(
     substeps: usize,
     f: &mut dyn FnMut(&mut Graph, &[Id]) -> Vec<Id>,
 ) -> Vec<Id> {
-    let inv_n = g.constant(1.0 / substeps as f64);
-    let h = if substeps == 1 { dt } else { g.mul(dt, inv_n) };
-    let half = g.constant(0.5);
-    let sixth = g.constant(1.0 / 6.0);
-    let two = g.constant(2.0);
-    let h2 = g.mul(h, half);
-    let h6 = g.mul(h, sixth);
+    let Steps { h, h2, h6, two } = Steps::new(g, dt, substeps);
     let mut x: Vec<Id> = x.to_vec();
     for _ in 0..substeps {
         let stage = |g: &mut Graph, k: &[Id], s: Id| -> Vec<Id> {
@@ -77,13 +93,7 @@ pub fn rk4_sensitivity(
     stage: &mut dyn FnMut(&mut Graph, &[Id]) -> StageJacobian,
 ) -> (Vec<Id>, Vec<Vec<Id>>) {
     let nx = x.len();
-    let inv_n = g.constant(1.0 / substeps as f64);
-    let h = if substeps == 1 { dt } else { g.mul(dt, inv_n) };
-    let half = g.constant(0.5);
-    let sixth = g.constant(1.0 / 6.0);
-    let two = g.constant(2.0);
-    let h2 = g.mul(h, half);
-    let h6 = g.mul(h, sixth);
+    let Steps { h, h2, h6, two } = Steps::new(g, dt, substeps);
     let (zero, one) = (g.constant(0.0), g.constant(1.0));
     // `s[i][j] = d x_i / d z_j`, `z = (x, u)`: the identity and zero input columns at the start.
     let mut s: Vec<Vec<Id>> = (0..nx)

@@ -968,23 +968,25 @@ mod tests {
         assert_eq!(mpc.clip(&[f64::NAN]), [0.0]);
     }
 
+    /// Three constant-input warm-start guesses, as the pendulum's controller tries: a push
+    /// either way as well as none.
+    struct Pushes;
+    impl Hooks<f64, 2, 1, N> for Pushes {
+        fn warm_start_inputs(
+            &self,
+            ocp: &OcpDefinition<f64, 2, 1, N>,
+            _x: &[f64; 2],
+        ) -> WarmStarts<f64, 1> {
+            let mut w = WarmStarts::new();
+            for push in [0.0, 0.5, -0.5] {
+                assert!(w.push([push * ocp.ubu[0][0]]));
+            }
+            w
+        }
+    }
+
     #[test]
     fn the_warm_start_keeps_the_cheapest_of_its_guesses() {
-        /// Tries a push either way as well as none.
-        struct Pushes;
-        impl Hooks<f64, 2, 1, N> for Pushes {
-            fn warm_start_inputs(
-                &self,
-                ocp: &OcpDefinition<f64, 2, 1, N>,
-                _x: &[f64; 2],
-            ) -> WarmStarts<f64, 1> {
-                let mut w = WarmStarts::new();
-                for push in [0.0, 0.5, -0.5] {
-                    assert!(w.push([push * ocp.ubu[0][0]]));
-                }
-                w
-            }
-        }
         let x = [0.0, 0.0];
         let mut plain = full_sqp();
         plain.step(&x, 0.0, false, &NoClock, &NoHooks);
@@ -1130,21 +1132,6 @@ mod tests {
     #[test]
     fn the_warm_start_tries_no_guess_it_has_no_time_for() {
         use crate::nlp::ModelledClock;
-        /// Three constant-input guesses, as the pendulum's controller tries.
-        struct Pushes;
-        impl Hooks<f64, 2, 1, N> for Pushes {
-            fn warm_start_inputs(
-                &self,
-                ocp: &OcpDefinition<f64, 2, 1, N>,
-                _x: &[f64; 2],
-            ) -> WarmStarts<f64, 1> {
-                let mut w = WarmStarts::new();
-                for push in [0.0, 0.5, -0.5] {
-                    assert!(w.push([push * ocp.ubu[0][0]]));
-                }
-                w
-            }
-        }
         // A few SQP iterations of the first guess on the modelled clock, then the deadline.
         const BUDGET_US: u64 = 6 * cost::LINEARIZATION_US;
         let prior = Forecasts {
