@@ -1085,6 +1085,27 @@ mod tests {
         );
     }
 
+    /// A prior forecast on the modelled clock: an SQP iteration costs two linearisations.
+    const PRIOR: Forecasts = Forecasts {
+        iteration_us: 2 * cost::LINEARIZATION_US,
+        preparation_us: cost::LINEARIZATION_US,
+        feedback_us: cost::QP_SOLVE_US,
+    };
+
+    /// A full-SQP controller whose solves stop at `budget_us`.
+    fn budgeted_sqp(budget_us: u64) -> Mpc<f64, Pendulum, Backend, 2, 1, N> {
+        let mut solver = sqp();
+        if let Some(s) = solver.sqp_mut() {
+            s.settings.max_solve_time_us = budget_us;
+        }
+        Mpc::new(
+            settings(0.0, true),
+            Pendulum { g: 9.81 },
+            swing_up(),
+            solver,
+        )
+    }
+
     /// On a clock that counts modelled work, a budget shorter than one SQP iteration: without
     /// a prior the first call's warm start starts an iteration of unknown cost and overruns
     /// the budget; with a prior that says so it answers within it, and prepares afterwards.
@@ -1093,27 +1114,13 @@ mod tests {
         use crate::nlp::ModelledClock;
         // Less than one linearisation on the modelled clock.
         const BUDGET_US: u64 = cost::LINEARIZATION_US - 1;
-        let prior = Forecasts {
-            iteration_us: 2 * cost::LINEARIZATION_US,
-            preparation_us: cost::LINEARIZATION_US,
-            feedback_us: cost::QP_SOLVE_US,
-        };
         let x = [0.0, 0.0];
         let mut first_calls = [0; 2];
         for (with_prior, spent) in [false, true].into_iter().zip(first_calls.iter_mut()) {
-            let mut solver = sqp();
-            if let Some(s) = solver.sqp_mut() {
-                s.settings.max_solve_time_us = BUDGET_US;
-            }
-            let mut mpc = Mpc::new(
-                settings(0.0, true),
-                Pendulum { g: 9.81 },
-                swing_up(),
-                solver,
-            );
+            let mut mpc = budgeted_sqp(BUDGET_US);
             if with_prior {
-                mpc.expect_costs(prior);
-                assert_eq!(mpc.forecasts(), prior);
+                mpc.expect_costs(PRIOR);
+                assert_eq!(mpc.forecasts(), PRIOR);
             }
             let clock = ModelledClock::default();
             let u = mpc.step(&x, 0.0, false, &clock, &NoHooks);
@@ -1134,22 +1141,8 @@ mod tests {
         use crate::nlp::ModelledClock;
         // A few SQP iterations of the first guess on the modelled clock, then the deadline.
         const BUDGET_US: u64 = 6 * cost::LINEARIZATION_US;
-        let prior = Forecasts {
-            iteration_us: 2 * cost::LINEARIZATION_US,
-            preparation_us: cost::LINEARIZATION_US,
-            feedback_us: cost::QP_SOLVE_US,
-        };
-        let mut solver = sqp();
-        if let Some(s) = solver.sqp_mut() {
-            s.settings.max_solve_time_us = BUDGET_US;
-        }
-        let mut mpc = Mpc::new(
-            settings(0.0, true),
-            Pendulum { g: 9.81 },
-            swing_up(),
-            solver,
-        );
-        mpc.expect_costs(prior);
+        let mut mpc = budgeted_sqp(BUDGET_US);
+        mpc.expect_costs(PRIOR);
         let clock = ModelledClock::default();
         let u = mpc.step(&[0.0, 0.0], 0.0, false, &clock, &Pushes);
         assert!(u[0].is_finite());
