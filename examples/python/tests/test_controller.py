@@ -172,7 +172,9 @@ def test_non_finite_time_and_wrong_types():
 def test_prediction_stats_and_reset():
     # Without delay compensation the prediction starts at the measurement itself (the tuned
     # pendubot's own 5 ms of it start the prediction that far ahead: checked at the end).
-    c = pm.Controller("pendubot", config={"delay_compensation": 0.0})
+    # Undamped, so that the first call's QPs meet the torque bounds and the stats count
+    # active-set iterations (the preset's damped steps stay inside them here: 0 iterations).
+    c = pm.Controller("pendubot", config={"delay_compensation": 0.0, "levenberg_marquardt": 0.0})
     assert c.prediction() is None and c.stats is None
     x = [0.2, 0.0, 0.0, 0.0]
     u0 = c.control(x, 0.5)
