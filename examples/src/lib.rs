@@ -3,6 +3,7 @@
 #![deny(missing_docs)]
 
 pub mod bench;
+pub mod bound;
 pub mod competition;
 pub mod controller;
 pub mod model;

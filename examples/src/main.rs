@@ -3,6 +3,7 @@
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use examples::bench::{Stats, TimedController, TimingReport};
+use examples::bound;
 use examples::competition::{self, RunResult, Stage};
 use examples::controller::{
     BudgetClock, ControllerFactory, ControllerKind, ControllerSpec, SolverChoice, StandardFactory,
@@ -150,6 +151,20 @@ enum Command {
     },
     /// Serve the controller on stdin/stdout: `t q1 q2 dq1 dq2` -> `u1 u2`; `reset`; EOF ends.
     Serve,
+    /// The score no controller of the robot beats on a stage: from each reset's end, the
+    /// fastest swing-up to the line an offline optimiser finds (exact plant, limits kept, no
+    /// need to stay up), against the fully actuated PD's (`docs/protocols.md` §6).
+    Bound {
+        /// The competition stage.
+        #[arg(long, value_enum, default_value_t = Stage::Hardware)]
+        stage: Stage,
+        /// Seed of the reset schedule.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Several seeds for a mean, as `A..B` (B excluded), `A..=B` or `A,B,C`; overrides --seed.
+        #[arg(long, value_parser = parse_seeds)]
+        seeds: Option<SeedList>,
+    },
     /// RealAIGym's robustness benchmark (six criteria), in parallel.
     Robustness {
         /// Criteria to run (comma-separated); all six by default.
@@ -655,6 +670,61 @@ fn cmd_robustness(
     Ok(single_or_both(objs))
 }
 
+fn cmd_bound(ctx: &Ctx, seeds: &[u64], stage: Stage) -> Result<Value, String> {
+    let mut out = vec![];
+    for robot in ctx.common.robot.robots() {
+        let spec = ctx.spec(robot);
+        let settings = ctx.factory.build(&spec)?.settings();
+        let make = || ctx.factory.build(&spec);
+        let bounds = seeds
+            .iter()
+            .map(|&seed| bound::seed_bound(robot, stage, seed, &make))
+            .collect::<Result<Vec<_>, _>>()?;
+        for b in &bounds {
+            let times = |f: fn(&bound::SwingUp) -> Option<f64>| {
+                b.swingups
+                    .iter()
+                    .map(|s| f(s).map_or("-".into(), |t| format!("{t:.2}")))
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            };
+            report!(
+                ctx,
+                "{robot} seed {}: bound {:.4} (uptime {:.3} s), the controller's swing-ups {:.4}, the fully actuated PD {:.4}; to the line, s: {} (controller: {}; PD: {})",
+                b.seed,
+                b.score,
+                b.uptime_s,
+                b.controller_score,
+                b.pd_score,
+                times(|s| s.to_line),
+                times(|s| s.controller_to_line),
+                times(|s| s.pd_to_line)
+            );
+        }
+        let n = bounds.len() as f64;
+        let mean = bounds.iter().map(|b| b.score).sum::<f64>() / n;
+        let pd = bounds.iter().map(|b| b.pd_score).sum::<f64>() / n;
+        let ours = bounds.iter().map(|b| b.controller_score).sum::<f64>() / n;
+        report!(
+            ctx,
+            "{robot}: mean bound {mean:.4} over {} seed(s) on the {} stage (the controller's swing-ups {ours:.4}, the fully actuated PD {pd:.4}) - {settings}",
+            seeds.len(),
+            stage.name()
+        );
+        out.push(json!({
+            "robot": robot,
+            "stage": stage,
+            "seeds": seeds,
+            "score": mean,
+            "controller_score": ours,
+            "pd_score": pd,
+            "controller": settings,
+            "bounds": bounds,
+        }));
+    }
+    Ok(single_or_both(out))
+}
+
 fn run(cli: Cli) -> Result<(), String> {
     let mut common = cli.common;
     let command = match cli.command {
@@ -725,6 +795,10 @@ fn run(cli: Cli) -> Result<(), String> {
         }
         Command::Bench { seed, stage, fuzz } => cmd_bench(&ctx, seed, stage, fuzz)?,
         Command::Serve => cmd_serve(&ctx)?,
+        Command::Bound { stage, seed, seeds } => {
+            let seeds = seeds.map_or(vec![seed], |s| s.0);
+            cmd_bound(&ctx, &seeds, stage)?
+        }
         Command::Robustness {
             criteria,
             seed,

@@ -30,7 +30,14 @@ fn stdout_json(o: &Output) -> serde_json::Value {
 
 #[test]
 fn help_on_every_subcommand() {
-    for sub in ["swingup", "compete", "bench", "serve", "robustness"] {
+    for sub in [
+        "swingup",
+        "compete",
+        "bench",
+        "serve",
+        "robustness",
+        "bound",
+    ] {
         let o = run(&[sub, "--help"]);
         assert!(o.status.success(), "{sub}");
         assert!(stdout(&o).contains("--robot"), "{sub}: {}", stdout(&o));
@@ -553,4 +560,27 @@ fn hardware_stage_json_reports_limits_and_safety() {
     assert_eq!(j["max_passive_torque"], 0.0);
     assert!(j["score"].as_f64().unwrap() > 0.5, "{j}");
     assert!(j["controller"].as_str().unwrap().contains("budget 1.5 ms"));
+}
+
+#[test]
+fn the_bound_is_above_the_controller_and_below_the_fully_actuated_robot() {
+    let o = run(&[
+        "bound", "--stage", "hardware", "--preset", "hardware", "--robot", "pendubot", "--seed",
+        "0", "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j = stdout_json(&o);
+    let score = |k: &str| j[k].as_f64().unwrap();
+    // The search starts from the controller's own swing-ups, so it is never behind them; the
+    // underactuated robot does not reach the fully actuated PD's stage score.
+    assert!(score("controller_score") <= score("score"), "{j}");
+    assert!(score("score") < score("pd_score"), "{j}");
+    let swingups = j["bounds"][0]["swingups"].as_array().unwrap();
+    assert_eq!(swingups.len(), 11, "the start and 10 resets: {j}");
+    for s in swingups {
+        let (found, ours) = (s["to_line"].as_f64(), s["controller_to_line"].as_f64());
+        if let (Some(f), Some(c)) = (found, ours) {
+            assert!(f <= c, "{s}");
+        }
+    }
 }
