@@ -20,6 +20,8 @@ use serde::Serialize;
 
 /// Longest swing-up searched for (s).
 pub const MAX_SWINGUP: f64 = 3.0;
+/// Longest hold above the line a swing-up may be asked for (s).
+pub const MAX_HOLD: f64 = 2.0;
 /// The horizons tried grow by this many simulator steps (50 ms); between the last without a
 /// crossing and the first with one, they are bisected.
 const HORIZON_STRIDE: usize = 25;
@@ -31,6 +33,13 @@ const LIMIT_MARGIN: f64 = 0.5;
 /// Weight of the squared excess over the limits less [`LIMIT_MARGIN`], per simulator step,
 /// against the final height in metres.
 const LIMIT_PENALTY: f64 = 10.0;
+/// With a hold, the optimiser aims this far above the line (m), so that the roll-out that
+/// counts clears it.
+const HOLD_MARGIN: f64 = 0.005;
+/// Weight of the squared height deficit (m^2) per simulator step of the hold.
+const HOLD_WEIGHT: f64 = 100.0;
+/// The hold of the second search for the bound proper (s; see [`fastest_to_line`]).
+const TOUCH_ALSO_HELD: f64 = 0.5;
 /// L-BFGS iterations per horizon and start.
 const ITERATIONS: usize = 60;
 /// L-BFGS memory.
@@ -58,6 +67,8 @@ pub struct SwingUp {
 pub struct SeedBound {
     /// The seed of the reset schedule.
     pub seed: u64,
+    /// How long the tip must stay above the line for a swing-up to count (s; 0: touching it).
+    pub hold: f64,
     /// The swing-ups, in time order.
     pub swingups: Vec<SwingUp>,
     /// Uptime the bound allows (s): the resets' own uptime plus each window less its swing-up.
@@ -121,15 +132,30 @@ fn limit_excess(limits: Option<Limits>, x: &State) -> (f64, State) {
 }
 
 /// The problem of one swing-up: reach as high as possible at the end of the torques `u = 6 sin(v)`, one per simulator step.
-struct SwingUpProblem<'a> {
+struct SwingUpProblem {
     robot: Robot,
-    plant: &'a Params,
+    plant: Params,
     p: [f64; generated::NP],
     limits: Option<Limits>,
     x0: State,
+    /// Steps the tip must then stay above the line (0: touching it is enough).
+    hold: usize,
 }
 
-impl SwingUpProblem<'_> {
+impl SwingUpProblem {
+    /// The swing-up of `robot` from `x0` on `stage`'s plant, within its limits.
+    fn new(robot: Robot, stage: Stage, x0: State, hold: usize) -> Self {
+        let rules = stage.rules();
+        SwingUpProblem {
+            robot,
+            plant: rules.plant,
+            p: plant_params(stage),
+            limits: rules.limits,
+            x0,
+            hold,
+        }
+    }
+
     /// The torques of the variables: `u = 6 sin(v)`, inside the limit whatever `v`.
     fn torque(v: f64) -> f64 {
         TORQUE_LIMIT * v.sin()
@@ -142,9 +168,30 @@ impl SwingUpProblem<'_> {
             .collect()
     }
 
-    /// The objective (minus the final height, plus the limit penalty) and its gradient in `v`.
+    /// The objective and its gradient in `v`: the limit penalty plus, without a hold, minus the
+    /// final height, with one the squared height deficit under the line over the last `hold`
+    /// steps.
     fn objective(&self, v: &[f64], grad: &mut [f64]) -> f64 {
         let steps = v.len();
+        let threshold = UPTIME_FRACTION * self.plant.upright_height() + HOLD_MARGIN;
+        // The cost of the state after step `j` and its gradient.
+        let node = |j: usize, x: &State| {
+            let (mut c, mut g) = limit_excess(self.limits, x);
+            c *= LIMIT_PENALTY;
+            g.iter_mut().for_each(|g| *g *= LIMIT_PENALTY);
+            let (y, dy) = height(&self.plant, x);
+            if self.hold == 0 && j == steps {
+                c -= y;
+                g[0] -= dy[0];
+                g[1] -= dy[1];
+            } else if self.hold > 0 && j + self.hold >= steps && y < threshold {
+                let deficit = threshold - y;
+                c += HOLD_WEIGHT * deficit * deficit;
+                g[0] -= 2.0 * HOLD_WEIGHT * deficit * dy[0];
+                g[1] -= 2.0 * HOLD_WEIGHT * deficit * dy[1];
+            }
+            (c, g)
+        };
         let mut xs = Vec::with_capacity(steps + 1);
         let mut sens = Vec::with_capacity(steps);
         xs.push(self.x0);
@@ -153,20 +200,17 @@ impl SwingUpProblem<'_> {
             let s = step(self.robot, &self.p, &xs[j], Self::torque(v[j]));
             xs.push(s.x_next);
             sens.push(s);
-            f += LIMIT_PENALTY * limit_excess(self.limits, &s.x_next).0;
+            f += node(j + 1, &s.x_next).0;
         }
-        let (y, dy) = height(self.plant, &xs[steps]);
-        f -= y;
         if !f.is_finite() {
             return f64::INFINITY;
         }
         // The adjoint of the roll-out.
-        let mut lambda = [-dy[0], -dy[1], 0.0, 0.0];
+        let mut lambda = [0.0; 4];
         grad.iter_mut().for_each(|g| *g = 0.0);
         for j in (0..steps).rev() {
-            let penalty = limit_excess(self.limits, &xs[j + 1]).1;
-            for (l, g) in lambda.iter_mut().zip(penalty) {
-                *l += LIMIT_PENALTY * g;
+            for (l, g) in lambda.iter_mut().zip(node(j + 1, &xs[j + 1]).1) {
+                *l += g;
             }
             let s = &sens[j];
             grad[j] += (0..4).map(|i| s.b[i][0] * lambda[i]).sum::<f64>();
@@ -182,25 +226,50 @@ impl SwingUpProblem<'_> {
         f
     }
 
-    /// The first time the roll-out of `v` is above the line with every limit check passed
-    /// until then, on the simulator's plant itself (not the generated model).
+    /// The first time from which the roll-out of `v` stays above the line for `hold` steps
+    /// with every limit check passed until then, on the simulator's plant itself (not the
+    /// generated model).
     fn verified_crossing(&self, v: &[f64]) -> Option<f64> {
-        let threshold = UPTIME_FRACTION * self.plant.upright_height();
         let violated = |x: &State| self.limits.is_some_and(|l| l.violated(x));
+        let mut heights = Vec::with_capacity(v.len() + 1);
         let mut x = self.x0;
-        for j in 0..v.len() {
-            if self.plant.ee_height(&x) > threshold {
-                return Some(j as f64 * DT);
-            }
+        let mut first_violation = usize::MAX;
+        for (j, vj) in v.iter().chain(std::iter::once(&0.0)).enumerate() {
+            heights.push(self.plant.ee_height(&x));
             if violated(&x) {
-                return None;
+                first_violation = j;
+                break;
             }
-            let mut tau = [0.0; 2];
-            tau[self.robot.active_joint()] = Self::torque(v[j]);
-            x = self.plant.rk4_step(&x, tau, DT);
+            if j < v.len() {
+                let mut tau = [0.0; 2];
+                tau[self.robot.active_joint()] = Self::torque(*vj);
+                x = self.plant.rk4_step(&x, tau, DT);
+            }
         }
-        (self.plant.ee_height(&x) > threshold && !violated(&x)).then_some(v.len() as f64 * DT)
+        let threshold = UPTIME_FRACTION * self.plant.upright_height();
+        first_held(&heights, threshold, self.hold, first_violation).map(|j| j as f64 * DT)
     }
+}
+
+/// The first step `j` from which `heights` stay above `threshold` for `hold` more steps, all
+/// of them before the step `bad_from` (a limit violation: a step may be above the line at
+/// it, not after it).
+fn first_held(heights: &[f64], threshold: f64, hold: usize, bad_from: usize) -> Option<usize> {
+    let mut run_start = None;
+    for (j, &h) in heights.iter().enumerate() {
+        if h > threshold {
+            let start = *run_start.get_or_insert(j);
+            if j - start >= hold {
+                return (j <= bad_from && (hold == 0 || j < bad_from)).then_some(start);
+            }
+        } else {
+            run_start = None;
+        }
+        if j >= bad_from {
+            return None;
+        }
+    }
+    None
 }
 
 /// Minimises `f` from `x` with L-BFGS and a backtracking line search; returns the value.
@@ -275,27 +344,39 @@ fn lbfgs(f: impl Fn(&[f64], &mut [f64]) -> f64, x: &mut [f64], iterations: usize
     value
 }
 
-/// The shortest time to the line found from `x0` on `stage`'s plant, or `None` within
-/// [`MAX_SWINGUP`], from fixed starts and the torques `guess` (one per simulator step, for
-/// example a controller's own swing-up): the result is never later than the guess's own
-/// crossing. Deterministic.
-pub fn fastest_to_line(robot: Robot, stage: Stage, x0: &State, guess: &[f64]) -> Option<f64> {
-    let rules = stage.rules();
-    let plant = rules.plant;
-    let problem = SwingUpProblem {
-        robot,
-        plant: &plant,
-        p: plant_params(stage),
-        limits: rules.limits,
-        x0: *x0,
-    };
-    if plant.ee_height(x0) > UPTIME_FRACTION * plant.upright_height() {
+/// The shortest time to the line found from `x0` on `stage`'s plant (and to stay above it
+/// for `hold` s), or `None` within [`MAX_SWINGUP`], from fixed starts and the torques `guess`
+/// (one per simulator step, for example a controller's own swing-up): the result is never
+/// later than the guess's own. Deterministic.
+pub fn fastest_to_line(
+    robot: Robot,
+    stage: Stage,
+    x0: &State,
+    guess: &[f64],
+    hold: f64,
+) -> Option<f64> {
+    let found = search(robot, stage, x0, guess, steps_in(hold));
+    if hold > 0.0 {
+        return found;
+    }
+    // A swing-up held above the line also touches it, and the search for one sometimes finds
+    // a faster touch than the touch's own (its objective spans the whole hold).
+    let held = search(robot, stage, x0, guess, steps_in(TOUCH_ALSO_HELD));
+    found.into_iter().chain(held).reduce(f64::min)
+}
+
+/// [`fastest_to_line`] for one hold of `hold` simulator steps.
+fn search(robot: Robot, stage: Stage, x0: &State, guess: &[f64], hold: usize) -> Option<f64> {
+    let problem = SwingUpProblem::new(robot, stage, *x0, hold);
+    let plant = problem.plant;
+    if hold == 0 && plant.ee_height(x0) > UPTIME_FRACTION * plant.upright_height() {
         return Some(0.0);
     }
-    let guess = SwingUpProblem::variables(&guess[..guess.len().min(steps_in(MAX_SWINGUP))]);
+    let longest = steps_in(MAX_SWINGUP) + hold;
+    let guess = SwingUpProblem::variables(&guess[..guess.len().min(longest)]);
     // The guess's own crossing ends the search: nothing later is of use.
     let guessed = problem.verified_crossing(&guess);
-    let max_steps = guessed.map_or(steps_in(MAX_SWINGUP), |t| steps_in(t) + 1);
+    let max_steps = guessed.map_or(longest, |t| steps_in(t) + hold + 1);
     // The starts: the guess (afresh at each horizon), no torque, a constant push either way,
     // pushes alternating at several periods, and pseudo-random torques; each but the guess
     // carries its optimum to the next horizon.
@@ -328,8 +409,8 @@ pub fn fastest_to_line(robot: Robot, stage: Stage, x0: &State, guess: &[f64]) ->
         before.into_iter().chain(after).reduce(f64::min)
     };
     let mut starts: Vec<Vec<f64>> = vec![vec![]; STARTS];
-    let mut failed = 0;
-    let mut horizon = HORIZON_STRIDE;
+    let mut failed = hold;
+    let mut horizon = hold + HORIZON_STRIDE;
     while horizon <= max_steps {
         let previous = starts.clone();
         let mut found: Option<f64> = None;
@@ -344,7 +425,7 @@ pub fn fastest_to_line(robot: Robot, stage: Stage, x0: &State, guess: &[f64]) ->
         if let Some(mut best) = found {
             // Bisect between the last horizon without a crossing and this one, from the
             // starts of that horizon grown.
-            let (mut lo, mut hi) = (failed, steps_in(best).min(horizon));
+            let (mut lo, mut hi) = (failed, (steps_in(best) + hold).min(horizon));
             while lo + 1 < hi {
                 let mid = (lo + hi) / 2;
                 let crossing = previous.iter().enumerate().filter_map(|(i, v)| {
@@ -363,7 +444,7 @@ pub fn fastest_to_line(robot: Robot, stage: Stage, x0: &State, guess: &[f64]) ->
                 match crossing.reduce(f64::min) {
                     Some(t) => {
                         best = best.min(t);
-                        hi = steps_in(t).min(mid);
+                        hi = (steps_in(t) + hold).min(mid);
                     }
                     None => lo = mid,
                 }
@@ -377,28 +458,26 @@ pub fn fastest_to_line(robot: Robot, stage: Stage, x0: &State, guess: &[f64]) ->
 }
 
 /// A controller's own swing-up from `x0` on `stage`'s plant, without resets: its torques on
-/// the active joint, one per simulator step, and its time to the line (`None` if it did not
-/// get there within [`MAX_SWINGUP`] or broke a limit check first).
+/// the active joint, one per simulator step, and its time to the line and to stay above it
+/// for `hold` s (`None` if it did not within [`MAX_SWINGUP`] or broke a limit check first).
 pub fn controller_swingup(
     controller: &mut dyn Controller,
     robot: Robot,
     stage: Stage,
     x0: &State,
+    hold: f64,
 ) -> (Vec<f64>, Option<f64>) {
-    let run = swingup_stage(controller, robot, stage, *x0, MAX_SWINGUP);
+    let run = swingup_stage(controller, robot, stage, *x0, MAX_SWINGUP + hold);
     let threshold = UPTIME_FRACTION * stage.rules().plant.upright_height();
     let traj = &run.trajectory;
+    // A limit violation starts a reset at once: the swing-up ends there.
     let first_reset = run
         .schedule
         .resets
         .first()
         .map_or(usize::MAX, |r| r.start_step);
-    let to_line = traj
-        .ee_height
-        .iter()
-        .position(|&h| h > threshold)
-        .filter(|&k| k < first_reset)
-        .map(|k| k as f64 * DT);
+    let to_line =
+        first_held(&traj.ee_height, threshold, steps_in(hold), first_reset).map(|k| k as f64 * DT);
     let u = traj.u_cmd[..first_reset.min(traj.u_cmd.len())]
         .iter()
         .map(|u| u[robot.active_joint()])
@@ -407,11 +486,13 @@ pub fn controller_swingup(
 }
 
 /// The bound for `robot` on `stage` with the reset schedule of `seed`, each swing-up also
-/// started from the swing-up of a controller that `make` builds (and compared with it).
+/// started from the swing-up of a controller that `make` builds (and compared with it); with
+/// `hold` > 0 a swing-up counts once the tip stays above the line that long.
 pub fn seed_bound(
     robot: Robot,
     stage: Stage,
     seed: u64,
+    hold: f64,
     make: &(dyn Fn() -> Result<Box<dyn Controller>, String> + Sync),
 ) -> Result<SeedBound, String> {
     let rules = stage.rules();
@@ -439,12 +520,12 @@ pub fn seed_bound(
         .par_iter()
         .map(|&(s, e)| {
             let x0 = run.trajectory.x[s];
-            let (guess, ours) = controller_swingup(make()?.as_mut(), robot, stage, &x0);
+            let (guess, ours) = controller_swingup(make()?.as_mut(), robot, stage, &x0, hold);
             Ok(SwingUp {
                 start: s as f64 * DT,
                 x0,
                 window: (e - s) as f64 * DT,
-                to_line: fastest_to_line(robot, stage, &x0, &guess),
+                to_line: fastest_to_line(robot, stage, &x0, &guess, hold),
                 controller_to_line: ours,
                 pd_to_line: h[s..e]
                     .iter()
@@ -463,6 +544,7 @@ pub fn seed_bound(
     let uptime_s = uptime(|s| s.to_line);
     Ok(SeedBound {
         seed,
+        hold,
         uptime_s,
         score: uptime_s / run.t_final,
         controller_score: uptime(|s| s.controller_to_line) / run.t_final,
@@ -474,23 +556,16 @@ pub fn seed_bound(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::MODEL_1_0;
-
-    fn problem(robot: Robot, x0: State) -> SwingUpProblem<'static> {
-        SwingUpProblem {
-            robot,
-            plant: &MODEL_1_0,
-            p: plant_params(Stage::Hardware),
-            limits: Stage::Hardware.rules().limits,
-            x0,
-        }
-    }
 
     #[test]
     fn the_objectives_gradient_is_its_derivative() {
-        for robot in Robot::ALL {
+        for (robot, hold) in [
+            (Robot::Acrobot, 0),
+            (Robot::Pendubot, 0),
+            (Robot::Acrobot, 5),
+        ] {
             // A roll-out fast enough to meet the speed penalty.
-            let pr = problem(robot, [0.4, -1.0, 15.0, -18.0]);
+            let pr = SwingUpProblem::new(robot, Stage::Hardware, [0.4, -1.0, 15.0, -18.0], hold);
             let v: Vec<f64> = (0..12).map(|k| 0.3 * k as f64 - 1.5).collect();
             let mut g = vec![0.0; v.len()];
             pr.objective(&v, &mut g);
@@ -504,11 +579,24 @@ mod tests {
                     / (2.0 * h);
                 assert!(
                     (fd - g[k]).abs() <= 1e-5 * (1.0 + fd.abs()),
-                    "{robot} piece {k}: adjoint {} against difference {fd}",
+                    "{robot}, hold {hold}, step {k}: adjoint {} against difference {fd}",
                     g[k]
                 );
             }
         }
+    }
+
+    #[test]
+    fn a_swing_up_is_held_from_the_start_of_its_last_stretch_above_the_line() {
+        let h = [0.0, 0.5, 0.0, 0.5, 0.5, 0.5, 0.0];
+        assert_eq!(first_held(&h, 0.45, 0, usize::MAX), Some(1));
+        assert_eq!(first_held(&h, 0.45, 2, usize::MAX), Some(3));
+        assert_eq!(first_held(&h, 0.45, 3, usize::MAX), None);
+        // A violation at a step ends the swing-up there: touching at it still counts.
+        assert_eq!(first_held(&h, 0.45, 0, 1), Some(1));
+        assert_eq!(first_held(&h, 0.45, 0, 0), None);
+        assert_eq!(first_held(&h, 0.45, 2, 5), None);
+        assert_eq!(first_held(&h, 0.45, 2, 6), Some(3));
     }
 
     #[test]
@@ -529,7 +617,7 @@ mod tests {
     fn a_state_above_the_line_needs_no_time() {
         let up = [core::f64::consts::PI, 0.0, 0.0, 0.0];
         assert_eq!(
-            fastest_to_line(Robot::Acrobot, Stage::Hardware, &up, &[]),
+            fastest_to_line(Robot::Acrobot, Stage::Hardware, &up, &[], 0.0),
             Some(0.0)
         );
     }
@@ -537,7 +625,8 @@ mod tests {
     #[test]
     fn the_pendubot_from_hanging_down_reaches_the_line_within_a_second() {
         let down = [0.0; 4];
-        let t = fastest_to_line(Robot::Pendubot, Stage::Hardware, &down, &[]).expect("a swing-up");
+        let t =
+            fastest_to_line(Robot::Pendubot, Stage::Hardware, &down, &[], 0.0).expect("a swing-up");
         // Energy must be pumped in first: not at once (the fully actuated PD takes 0.48 s).
         assert!((0.3..1.0).contains(&t), "{t} s");
     }
@@ -559,19 +648,13 @@ mod tests {
         let mut mpc = StandardFactory.build(&spec).unwrap();
         // A pose a reset may leave, at rest.
         let x0 = [2.0, -2.5, 0.0, 0.0];
-        let (guess, ours) = controller_swingup(mpc.as_mut(), robot, Stage::Hardware, &x0);
+        let (guess, ours) = controller_swingup(mpc.as_mut(), robot, Stage::Hardware, &x0, 0.0);
         let ours = ours.expect("the hardware preset swings up");
-        let guessed = SwingUpProblem {
-            robot,
-            plant: &MODEL_1_0,
-            p: plant_params(Stage::Hardware),
-            limits: Stage::Hardware.rules().limits,
-            x0,
-        }
-        .verified_crossing(&SwingUpProblem::variables(&guess));
+        let guessed = SwingUpProblem::new(robot, Stage::Hardware, x0, 0)
+            .verified_crossing(&SwingUpProblem::variables(&guess));
         // The search verifies on the simulator's plant: the controller's torques cross where it did.
         assert_eq!(guessed, Some(ours));
-        let found = fastest_to_line(robot, Stage::Hardware, &x0, &guess).unwrap();
+        let found = fastest_to_line(robot, Stage::Hardware, &x0, &guess, 0.0).unwrap();
         assert!(found <= ours, "{found} s against the controller's {ours} s");
     }
 }

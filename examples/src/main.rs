@@ -164,6 +164,10 @@ enum Command {
         /// Several seeds for a mean, as `A..B` (B excluded), `A..=B` or `A,B,C`; overrides --seed.
         #[arg(long, value_parser = parse_seeds)]
         seeds: Option<SeedList>,
+        /// A swing-up counts once the tip stays above the line this long (s); 0: once it
+        /// touches the line (the bound proper).
+        #[arg(long, default_value_t = 0.0, value_parser = parse_hold)]
+        hold: f64,
     },
     /// RealAIGym's robustness benchmark (six criteria), in parallel.
     Robustness {
@@ -241,6 +245,17 @@ fn parse_x0(s: &str) -> Result<State, String> {
         return Err("every component must be finite".into());
     }
     Ok([v[0], v[1], v[2], v[3]])
+}
+
+fn parse_hold(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if !(0.0..=bound::MAX_HOLD).contains(&v) {
+        return Err(format!(
+            "must be between 0 and {} s, got {s}",
+            bound::MAX_HOLD
+        ));
+    }
+    Ok(v)
 }
 
 fn parse_duration(s: &str) -> Result<f64, String> {
@@ -670,7 +685,7 @@ fn cmd_robustness(
     Ok(single_or_both(objs))
 }
 
-fn cmd_bound(ctx: &Ctx, seeds: &[u64], stage: Stage) -> Result<Value, String> {
+fn cmd_bound(ctx: &Ctx, seeds: &[u64], stage: Stage, hold: f64) -> Result<Value, String> {
     let mut out = vec![];
     for robot in ctx.common.robot.robots() {
         let spec = ctx.spec(robot);
@@ -678,7 +693,7 @@ fn cmd_bound(ctx: &Ctx, seeds: &[u64], stage: Stage) -> Result<Value, String> {
         let make = || ctx.factory.build(&spec);
         let bounds = seeds
             .iter()
-            .map(|&seed| bound::seed_bound(robot, stage, seed, &make))
+            .map(|&seed| bound::seed_bound(robot, stage, seed, hold, &make))
             .collect::<Result<Vec<_>, _>>()?;
         for b in &bounds {
             let times = |f: fn(&bound::SwingUp) -> Option<f64>| {
@@ -707,14 +722,16 @@ fn cmd_bound(ctx: &Ctx, seeds: &[u64], stage: Stage) -> Result<Value, String> {
         let ours = bounds.iter().map(|b| b.controller_score).sum::<f64>() / n;
         report!(
             ctx,
-            "{robot}: mean bound {mean:.4} over {} seed(s) on the {} stage (the controller's swing-ups {ours:.4}, the fully actuated PD {pd:.4}) - {settings}",
+            "{robot}: mean bound {mean:.4} over {} seed(s) on the {} stage{} (the controller's swing-ups {ours:.4}, the fully actuated PD {pd:.4}) - {settings}",
             seeds.len(),
-            stage.name()
+            stage.name(),
+            if hold > 0.0 { format!(", swing-ups held {hold} s") } else { String::new() }
         );
         out.push(json!({
             "robot": robot,
             "stage": stage,
             "seeds": seeds,
+            "hold": hold,
             "score": mean,
             "controller_score": ours,
             "pd_score": pd,
@@ -795,9 +812,14 @@ fn run(cli: Cli) -> Result<(), String> {
         }
         Command::Bench { seed, stage, fuzz } => cmd_bench(&ctx, seed, stage, fuzz)?,
         Command::Serve => cmd_serve(&ctx)?,
-        Command::Bound { stage, seed, seeds } => {
+        Command::Bound {
+            stage,
+            seed,
+            seeds,
+            hold,
+        } => {
             let seeds = seeds.map_or(vec![seed], |s| s.0);
-            cmd_bound(&ctx, &seeds, stage)?
+            cmd_bound(&ctx, &seeds, stage, hold)?
         }
         Command::Robustness {
             criteria,

@@ -575,6 +575,13 @@ fn the_bound_is_above_the_controller_and_below_the_fully_actuated_robot() {
     // underactuated robot does not reach the fully actuated PD's stage score.
     assert!(score("controller_score") <= score("score"), "{j}");
     assert!(score("score") < score("pd_score"), "{j}");
+    let held = run(&["bound", "--hold", "5"]);
+    assert!(!held.status.success());
+    assert!(
+        stderr(&held).contains("between 0 and 2 s"),
+        "{}",
+        stderr(&held)
+    );
     let swingups = j["bounds"][0]["swingups"].as_array().unwrap();
     assert_eq!(swingups.len(), 11, "the start and 10 resets: {j}");
     for s in swingups {
