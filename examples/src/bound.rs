@@ -44,6 +44,10 @@ const TOUCH_ALSO_HELD: f64 = 0.5;
 const ITERATIONS: usize = 60;
 /// L-BFGS memory.
 const MEMORY: usize = 8;
+/// The line search's sufficient decrease (Armijo's constant).
+const ARMIJO: f64 = 1e-4;
+/// The line search's most halvings of the step before L-BFGS stops.
+const MAX_HALVINGS: usize = 30;
 
 /// One swing-up of the bound: where the controller takes over and how soon it can be up.
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -260,7 +264,8 @@ fn first_held(heights: &[f64], threshold: f64, hold: usize, bad_from: usize) -> 
         if h > threshold {
             let start = *run_start.get_or_insert(j);
             if j - start >= hold {
-                return (j <= bad_from && (hold == 0 || j < bad_from)).then_some(start);
+                // Here `j <= bad_from`: a touch may be at the violation, a hold must end before.
+                return (hold == 0 || j < bad_from).then_some(start);
             }
         } else {
             run_start = None;
@@ -313,13 +318,13 @@ fn lbfgs(f: impl Fn(&[f64], &mut [f64]) -> f64, x: &mut [f64], iterations: usize
             1.0
         };
         let mut accepted = false;
-        for _ in 0..30 {
+        for _ in 0..MAX_HALVINGS {
             trial
                 .iter_mut()
                 .zip(x.iter().zip(&d))
                 .for_each(|(t, (xi, di))| *t = xi + step * di);
             let v = f(&trial, &mut trial_g);
-            if v <= value + 1e-4 * step * slope {
+            if v <= value + ARMIJO * step * slope {
                 let s: Vec<f64> = trial.iter().zip(x.iter()).map(|(a, b)| a - b).collect();
                 let y: Vec<f64> = trial_g.iter().zip(&g).map(|(a, b)| a - b).collect();
                 let sy = dot(&s, &y);
@@ -399,6 +404,8 @@ fn search(robot: Robot, stage: Stage, x0: &State, guess: &[f64], hold: usize) ->
         6 => alternating(k, 50, full),
         7 => alternating(k, 50, -full),
         8 => alternating(k, 150, full),
+        // Pseudo-random torques over the whole range: a fixed hash of the step and the start
+        // (two primes), so that the bound is the same at every run.
         i => (((k * 7919 + i * 104_729) % 1000) as f64 / 1000.0 - 0.5) * 2.0 * full,
     };
     // The crossing of the start itself (the guess may be all there is) and of its optimum.
