@@ -196,28 +196,30 @@ impl SwingUpProblem {
             }
             (c, g)
         };
-        let mut xs = Vec::with_capacity(steps + 1);
+        // The roll-out, each step's sensitivities and the gradient of the cost of its state.
         let mut sens = Vec::with_capacity(steps);
-        xs.push(self.x0);
+        let mut node_grads = Vec::with_capacity(steps);
+        let mut x = self.x0;
         let mut f = 0.0;
-        for j in 0..steps {
-            let s = step(self.robot, &self.p, &xs[j], Self::torque(v[j]));
-            xs.push(s.x_next);
+        for (j, vj) in v.iter().enumerate() {
+            let s = step(self.robot, &self.p, &x, Self::torque(*vj));
+            x = s.x_next;
             sens.push(s);
-            f += node(j + 1, &s.x_next).0;
+            let (c, g) = node(j + 1, &x);
+            f += c;
+            node_grads.push(g);
         }
         if !f.is_finite() {
             return f64::INFINITY;
         }
         // The adjoint of the roll-out.
         let mut lambda = [0.0; 4];
-        grad.iter_mut().for_each(|g| *g = 0.0);
         for j in (0..steps).rev() {
-            for (l, g) in lambda.iter_mut().zip(node(j + 1, &xs[j + 1]).1) {
+            for (l, g) in lambda.iter_mut().zip(node_grads[j]) {
                 *l += g;
             }
             let s = &sens[j];
-            grad[j] += (0..4).map(|i| s.b[i][0] * lambda[i]).sum::<f64>();
+            grad[j] = (0..4).map(|i| s.b[i][0] * lambda[i]).sum::<f64>();
             let mut next = [0.0; 4];
             for (c, n) in next.iter_mut().enumerate() {
                 *n = (0..4).map(|i| s.a[i][c] * lambda[i]).sum();
